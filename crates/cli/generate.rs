@@ -1,0 +1,163 @@
+//! `fairl generate`: benchmark datasets.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand};
+use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
+use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
+
+#[derive(Subcommand, Debug)]
+pub enum GenerateCommand {
+    /// Objectworld (Levine et al. 2011): a windy grid with coloured objects; the reward depends on
+    /// the distance to objects of outer colours 0 and 1.
+    Objectworld(ObjectworldArgs),
+    /// A windy gridworld with a goal cell (reward 1) or random sparse rewards.
+    Gridworld(GridworldArgs),
+}
+
+/// Flags shared by every environment.
+#[derive(Args, Debug)]
+pub struct CommonArgs {
+    /// Side N of the N x N grid.
+    #[arg(long, default_value_t = 10)]
+    pub grid: usize,
+    /// Wind: the probability mass spread over the five moves' cells, and the demonstrator's
+    /// random-action probability.
+    #[arg(long, default_value_t = 0.3)]
+    pub wind: f64,
+    /// Discount factor in [0, 1).
+    #[arg(long, default_value_t = 0.9)]
+    pub gamma: f64,
+    /// Number of demonstrated trajectories.
+    #[arg(long, default_value_t = 20)]
+    pub trajectories: usize,
+    /// Steps per trajectory.
+    #[arg(long, default_value_t = 8)]
+    pub length: usize,
+    /// Seed of the map and the demonstrations.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Dataset directory to write (created; an existing non-empty one needs --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace the files of an existing dataset directory.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ObjectworldArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Number of objects, placed on distinct random cells.
+    #[arg(long, default_value_t = 15)]
+    pub objects: usize,
+    /// Number of colours (inner and outer colours are drawn from 0..colours).
+    #[arg(long, default_value_t = 2)]
+    pub colours: usize,
+    /// Feature encoding: continuous (distance to the nearest object of each colour) or discrete
+    /// (thresholded distances).
+    #[arg(long, default_value = "continuous")]
+    pub features: FeatureKind,
+}
+
+#[derive(Args, Debug)]
+pub struct GridworldArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Goal cell X,Y with reward 1 (default: the far corner N-1,N-1).
+    #[arg(long, value_parser = parse_cell, conflicts_with = "random_rewards")]
+    pub goal: Option<[usize; 2]>,
+    /// Instead of a goal: this many random cells get rewards uniform in (0, 1].
+    #[arg(long)]
+    pub random_rewards: Option<usize>,
+    /// Feature encoding: one-hot (one-hot x and y plus normalised coordinates) or coordinates
+    /// (normalised x and y only; for very large grids).
+    #[arg(long, default_value = "one-hot", value_parser = parse_grid_features)]
+    pub features: GridFeatures,
+}
+
+fn parse_cell(s: &str) -> Result<[usize; 2], String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y, got `{s}`"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{v}` is not a cell index"))
+    };
+    Ok([p(x)?, p(y)?])
+}
+
+fn parse_grid_features(s: &str) -> Result<GridFeatures, String> {
+    match s {
+        "one-hot" => Ok(GridFeatures::OneHot),
+        "coordinates" => Ok(GridFeatures::Coordinates),
+        other => Err(format!(
+            "unknown gridworld features `{other}`: expected one-hot or coordinates"
+        )),
+    }
+}
+
+pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
+    let (dataset, common) = match cmd {
+        GenerateCommand::Objectworld(a) => {
+            let c = &a.common;
+            let config = ObjectworldConfig {
+                grid: c.grid,
+                objects: a.objects,
+                colours: a.colours,
+                wind: c.wind,
+                gamma: c.gamma,
+                trajectories: c.trajectories,
+                length: c.length,
+                features: a.features,
+                seed: c.seed,
+            };
+            config.validate().map_err(anyhow::Error::msg)?;
+            (config.generate()?, a.common)
+        }
+        GenerateCommand::Gridworld(a) => {
+            let c = &a.common;
+            let config = GridworldConfig {
+                grid: c.grid,
+                wind: c.wind,
+                gamma: c.gamma,
+                trajectories: c.trajectories,
+                length: c.length,
+                goal: a.goal,
+                random_rewards: a.random_rewards,
+                features: a.features,
+                seed: c.seed,
+            };
+            config.validate().map_err(anyhow::Error::msg)?;
+            (config.generate()?, a.common)
+        }
+    };
+    let out = &common.out;
+    if out.exists()
+        && std::fs::read_dir(out)
+            .with_context(|| out.display().to_string())?
+            .next()
+            .is_some()
+        && !common.force
+    {
+        bail!(
+            "{} already exists and is not empty; choose another --out or pass --force",
+            out.display()
+        );
+    }
+    dataset.write(out)?;
+    let s = dataset.summary();
+    println!(
+        "wrote {}: {} states, {} actions, {} trajectories, {} steps",
+        out.display(),
+        s.states,
+        s.actions,
+        s.trajectories,
+        s.steps
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,65 @@
+//! `fairl`: inverse reinforcement learning in large state spaces (Li & Burdick's FAIRL).
+//!
+//! ```text
+//! fairl generate objectworld --out data/ow     # a benchmark dataset with its true reward
+//! fairl inspect data/ow                        # validate a dataset and summarise it
+//! fairl train --config configs/objectworld.toml
+//! fairl resume runs/objectworld                # continue an interrupted run
+//! fairl evaluate runs/objectworld --data data/other
+//! ```
+//!
+//! The binary only parses arguments and prints; the work is done by the library crates.
+
+mod generate;
+mod inspect;
+mod progress;
+mod train;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Inverse reinforcement learning in large state spaces via function approximation (FAIRL).
+///
+/// A learned VR function f(s) = r(s) + gamma V(s) gives Q, V and R in closed form, so the reward
+/// is learned by maximum likelihood on observed (state, action) pairs without solving an RL
+/// problem per step.
+#[derive(Parser, Debug)]
+#[command(name = "fairl", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate a benchmark dataset directory (objectworld or gridworld) with its true reward.
+    #[command(subcommand)]
+    Generate(generate::GenerateCommand),
+    /// Validate a dataset directory and print a summary (exit code 0 when valid).
+    Inspect(inspect::InspectArgs),
+    /// Train a reward from a TOML config into a new run directory.
+    Train(train::TrainArgs),
+    /// Continue an interrupted run from its newest complete checkpoint.
+    Resume(train::ResumeArgs),
+    /// Print pearson, evd and NLL of a finished run, on its data or another dataset.
+    Evaluate(train::EvaluateArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Generate(cmd) => generate::run(cmd),
+        Command::Inspect(args) => inspect::run(args),
+        Command::Train(args) => train::train(args),
+        Command::Resume(args) => train::resume(args),
+        Command::Evaluate(args) => train::evaluate(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("fairl: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

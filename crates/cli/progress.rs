@@ -1,0 +1,94 @@
+//! Training progress: an indicatif bar on a terminal, plain lines otherwise, nothing with --quiet.
+
+use std::io::IsTerminal;
+
+use fairl_trainer::checkpoint::TrainState;
+use fairl_trainer::metrics::EpochRecord;
+use fairl_trainer::train::Observer;
+use indicatif::{ProgressBar, ProgressStyle};
+
+pub enum Progress {
+    Bar(ProgressBar),
+    Lines,
+    Quiet,
+}
+
+impl Progress {
+    pub fn new(quiet: bool) -> Self {
+        if quiet {
+            Progress::Quiet
+        } else if std::io::stdout().is_terminal() {
+            Progress::Bar(ProgressBar::hidden())
+        } else {
+            Progress::Lines
+        }
+    }
+}
+
+fn describe(r: &EpochRecord) -> String {
+    let mut s = format!("train nll {:.4}  valid nll {:.4}", r.train_nll, r.valid_nll);
+    if let Some(p) = r.pearson {
+        s.push_str(&format!("  pearson {p:.3}"));
+    }
+    if let Some(e) = r.evd {
+        s.push_str(&format!("  evd {e:.3}"));
+    }
+    s
+}
+
+impl Observer for Progress {
+    fn start(&mut self, total_epochs: usize, completed: usize) {
+        match self {
+            Progress::Bar(bar) => {
+                *bar = ProgressBar::new(total_epochs as u64);
+                bar.set_style(
+                    ProgressStyle::with_template("epoch {pos}/{len} [{bar:30}] {msg} (eta {eta})")
+                        .expect("valid template")
+                        .progress_chars("=> "),
+                );
+                bar.set_position(completed as u64);
+            }
+            Progress::Lines if completed > 0 => {
+                println!("resuming after epoch {completed} of {total_epochs}")
+            }
+            _ => {}
+        }
+    }
+
+    fn epoch(&mut self, record: &EpochRecord, state: &TrainState) {
+        match self {
+            Progress::Bar(bar) => {
+                bar.set_position(record.epoch as u64);
+                bar.set_message(describe(record));
+            }
+            Progress::Lines => {
+                let best = if state.best_epoch == record.epoch {
+                    "  (best)"
+                } else {
+                    ""
+                };
+                println!(
+                    "epoch {:>4}  {}  {:.3}s{best}",
+                    record.epoch,
+                    describe(record),
+                    record.seconds
+                );
+            }
+            Progress::Quiet => {}
+        }
+    }
+
+    fn note(&mut self, message: &str) {
+        match self {
+            Progress::Bar(bar) => bar.println(message),
+            Progress::Lines => println!("{message}"),
+            Progress::Quiet => {}
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Progress::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+    }
+}

@@ -1,0 +1,122 @@
+//! `fairl train`, `fairl resume` and `fairl evaluate`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use fairl_trainer::output::Summary;
+use fairl_trainer::run::{self, Resumed};
+
+use crate::progress::Progress;
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// The experiment config (TOML): [data], [model], [irl], [train], [backend].
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Use this dataset directory instead of the config's [data].
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// The run directory to create (default: runs/<config name>, numbered if it exists).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a config key, e.g. --set train.epochs=50 --set irl.backup=gsoft (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Replace an existing, non-empty run directory.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress output; only the final summary line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ResumeArgs {
+    /// A run directory made by `fairl train`.
+    pub run_dir: PathBuf,
+    /// No progress output; only the final summary line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// A finished run directory.
+    pub run_dir: PathBuf,
+    /// Evaluate on this dataset instead (same feature columns; another MDP is fine).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn print_summary(dir: &std::path::Path, s: &Summary) {
+    let mut line = format!(
+        "{}: {} epochs (best {})",
+        dir.display(),
+        s.epochs,
+        s.best_epoch
+    );
+    if let Some(p) = s.pearson {
+        line.push_str(&format!("  pearson {p:.4}"));
+    }
+    if let Some(e) = s.evd {
+        line.push_str(&format!("  evd {e:.4}"));
+    }
+    line.push_str(&format!(
+        "  valid nll {:.4}  {:.3} s/epoch",
+        s.valid_nll, s.seconds_per_epoch
+    ));
+    println!("{line}");
+}
+
+pub fn train(args: TrainArgs) -> anyhow::Result<ExitCode> {
+    let prepared = run::prepare(&args.config, &args.overrides, args.data.as_deref())?;
+    let out = args
+        .out
+        .unwrap_or_else(|| run::default_run_dir(&args.config));
+    let mut progress = Progress::new(args.quiet);
+    let summary = run::train(prepared, &out, args.force, &mut progress)?;
+    print_summary(&out, &summary);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn resume(args: ResumeArgs) -> anyhow::Result<ExitCode> {
+    let mut progress = Progress::new(args.quiet);
+    match run::resume(&args.run_dir, &mut progress)? {
+        Resumed::AlreadyFinished(s) => {
+            println!(
+                "{} has already finished; nothing to do",
+                args.run_dir.display()
+            );
+            print_summary(&args.run_dir, &s);
+        }
+        Resumed::Finished(s) => print_summary(&args.run_dir, &s),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<ExitCode> {
+    let e = fairl_trainer::evaluate::evaluate(&args.run_dir, args.data.as_deref())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&e)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("data       {}", e.data);
+    println!("states     {}", e.states);
+    println!("pairs      {}", e.pairs);
+    println!("nll        {:.6}", e.nll);
+    if let Some(v) = e.valid_nll {
+        println!("valid nll  {v:.6}");
+    }
+    match (e.pearson, e.evd) {
+        (Some(p), Some(d)) => {
+            println!("pearson    {p:.6}");
+            println!("evd        {d:.6}");
+        }
+        _ => println!("pearson    - (the dataset has no reward.csv)"),
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,195 @@
+//! The dataset directory of SPEC section 4, the interchange format of fairl:
+//!
+//! ```text
+//! mdp.toml         states, actions, gamma, optional name, optional grid = [width, height]
+//! features.csv     header of feature names; row i is state i (no state column)
+//! transitions.csv  state,action,next_state,prob  (every (s,a) present; each group sums to 1)
+//! demos.csv        trajectory,step,state,action
+//! reward.csv       state,reward   (optional ground truth)
+//! objects.csv      x,y,inner,outer (optional, objectworld only)
+//! ```
+//!
+//! [`Dataset::read`] validates everything and reports each problem as
+//! [`MdpError::Dataset`] with the file, the 1-based line (the header is line 1) and the problem.
+//! [`Dataset::write`] writes each file under a temporary name and renames it into place, with
+//! floats in Rust's shortest round-trip form, so that reading back gives an equal dataset.
+
+mod csvio;
+mod read;
+mod summary;
+mod transitions;
+mod write;
+
+use std::collections::HashSet;
+
+use serde::{Deserialize, Serialize};
+
+pub use summary::{DatasetSummary, RewardSummary};
+
+use crate::demos::Demonstrations;
+use crate::env::objectworld::Object;
+use crate::error::MdpError;
+use crate::features::Features;
+use crate::mdp::Mdp;
+
+/// File names inside a dataset directory.
+pub const MDP_FILE: &str = "mdp.toml";
+/// See [`MDP_FILE`].
+pub const FEATURES_FILE: &str = "features.csv";
+/// See [`MDP_FILE`].
+pub const TRANSITIONS_FILE: &str = "transitions.csv";
+/// See [`MDP_FILE`].
+pub const DEMOS_FILE: &str = "demos.csv";
+/// See [`MDP_FILE`] (optional file).
+pub const REWARD_FILE: &str = "reward.csv";
+/// See [`MDP_FILE`] (optional file).
+pub const OBJECTS_FILE: &str = "objects.csv";
+
+/// Tolerance on each (state, action) probability sum, computed in f64.
+pub const ROW_SUM_TOLERANCE: f64 = 1e-6;
+
+/// Everything an experiment needs: the MDP, state features, demonstrations and, for synthetic
+/// data, the ground-truth reward and the objectworld objects.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// The MDP (`mdp.toml` and `transitions.csv`).
+    pub mdp: Mdp,
+    /// One feature row per state (`features.csv`).
+    pub features: Features,
+    /// The demonstrations (`demos.csv`).
+    pub demos: Demonstrations,
+    /// Ground-truth reward, one value per state.
+    pub reward: Option<Vec<f64>>,
+    /// Objectworld objects (needs `mdp.grid`).
+    pub objects: Option<Vec<Object>>,
+}
+
+/// The contents of `mdp.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct MdpHeader {
+    pub states: usize,
+    pub actions: usize,
+    pub gamma: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<[usize; 2]>,
+}
+
+impl Dataset {
+    /// Assembles a dataset and checks it with [`Dataset::validate`].
+    pub fn new(
+        mdp: Mdp,
+        features: Features,
+        demos: Demonstrations,
+        reward: Option<Vec<f64>>,
+        objects: Option<Vec<Object>>,
+    ) -> Result<Self, MdpError> {
+        let data = Self {
+            mdp,
+            features,
+            demos,
+            reward,
+            objects,
+        };
+        data.validate()?;
+        Ok(data)
+    }
+
+    /// Checks everything that [`Dataset::read`] checks, so that a valid dataset always reads back
+    /// after [`Dataset::write`]: sizes agree, gamma in [0, 1), the grid covers the states, every
+    /// (state, action) has successors summing to 1 (within [`ROW_SUM_TOLERANCE`]), feature names
+    /// are non-empty, unique and without surrounding whitespace, there is at least one
+    /// demonstration step, every trajectory is non-empty with a unique id and in-range states and
+    /// actions, the reward is finite, and objects lie on the grid.
+    pub fn validate(&self) -> Result<(), MdpError> {
+        let (states, actions) = (self.mdp.states(), self.mdp.actions());
+        let bad = |m: String| Err(MdpError::Invalid(m));
+        if states == 0 || actions == 0 {
+            return bad(format!("the MDP has {states} states and {actions} actions"));
+        }
+        if !(0.0..1.0).contains(&self.mdp.gamma) {
+            return bad(format!("gamma = {} must lie in [0, 1)", self.mdp.gamma));
+        }
+        if let Some([w, h]) = self.mdp.grid {
+            if w.checked_mul(h) != Some(states) {
+                return bad(format!("grid [{w}, {h}] does not cover {states} states"));
+            }
+        }
+        let t = &self.mdp.transitions;
+        for s in 0..states {
+            for a in 0..actions {
+                if t.successors(s, a).0.is_empty() {
+                    return bad(format!("state {s} action {a} has no transitions"));
+                }
+            }
+        }
+        if let Err((s, a, sum)) = t.check_rows_sum_to_one(ROW_SUM_TOLERANCE) {
+            return bad(format!(
+                "state {s} action {a}: probabilities sum to {sum}, expected 1"
+            ));
+        }
+        if self.features.states() != states {
+            return bad(format!(
+                "{} feature rows for {states} states",
+                self.features.states()
+            ));
+        }
+        let mut names = HashSet::new();
+        for name in self.features.names() {
+            if name.is_empty() || name.trim() != name {
+                return bad(format!(
+                    "feature name `{name}` is empty or has surrounding whitespace"
+                ));
+            }
+            if !names.insert(name.as_str()) {
+                return bad(format!("feature name `{name}` appears twice"));
+            }
+        }
+        if self.demos.steps() == 0 {
+            return bad("no demonstration steps".into());
+        }
+        let mut ids = HashSet::new();
+        for traj in &self.demos.trajectories {
+            if traj.steps.is_empty() {
+                return bad(format!("trajectory {} has no steps", traj.id));
+            }
+            if !ids.insert(traj.id) {
+                return bad(format!("trajectory id {} appears twice", traj.id));
+            }
+            for step in &traj.steps {
+                if step.state as usize >= states || step.action as usize >= actions {
+                    return bad(format!(
+                        "trajectory {}: state {} action {} out of range ({states} states, \
+                         {actions} actions)",
+                        traj.id, step.state, step.action
+                    ));
+                }
+            }
+        }
+        if let Some(reward) = &self.reward {
+            if reward.len() != states {
+                return bad(format!(
+                    "{} reward values for {states} states",
+                    reward.len()
+                ));
+            }
+            if let Some(s) = reward.iter().position(|r| !r.is_finite()) {
+                return bad(format!("reward of state {s} is {}", reward[s]));
+            }
+        }
+        if let Some(objects) = &self.objects {
+            let Some([w, h]) = self.mdp.grid else {
+                return bad("objects need a grid MDP".into());
+            };
+            if let Some(o) = objects.iter().find(|o| o.x >= w || o.y >= h) {
+                return bad(format!(
+                    "object at ({}, {}) is outside the {w} x {h} grid",
+                    o.x, o.y
+                ));
+            }
+        }
+        Ok(())
+    }
+}

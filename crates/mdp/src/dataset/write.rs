@@ -1,0 +1,147 @@
+//! Writing a dataset directory, one file at a time, each atomically.
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+
+use super::csvio::{write_f32, write_f64};
+use super::{
+    Dataset, MdpHeader, DEMOS_FILE, FEATURES_FILE, MDP_FILE, OBJECTS_FILE, REWARD_FILE,
+    TRANSITIONS_FILE,
+};
+use crate::error::MdpError;
+
+impl Dataset {
+    /// Writes the dataset directory of SPEC section 4, creating `dir` if needed.
+    ///
+    /// The dataset is validated first. Each file is written to a temporary name in `dir`,
+    /// flushed to disk and renamed over the final name, so a crash never leaves a half-written
+    /// file; `mdp.toml` is written last. An optional file the dataset lacks (`reward.csv`,
+    /// `objects.csv`) is removed if an earlier dataset left one in `dir`. Floats use Rust's
+    /// shortest round-trip form, so [`Dataset::read`] gives back an equal dataset.
+    pub fn write(&self, dir: &Path) -> Result<(), MdpError> {
+        self.validate()?;
+        fs::create_dir_all(dir).map_err(|e| MdpError::io(dir, e))?;
+        write_atomic(dir, FEATURES_FILE, |w| self.write_features(w))?;
+        write_atomic(dir, TRANSITIONS_FILE, |w| self.write_transitions(w))?;
+        write_atomic(dir, DEMOS_FILE, |w| self.write_demos(w))?;
+        match &self.reward {
+            Some(reward) => write_atomic(dir, REWARD_FILE, |w| {
+                w.write_all(b"state,reward\n")?;
+                for (s, &r) in reward.iter().enumerate() {
+                    write!(w, "{s},")?;
+                    write_f64(w, r)?;
+                    w.write_all(b"\n")?;
+                }
+                Ok(())
+            })?,
+            None => remove_stale(dir, REWARD_FILE)?,
+        }
+        match &self.objects {
+            Some(objects) => write_atomic(dir, OBJECTS_FILE, |w| {
+                w.write_all(b"x,y,inner,outer\n")?;
+                for o in objects {
+                    writeln!(w, "{},{},{},{}", o.x, o.y, o.inner, o.outer)?;
+                }
+                Ok(())
+            })?,
+            None => remove_stale(dir, OBJECTS_FILE)?,
+        }
+        let header = MdpHeader {
+            states: self.mdp.states(),
+            actions: self.mdp.actions(),
+            gamma: self.mdp.gamma,
+            name: self.mdp.name.clone(),
+            grid: self.mdp.grid,
+        };
+        let text = toml::to_string(&header)
+            .map_err(|e| MdpError::invalid(format!("cannot encode {MDP_FILE}: {e}")))?;
+        write_atomic(dir, MDP_FILE, |w| w.write_all(text.as_bytes()))
+    }
+
+    fn write_features(&self, w: &mut impl Write) -> io::Result<()> {
+        // The csv writer quotes names that contain commas, quotes or newlines.
+        let mut header = csv::Writer::from_writer(Vec::new());
+        header
+            .write_record(self.features.names())
+            .map_err(io::Error::other)?;
+        w.write_all(
+            &header
+                .into_inner()
+                .map_err(|e| io::Error::other(e.to_string()))?,
+        )?;
+        for row in self.features.data().chunks_exact(self.features.dim()) {
+            for (j, &v) in row.iter().enumerate() {
+                if j > 0 {
+                    w.write_all(b",")?;
+                }
+                write_f32(w, v)?;
+            }
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    }
+
+    fn write_transitions(&self, w: &mut impl Write) -> io::Result<()> {
+        w.write_all(b"state,action,next_state,prob\n")?;
+        let t = &self.mdp.transitions;
+        let mut line = Vec::with_capacity(64);
+        for s in 0..t.states() {
+            for a in 0..t.actions() {
+                // The "s,a," prefix is shared by every successor of the pair.
+                line.clear();
+                write!(line, "{s},{a},")?;
+                let prefix = line.len();
+                let (next, probs) = t.successors(s, a);
+                for (&n, &p) in next.iter().zip(probs) {
+                    line.truncate(prefix);
+                    write!(line, "{n},")?;
+                    write_f32(&mut line, p)?;
+                    line.push(b'\n');
+                    w.write_all(&line)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn write_demos(&self, w: &mut impl Write) -> io::Result<()> {
+        w.write_all(b"trajectory,step,state,action\n")?;
+        for traj in &self.demos.trajectories {
+            for (i, step) in traj.steps.iter().enumerate() {
+                writeln!(w, "{},{i},{},{}", traj.id, step.state, step.action)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Writes `dir/name` through a temporary file that is synced and renamed into place.
+fn write_atomic(
+    dir: &Path,
+    name: &str,
+    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
+) -> Result<(), MdpError> {
+    let target = dir.join(name);
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let result = (|| {
+        let mut w = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
+        fill(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        fs::rename(&tmp, &target)
+    })();
+    result.map_err(|e| {
+        // Best effort: the temporary file is useless after a failure.
+        let _ = fs::remove_file(&tmp);
+        MdpError::io(&target, e)
+    })
+}
+
+fn remove_stale(dir: &Path, name: &str) -> Result<(), MdpError> {
+    let path = dir.join(name);
+    match fs::remove_file(&path) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => Err(MdpError::io(path, e)),
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,71 @@
+//! Demonstrations: trajectories of (state, action) pairs, and their seeded split.
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// One observed (state, action) pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Step {
+    pub state: u32,
+    pub action: u32,
+}
+
+/// A trajectory: its id (as in `demos.csv`) and its steps in order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Trajectory {
+    pub id: u64,
+    pub steps: Vec<Step>,
+}
+
+/// A set of trajectories.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Demonstrations {
+    pub trajectories: Vec<Trajectory>,
+}
+
+impl Demonstrations {
+    pub fn new(trajectories: Vec<Trajectory>) -> Self {
+        Self { trajectories }
+    }
+    /// Total number of (state, action) pairs.
+    pub fn steps(&self) -> usize {
+        self.trajectories.iter().map(|t| t.steps.len()).sum()
+    }
+    pub fn len(&self) -> usize {
+        self.trajectories.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.trajectories.is_empty()
+    }
+    /// All pairs, trajectory after trajectory.
+    pub fn pairs(&self) -> impl Iterator<Item = Step> + '_ {
+        self.trajectories
+            .iter()
+            .flat_map(|t| t.steps.iter().copied())
+    }
+
+    /// Splits whole trajectories into (training, validation), deterministically for a seed.
+    ///
+    /// The validation set gets `round(fraction * trajectories)` trajectories, at least one when
+    /// `fraction > 0` and there are two or more trajectories, and never all of them.
+    pub fn split(&self, validation_fraction: f64, seed: u64) -> (Demonstrations, Demonstrations) {
+        let n = self.trajectories.len();
+        let mut n_valid = (validation_fraction.clamp(0.0, 1.0) * n as f64).round() as usize;
+        if validation_fraction > 0.0 && n >= 2 {
+            n_valid = n_valid.max(1);
+        }
+        n_valid = n_valid.min(n.saturating_sub(1));
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        let mut valid_idx = order[..n_valid].to_vec();
+        let mut train_idx = order[n_valid..].to_vec();
+        // Keep the original trajectory order inside each part.
+        valid_idx.sort_unstable();
+        train_idx.sort_unstable();
+        let pick = |idx: &[usize]| {
+            Demonstrations::new(idx.iter().map(|&i| self.trajectories[i].clone()).collect())
+        };
+        (pick(&train_idx), pick(&valid_idx))
+    }
+}

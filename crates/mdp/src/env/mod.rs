@@ -1,0 +1,102 @@
+//! Synthetic environments of SPEC section 2: the windy gridworld and Levine's objectworld.
+//!
+//! Both live on an N x N grid with state index `x + y * N` and the five actions of
+//! [`MOVES`]. Each environment has a serde config (embeddable in TOML experiment files) whose
+//! `generate()` builds a complete [`crate::Dataset`]: MDP, features, ground-truth reward and
+//! demonstrations of a noisy optimal demonstrator.
+
+pub mod gridworld;
+pub mod objectworld;
+
+pub use gridworld::{grid_transitions, GridFeatures, GridworldConfig};
+pub use objectworld::{FeatureKind, Object, ObjectworldConfig};
+
+use crate::mdp::Mdp;
+use crate::planning::{greedy_policy_from_values, value_iteration};
+use crate::sampling::{sample_trajectories_with_rng, SamplerConfig};
+use crate::{Backup, Demonstrations};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// Number of grid actions.
+pub const ACTIONS: usize = 5;
+
+/// Displacement (dx, dy) of each action: right, up, left, down, stay.
+pub const MOVES: [(i64, i64); ACTIONS] = [(1, 0), (0, 1), (-1, 0), (0, -1), (0, 0)];
+
+/// Human-readable action names, aligned with [`MOVES`].
+pub const ACTION_NAMES: [&str; ACTIONS] = ["right", "up", "left", "down", "stay"];
+
+/// Convergence tolerance (sup norm) of the value iteration behind the demonstrator.
+pub const DEMO_TOLERANCE: f64 = 1e-8;
+
+/// Iteration cap of the value iteration behind the demonstrator.
+pub const DEMO_MAX_ITERATIONS: usize = 10_000;
+
+/// The ChaCha stream used for demonstrations, so that the map (stream 0) of a seed does not
+/// change when only the number or length of trajectories changes.
+pub(crate) const DEMO_STREAM: u64 = 1;
+
+/// Demonstrations of the SPEC's demonstrator: greedy for max-backup value iteration on the true
+/// reward, a uniformly random action with probability `wind`, uniform start cells.
+pub(crate) fn demonstrate(
+    mdp: &Mdp,
+    reward: &[f64],
+    trajectories: usize,
+    length: usize,
+    wind: f64,
+    seed: u64,
+) -> Demonstrations {
+    let vi = value_iteration(
+        mdp,
+        reward,
+        Backup::Max,
+        DEMO_TOLERANCE,
+        DEMO_MAX_ITERATIONS,
+    );
+    let policy = greedy_policy_from_values(mdp, reward, &vi.values);
+    let cfg = SamplerConfig {
+        trajectories,
+        length,
+        random_action_prob: wind,
+        start_states: None,
+        seed,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(DEMO_STREAM);
+    sample_trajectories_with_rng(mdp, &policy, &cfg, &mut rng)
+}
+
+/// Checks the settings shared by both grid environments.
+pub(crate) fn validate_common(
+    grid: usize,
+    wind: f64,
+    gamma: f64,
+    trajectories: usize,
+    length: usize,
+) -> Result<(), String> {
+    if grid == 0 {
+        return Err("grid must be at least 1".into());
+    }
+    match grid.checked_mul(grid) {
+        Some(s) if s <= u32::MAX as usize && s.checked_mul(ACTIONS * ACTIONS).is_some() => {}
+        _ => {
+            return Err(format!(
+                "grid = {grid} is too large (more than 2^32 states)"
+            ))
+        }
+    }
+    if !(0.0..=1.0).contains(&wind) {
+        return Err(format!("wind = {wind} must lie in [0, 1]"));
+    }
+    if !(0.0..1.0).contains(&gamma) {
+        return Err(format!("gamma = {gamma} must lie in [0, 1)"));
+    }
+    if trajectories == 0 {
+        return Err("trajectories must be at least 1".into());
+    }
+    if length == 0 {
+        return Err("length must be at least 1".into());
+    }
+    Ok(())
+}

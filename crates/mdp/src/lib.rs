@@ -1,0 +1,32 @@
+//! # fairl-mdp
+//!
+//! Everything of fairl that needs no neural network: finite MDPs with sparse (CSR) transitions,
+//! state features and demonstrations, planning with every Bellman backup operator, trajectory
+//! sampling, the gridworld and objectworld environments, metrics (Pearson correlation, expected
+//! value difference) and the dataset directory format (SPEC section 4).
+//!
+//! ```no_run
+//! use fairl_mdp::env::objectworld::ObjectworldConfig;
+//! let data = ObjectworldConfig::default().generate().unwrap();
+//! data.write(std::path::Path::new("/tmp/ow")).unwrap();
+//! let back = fairl_mdp::Dataset::read(std::path::Path::new("/tmp/ow")).unwrap();
+//! assert_eq!(data, back);
+//! ```
+
+pub mod dataset;
+pub mod demos;
+pub mod env;
+pub mod error;
+pub mod features;
+pub mod mdp;
+pub mod metrics;
+pub mod operators;
+pub mod planning;
+pub mod sampling;
+
+pub use dataset::Dataset;
+pub use demos::{Demonstrations, Step, Trajectory};
+pub use error::MdpError;
+pub use features::Features;
+pub use mdp::{Mdp, Transitions};
+pub use operators::{Backup, MotionModel};

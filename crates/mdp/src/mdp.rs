@@ -1,0 +1,210 @@
+//! The MDP itself: sizes, discount and sparse transitions in a CSR layout.
+
+use crate::error::MdpError;
+
+/// Sparse transition model P(s'|s,a), stored contiguously per (state, action) pair.
+///
+/// Row `s * actions + a` holds the successors of (s, a) in
+/// `next_states[offsets[row]..offsets[row + 1]]` with their probabilities in the same range of
+/// `probs`. Memory is O(S x A x successors); there is never a dense S x A x S array.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transitions {
+    states: usize,
+    actions: usize,
+    offsets: Vec<usize>,
+    next_states: Vec<u32>,
+    probs: Vec<f32>,
+}
+
+impl Transitions {
+    /// Builds the CSR arrays, checking the layout: `offsets` has `states * actions + 1`
+    /// non-decreasing entries starting at 0 and ending at `next_states.len()`, every successor is a
+    /// valid state and every probability is finite and non-negative.
+    /// Row sums are not checked here (see [`Transitions::check_rows_sum_to_one`]).
+    pub fn new(
+        states: usize,
+        actions: usize,
+        offsets: Vec<usize>,
+        next_states: Vec<u32>,
+        probs: Vec<f32>,
+    ) -> Result<Self, MdpError> {
+        let rows = states
+            .checked_mul(actions)
+            .ok_or_else(|| MdpError::invalid("states x actions overflows"))?;
+        if offsets.len() != rows + 1 {
+            return Err(MdpError::invalid(format!(
+                "transition offsets have {} entries, expected states x actions + 1 = {}",
+                offsets.len(),
+                rows + 1
+            )));
+        }
+        if next_states.len() != probs.len() {
+            return Err(MdpError::invalid(format!(
+                "{} successor states but {} probabilities",
+                next_states.len(),
+                probs.len()
+            )));
+        }
+        if offsets[0] != 0 || offsets[rows] != next_states.len() {
+            return Err(MdpError::invalid(
+                "transition offsets must start at 0 and end at the number of entries",
+            ));
+        }
+        if offsets.windows(2).any(|w| w[0] > w[1]) {
+            return Err(MdpError::invalid(
+                "transition offsets must be non-decreasing",
+            ));
+        }
+        if states > u32::MAX as usize {
+            return Err(MdpError::invalid("more than 2^32 states are not supported"));
+        }
+        if let Some(&bad) = next_states.iter().find(|&&n| n as usize >= states) {
+            return Err(MdpError::invalid(format!(
+                "successor state {bad} is out of range (states = {states})"
+            )));
+        }
+        if let Some(&bad) = probs.iter().find(|p| !p.is_finite() || **p < 0.0) {
+            return Err(MdpError::invalid(format!(
+                "transition probability {bad} is not a finite non-negative number"
+            )));
+        }
+        Ok(Self {
+            states,
+            actions,
+            offsets,
+            next_states,
+            probs,
+        })
+    }
+
+    /// Builds transitions from a per-row closure returning `(next_state, prob)` pairs, in state-major
+    /// then action order. Duplicate successors within a row are merged.
+    pub fn from_fn(
+        states: usize,
+        actions: usize,
+        mut row: impl FnMut(usize, usize, &mut Vec<(u32, f32)>),
+    ) -> Result<Self, MdpError> {
+        let mut offsets = Vec::with_capacity(states * actions + 1);
+        let mut next_states = Vec::new();
+        let mut probs = Vec::new();
+        let mut buf = Vec::new();
+        offsets.push(0);
+        for s in 0..states {
+            for a in 0..actions {
+                buf.clear();
+                row(s, a, &mut buf);
+                buf.sort_by_key(|&(n, _)| n);
+                let start = next_states.len();
+                for &(n, p) in &buf {
+                    if next_states.len() > start && *next_states.last().unwrap() == n {
+                        *probs.last_mut().unwrap() += p;
+                    } else {
+                        next_states.push(n);
+                        probs.push(p);
+                    }
+                }
+                offsets.push(next_states.len());
+            }
+        }
+        Self::new(states, actions, offsets, next_states, probs)
+    }
+
+    pub fn states(&self) -> usize {
+        self.states
+    }
+    pub fn actions(&self) -> usize {
+        self.actions
+    }
+    /// Row offsets, `states * actions + 1` entries.
+    pub fn offsets(&self) -> &[usize] {
+        &self.offsets
+    }
+    /// All successor states, row after row.
+    pub fn next_states(&self) -> &[u32] {
+        &self.next_states
+    }
+    /// All probabilities, aligned with [`Transitions::next_states`].
+    pub fn probs(&self) -> &[f32] {
+        &self.probs
+    }
+    /// Number of stored (state, action, successor) entries.
+    pub fn nnz(&self) -> usize {
+        self.next_states.len()
+    }
+
+    /// The successors of (s, a) and their probabilities.
+    #[inline]
+    pub fn successors(&self, s: usize, a: usize) -> (&[u32], &[f32]) {
+        let row = s * self.actions + a;
+        let r = self.offsets[row]..self.offsets[row + 1];
+        (&self.next_states[r.clone()], &self.probs[r])
+    }
+
+    /// The largest number of successors of any (state, action) pair.
+    pub fn max_successors(&self) -> usize {
+        self.offsets
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Expected value of `values` after taking `a` in `s`: sum_s' P(s'|s,a) values[s'].
+    #[inline]
+    pub fn expect(&self, s: usize, a: usize, values: &[f64]) -> f64 {
+        let (next, p) = self.successors(s, a);
+        next.iter()
+            .zip(p)
+            .map(|(&n, &p)| p as f64 * values[n as usize])
+            .sum()
+    }
+
+    /// Checks that each row sums to 1 within `tolerance`; the error names the state and action.
+    pub fn check_rows_sum_to_one(&self, tolerance: f64) -> Result<(), (usize, usize, f64)> {
+        for s in 0..self.states {
+            for a in 0..self.actions {
+                let (_, p) = self.successors(s, a);
+                let sum: f64 = p.iter().map(|&p| p as f64).sum();
+                if (sum - 1.0).abs() > tolerance {
+                    return Err((s, a, sum));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A finite MDP with rewards on states (collected on arrival) and sparse transitions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mdp {
+    /// Discount factor in [0, 1).
+    pub gamma: f64,
+    /// Sparse transition model.
+    pub transitions: Transitions,
+    /// `[width, height]` when the states form a grid (index x + y * width).
+    pub grid: Option<[usize; 2]>,
+    /// Optional human-readable name (e.g. "objectworld").
+    pub name: Option<String>,
+}
+
+impl Mdp {
+    pub fn new(gamma: f64, transitions: Transitions) -> Result<Self, MdpError> {
+        if !(0.0..1.0).contains(&gamma) {
+            return Err(MdpError::invalid(format!(
+                "gamma = {gamma} must lie in [0, 1)"
+            )));
+        }
+        Ok(Self {
+            gamma,
+            transitions,
+            grid: None,
+            name: None,
+        })
+    }
+    pub fn states(&self) -> usize {
+        self.transitions.states()
+    }
+    pub fn actions(&self) -> usize {
+        self.transitions.actions()
+    }
+}

@@ -1,0 +1,234 @@
+//! Bellman backup operators and motion models (SPEC section 1), as plain values shared by the
+//! planner here and the tensor graphs of the model crate.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// Default temperature-like parameter of `gsoft` and `pnorm`.
+pub const DEFAULT_K: f64 = 10.0;
+
+/// How V(s) is obtained from Q(s, .).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Backup {
+    /// max_a Q (the paper's default).
+    Max,
+    /// log sum_a exp Q (maximum-entropy methods).
+    LogSumExp,
+    /// (1/k) log sum_a exp(k Q) (Bellman Gradient Iteration).
+    GSoft { k: f64 },
+    /// (sum_a Q^k)^(1/k) (Bellman Gradient Iteration), with the guard of [`pnorm`].
+    PNorm { k: f64 },
+}
+
+impl Backup {
+    /// Parses a name (`max`, `logsumexp`, `gsoft`, `pnorm`) with the `k` of the parametric ones.
+    pub fn from_name(name: &str, k: f64) -> Result<Self, String> {
+        let backup = match name {
+            "max" => Backup::Max,
+            "logsumexp" => Backup::LogSumExp,
+            "gsoft" => Backup::GSoft { k },
+            "pnorm" => Backup::PNorm { k },
+            other => {
+                return Err(format!(
+                    "unknown backup `{other}`: expected one of max, logsumexp, gsoft, pnorm"
+                ))
+            }
+        };
+        if matches!(backup, Backup::GSoft { .. } | Backup::PNorm { .. })
+            && !(k.is_finite() && k > 0.0)
+        {
+            return Err(format!("backup `{name}` needs k > 0, got {k}"));
+        }
+        if matches!(backup, Backup::PNorm { .. }) && k < 1.0 {
+            return Err(format!("backup `pnorm` needs k >= 1 (a norm), got {k}"));
+        }
+        Ok(backup)
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Backup::Max => "max",
+            Backup::LogSumExp => "logsumexp",
+            Backup::GSoft { .. } => "gsoft",
+            Backup::PNorm { .. } => "pnorm",
+        }
+    }
+
+    /// V = backup(q) for one state's action values.
+    pub fn apply(&self, q: &[f64]) -> f64 {
+        match *self {
+            Backup::Max => q.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Backup::LogSumExp => log_sum_exp(q, 1.0),
+            Backup::GSoft { k } => log_sum_exp(q, k),
+            Backup::PNorm { k } => pnorm(q, k),
+        }
+    }
+
+    /// V = backup(q) and its gradient dV/dq written into `weights` (same length as `q`).
+    /// For `max` the gradient goes to the first maximiser.
+    pub fn apply_with_weights(&self, q: &[f64], weights: &mut [f64]) -> f64 {
+        debug_assert_eq!(q.len(), weights.len());
+        match *self {
+            Backup::Max => {
+                let (mut best, mut arg) = (f64::NEG_INFINITY, 0);
+                for (i, &v) in q.iter().enumerate() {
+                    if v > best {
+                        best = v;
+                        arg = i;
+                    }
+                }
+                weights.iter_mut().for_each(|w| *w = 0.0);
+                weights[arg] = 1.0;
+                best
+            }
+            Backup::LogSumExp => softmax_weights(q, 1.0, weights),
+            Backup::GSoft { k } => softmax_weights(q, k, weights),
+            Backup::PNorm { k } => {
+                let shift = pnorm_shift(q);
+                let m = q.iter().map(|&v| v - shift).fold(0.0, f64::max);
+                let norm = m * q
+                    .iter()
+                    .map(|&v| ((v - shift) / m).powf(k))
+                    .sum::<f64>()
+                    .powf(1.0 / k);
+                // d/dx_i ||x||_k = (x_i / ||x||)^(k-1); the shift's own gradient (through the row
+                // minimum) is 1 - sum_i w_i, given to the minimiser when the shift is active.
+                for (w, &v) in weights.iter_mut().zip(q) {
+                    *w = ((v - shift) / norm).powf(k - 1.0);
+                }
+                if shift != 0.0 {
+                    let total: f64 = weights.iter().sum();
+                    let argmin = argmin(q);
+                    weights[argmin] += 1.0 - total;
+                }
+                norm + shift
+            }
+        }
+    }
+}
+
+impl fmt::Display for Backup {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Backup::GSoft { k } | Backup::PNorm { k } => write!(f, "{}(k={k})", self.name()),
+            _ => f.write_str(self.name()),
+        }
+    }
+}
+
+/// (1/k) log sum exp(k q), stabilised by subtracting the maximum.
+pub fn log_sum_exp(q: &[f64], k: f64) -> f64 {
+    let m = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + q.iter().map(|&v| (k * (v - m)).exp()).sum::<f64>().ln() / k
+}
+
+fn softmax_weights(q: &[f64], k: f64, weights: &mut [f64]) -> f64 {
+    let v = log_sum_exp(q, k);
+    for (w, &x) in weights.iter_mut().zip(q) {
+        *w = (k * (x - v)).exp();
+    }
+    v
+}
+
+fn argmin(q: &[f64]) -> usize {
+    let mut arg = 0;
+    for (i, &v) in q.iter().enumerate() {
+        if v < q[arg] {
+            arg = i;
+        }
+    }
+    arg
+}
+
+/// The guard of `pnorm`: 0 when every q >= 1 (the SPEC's formula holds unchanged), otherwise
+/// `min q - 1`, so that the shifted values are all >= 1.
+pub fn pnorm_shift(q: &[f64]) -> f64 {
+    let min = q.iter().copied().fold(f64::INFINITY, f64::min);
+    (min - 1.0).min(0.0)
+}
+
+/// Guarded p-norm backup: `c + (sum_a (q_a - c)^k)^(1/k)` with `c = min(0, min_a q_a - 1)`.
+///
+/// The SPEC's `(sum_a q^k)^(1/k)` is undefined for q <= 0. We shift a row whose smallest entry is
+/// below 1 so that it becomes 1, apply the norm and add the shift back. Rows with all q >= 1 get
+/// the plain p-norm; the operator is continuous, defined everywhere and translation-equivariant
+/// below 1. The norm is computed as `m * (sum (x/m)^k)^(1/k)` with `m = max x` so that large k
+/// never overflows. Note that the p-norm exceeds the max by up to a factor A^(1/k), so value
+/// iteration with it contracts only when gamma * A^(1/k) < 1.
+pub fn pnorm(q: &[f64], k: f64) -> f64 {
+    let shift = pnorm_shift(q);
+    let m = q.iter().map(|&v| v - shift).fold(0.0, f64::max);
+    if m == 0.0 || !m.is_finite() {
+        return m + shift;
+    }
+    m * q
+        .iter()
+        .map(|&v| ((v - shift) / m).powf(k))
+        .sum::<f64>()
+        .powf(1.0 / k)
+        + shift
+}
+
+impl FromStr for Backup {
+    type Err = String;
+    /// Parses `max`, `logsumexp`, `gsoft`, `pnorm` (with the default k) or `gsoft:20`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.split_once(':') {
+            Some((name, k)) => {
+                let k: f64 = k
+                    .parse()
+                    .map_err(|_| format!("bad k `{k}` in backup `{s}`"))?;
+                Backup::from_name(name, k)
+            }
+            None => Backup::from_name(s, DEFAULT_K),
+        }
+    }
+}
+
+/// How an observed action depends on the values (the likelihood of an observed pair).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MotionModel {
+    /// log p(a|s) = b Q(s,a) - log sum_a' exp(b Q(s,a')) (the paper's choice).
+    BoltzmannQ { confidence: f64 },
+    /// log p(a|s) = Q(s,a) - V(s) with V = logsumexp Q (Ziebart).
+    MaxEntReward,
+    /// Todorov's linearly solvable MDP with desirability z = exp(f) and uniform passive dynamics.
+    LmdpValue,
+}
+
+impl MotionModel {
+    pub fn from_name(name: &str, confidence: f64) -> Result<Self, String> {
+        match name {
+            "boltzmann-q" => {
+                if !(confidence.is_finite() && confidence > 0.0) {
+                    return Err(format!("motion `boltzmann-q` needs confidence > 0, got {confidence}"));
+                }
+                Ok(MotionModel::BoltzmannQ { confidence })
+            }
+            "maxent-reward" => Ok(MotionModel::MaxEntReward),
+            "lmdp-value" => Ok(MotionModel::LmdpValue),
+            other => Err(format!(
+                "unknown motion model `{other}`: expected one of boltzmann-q, maxent-reward, lmdp-value"
+            )),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            MotionModel::BoltzmannQ { .. } => "boltzmann-q",
+            MotionModel::MaxEntReward => "maxent-reward",
+            MotionModel::LmdpValue => "lmdp-value",
+        }
+    }
+}
+
+impl fmt::Display for MotionModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MotionModel::BoltzmannQ { confidence } => write!(f, "boltzmann-q(b={confidence})"),
+            _ => f.write_str(self.name()),
+        }
+    }
+}

@@ -1,0 +1,259 @@
+//! Planning on a known MDP: value iteration with any backup operator, policy evaluation, and
+//! the greedy and Boltzmann policies of a Q table.
+//!
+//! The reward is on states and collected on arrival, so
+//! `Q(s, a) = sum_s' P(s'|s,a) (r(s') + gamma V(s'))` and `V(s) = backup_a Q(s, a)`.
+//!
+//! Both solvers sweep the states in place (Gauss-Seidel), alternating the sweep direction. They
+//! converge to the same fixed point as synchronous (Jacobi) iteration, need one value vector less,
+//! and carry information across the whole grid in a couple of sweeps instead of one cell per
+//! sweep; on a 1000 x 1000 grid with a single goal the latter would leave far cells at exactly 0
+//! (and their greedy action arbitrary) long after the residual is below any tolerance. Each sweep
+//! costs O(S x A x successors) and allocates nothing beyond a per-state Q buffer.
+
+use crate::mdp::Mdp;
+use crate::operators::Backup;
+
+/// The result of [`value_iteration`] or [`policy_evaluation`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValueIteration {
+    /// V(s), one per state.
+    pub values: Vec<f64>,
+    /// Number of sweeps done.
+    pub iterations: usize,
+    /// Largest change of any V(s) in the last sweep (sup norm); infinite when no sweep ran. For a
+    /// gamma-contraction, the distance to the fixed point is at most
+    /// `gamma / (1 - gamma) * residual`.
+    pub residual: f64,
+    /// Whether `residual <= tolerance` was reached within the iteration cap.
+    pub converged: bool,
+}
+
+/// A policy to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Policy<'a> {
+    /// One action per state.
+    Deterministic(&'a [u32]),
+    /// Row-major S x A action probabilities.
+    Stochastic(&'a [f64]),
+}
+
+/// How a sweep turns one state's action values into its value.
+#[derive(Clone, Copy)]
+enum Rule<'a> {
+    Backup(Backup),
+    Policy(Policy<'a>),
+}
+
+/// Value iteration: iterates `V(s) = backup_a sum_s' P(s'|s,a) (r(s') + gamma V(s'))` from V = 0
+/// until the sup-norm change of a sweep is at most `tolerance` or `max_iterations` sweeps ran.
+///
+/// Computed in f64. Sweeps stop early when the values stop being finite (a diverging `pnorm`
+/// with `gamma * A^(1/k) >= 1`); `converged` is then false.
+///
+/// # Panics
+/// If `reward.len()` is not the number of states.
+pub fn value_iteration(
+    mdp: &Mdp,
+    reward: &[f64],
+    backup: Backup,
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    solve(mdp, reward, Rule::Backup(backup), tolerance, max_iterations)
+}
+
+/// Evaluates a fixed policy under `reward`:
+/// `V(s) = sum_a pi(a|s) sum_s' P(s'|s,a) (r(s') + gamma V(s'))`, iterated like
+/// [`value_iteration`].
+///
+/// # Panics
+/// If `reward` or the policy has the wrong length, or a deterministic action is out of range.
+pub fn policy_evaluation(
+    mdp: &Mdp,
+    reward: &[f64],
+    policy: Policy,
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    let (states, actions) = (mdp.states(), mdp.actions());
+    match policy {
+        Policy::Deterministic(p) => {
+            assert_eq!(
+                p.len(),
+                states,
+                "deterministic policy needs one action per state"
+            );
+            assert!(
+                p.iter().all(|&a| (a as usize) < actions),
+                "policy action out of range"
+            );
+        }
+        Policy::Stochastic(p) => {
+            assert_eq!(
+                p.len(),
+                states * actions,
+                "stochastic policy needs S x A probabilities"
+            )
+        }
+    }
+    solve(mdp, reward, Rule::Policy(policy), tolerance, max_iterations)
+}
+
+fn solve(
+    mdp: &Mdp,
+    reward: &[f64],
+    rule: Rule,
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    let t = &mdp.transitions;
+    let (states, actions, gamma) = (t.states(), t.actions(), mdp.gamma);
+    assert_eq!(reward.len(), states, "reward needs one value per state");
+    let (offsets, next, probs) = (t.offsets(), t.next_states(), t.probs());
+    let mut values = vec![0.0; states];
+    // target[s] = r(s) + gamma V(s): what arriving in s is worth, kept in step with `values` so
+    // that the inner loop reads one array.
+    let mut target = reward.to_vec();
+    let mut q = vec![0.0; actions];
+    let expect = |row: usize, target: &[f64]| -> f64 {
+        let r = offsets[row]..offsets[row + 1];
+        next[r.clone()]
+            .iter()
+            .zip(&probs[r])
+            .map(|(&n, &p)| p as f64 * target[n as usize])
+            .sum()
+    };
+    let mut result = ValueIteration {
+        values: Vec::new(),
+        iterations: 0,
+        residual: f64::INFINITY,
+        converged: false,
+    };
+    for iteration in 1..=max_iterations {
+        let mut residual = 0f64;
+        for i in 0..states {
+            let s = if iteration % 2 == 1 {
+                i
+            } else {
+                states - 1 - i
+            };
+            let base = s * actions;
+            let v = match rule {
+                Rule::Backup(backup) => {
+                    for (a, qa) in q.iter_mut().enumerate() {
+                        *qa = expect(base + a, &target);
+                    }
+                    backup.apply(&q)
+                }
+                Rule::Policy(Policy::Deterministic(p)) => expect(base + p[s] as usize, &target),
+                Rule::Policy(Policy::Stochastic(p)) => (0..actions)
+                    .filter(|&a| p[base + a] != 0.0)
+                    .map(|a| p[base + a] * expect(base + a, &target))
+                    .sum(),
+            };
+            let change = (v - values[s]).abs();
+            // Written so that a NaN change sticks instead of being dropped by max().
+            if change > residual || change.is_nan() {
+                residual = change;
+            }
+            values[s] = v;
+            target[s] = reward[s] + gamma * v;
+        }
+        result.iterations = iteration;
+        result.residual = residual;
+        if residual <= tolerance {
+            result.converged = true;
+            break;
+        }
+        if !residual.is_finite() {
+            break;
+        }
+    }
+    result.values = values;
+    result
+}
+
+/// The Q table of `values` under `reward`: row-major S x A,
+/// `Q(s, a) = sum_s' P(s'|s,a) (r(s') + gamma V(s'))`.
+pub fn q_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Vec<f64> {
+    let target = arrival_values(mdp, reward, values);
+    let (states, actions) = (mdp.states(), mdp.actions());
+    let mut q = Vec::with_capacity(states * actions);
+    for s in 0..states {
+        for a in 0..actions {
+            q.push(mdp.transitions.expect(s, a, &target));
+        }
+    }
+    q
+}
+
+/// The first maximiser of each row of a row-major Q table with `actions` columns (NaN entries
+/// never win).
+pub fn greedy_policy(q: &[f64], actions: usize) -> Vec<u32> {
+    q.chunks_exact(actions)
+        .map(|row| argmax(row) as u32)
+        .collect()
+}
+
+/// The greedy policy of `values` under `reward` without materialising the S x A Q table (the
+/// same actions as `greedy_policy(&q_values(..), A)`).
+pub fn greedy_policy_from_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Vec<u32> {
+    let target = arrival_values(mdp, reward, values);
+    let mut q = vec![0.0; mdp.actions()];
+    (0..mdp.states())
+        .map(|s| {
+            for (a, qa) in q.iter_mut().enumerate() {
+                *qa = mdp.transitions.expect(s, a, &target);
+            }
+            argmax(&q) as u32
+        })
+        .collect()
+}
+
+/// Boltzmann (softmax) policy `pi(a|s) ∝ exp(beta Q(s, a))`, row-major S x A, computed with the
+/// row maximum subtracted so that large `beta Q` never overflows. `beta = 0` gives the uniform
+/// policy.
+pub fn boltzmann_policy(q: &[f64], actions: usize, beta: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(q.len());
+    for row in q.chunks_exact(actions) {
+        let m = row
+            .iter()
+            .map(|&v| beta * v)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let start = out.len();
+        out.extend(row.iter().map(|&v| (beta * v - m).exp()));
+        let z: f64 = out[start..].iter().sum();
+        out[start..].iter_mut().for_each(|p| *p /= z);
+    }
+    out
+}
+
+/// r(s) + gamma V(s) for every state.
+fn arrival_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Vec<f64> {
+    assert_eq!(
+        reward.len(),
+        mdp.states(),
+        "reward needs one value per state"
+    );
+    assert_eq!(
+        values.len(),
+        mdp.states(),
+        "values need one value per state"
+    );
+    reward
+        .iter()
+        .zip(values)
+        .map(|(&r, &v)| r + mdp.gamma * v)
+        .collect()
+}
+
+fn argmax(row: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &v) in row.iter().enumerate() {
+        if v > row[best] || (row[best].is_nan() && !v.is_nan()) {
+            best = i;
+        }
+    }
+    best
+}

@@ -1,0 +1,198 @@
+//! The dataset directory: exact round trips, validation, summary and split.
+
+mod common;
+
+use std::fs;
+
+use common::{objectworld, read_lines, small, write_lines, written};
+use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
+use fairl_mdp::env::objectworld::FeatureKind;
+use fairl_mdp::{Dataset, Demonstrations, Features, Step, Trajectory};
+
+#[test]
+fn round_trips_are_exact() {
+    for data in [
+        objectworld(FeatureKind::Continuous),
+        objectworld(FeatureKind::Discrete),
+        small(),
+        GridworldConfig {
+            grid: 4,
+            random_rewards: Some(3),
+            features: GridFeatures::Coordinates,
+            ..Default::default()
+        }
+        .generate()
+        .unwrap(),
+    ] {
+        let (_tmp, dir) = written(&data);
+        assert_eq!(Dataset::read(&dir).unwrap(), data);
+        // Writing again over the same directory works and leaves no temporary files.
+        data.write(&dir).unwrap();
+        let names: Vec<_> = fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(
+            names.iter().all(|n| !n.to_string_lossy().starts_with('.')),
+            "{names:?}"
+        );
+    }
+}
+
+#[test]
+fn extreme_floats_round_trip_bit_exactly() {
+    let mut data = small();
+    let specials = [
+        0.1f32,
+        -0.0,
+        1e-30,
+        f32::MIN_POSITIVE,
+        1e-45,
+        3.4028235e38,
+        -7.1e-6,
+        123456.79,
+        1e16,
+        0.3333333,
+    ];
+    let n = data.mdp.states();
+    let mut values = Vec::new();
+    for s in 0..n {
+        values.push(specials[s % specials.len()]);
+        values.push(specials[(s * 7 + 3) % specials.len()] * 0.7);
+    }
+    data.features = Features::new(vec!["a, \"quoted\"".into(), "b".into()], values).unwrap();
+    let rewards = [
+        0.1,
+        -1e-300,
+        5e-324,
+        1.7976931348623157e308,
+        2.0 / 3.0,
+        -0.0,
+        1e22,
+        1e-7,
+        0.9,
+    ];
+    data.reward = Some((0..n).map(|s| rewards[s % rewards.len()]).collect());
+    data.mdp.gamma = 0.123456789012345;
+    data.mdp.name = Some("name with \"quotes\" and = signs".into());
+    let (_tmp, dir) = written(&data);
+    let back = Dataset::read(&dir).unwrap();
+    assert_eq!(back, data);
+    let bits = |f: &Features| f.data().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&back.features), bits(&data.features));
+    let rbits = |d: &Dataset| {
+        d.reward
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|v| v.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(rbits(&back), rbits(&data));
+}
+
+#[test]
+fn stale_optional_files_are_removed() {
+    let data = objectworld(FeatureKind::Continuous);
+    let (_tmp, dir) = written(&data);
+    let mut bare = data.clone();
+    bare.reward = None;
+    bare.objects = None;
+    bare.write(&dir).unwrap();
+    assert!(!dir.join("reward.csv").exists() && !dir.join("objects.csv").exists());
+    assert_eq!(Dataset::read(&dir).unwrap(), bare);
+}
+
+#[test]
+fn transitions_in_any_order_are_accepted() {
+    let data = small();
+    let (_tmp, dir) = written(&data);
+    let mut lines = read_lines(&dir, "transitions.csv");
+    let header = lines.remove(0);
+    lines.reverse();
+    lines.insert(0, header);
+    write_lines(&dir, "transitions.csv", &lines);
+    assert_eq!(Dataset::read(&dir).unwrap(), data);
+    // Columns may come in any order, with spaces, and blank lines at the end are fine.
+    let mut lines = read_lines(&dir, "demos.csv");
+    lines = lines
+        .iter()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{}, {} ,{},{}", f[3], f[2], f[1], f[0])
+        })
+        .collect();
+    lines.push(String::new());
+    write_lines(&dir, "demos.csv", &lines);
+    assert_eq!(Dataset::read(&dir).unwrap(), data);
+}
+
+#[test]
+fn validate_catches_unwritable_datasets() {
+    let mut data = small();
+    data.demos = Demonstrations::default();
+    assert!(data.validate().is_err());
+    assert!(data.write(tempfile::tempdir().unwrap().path()).is_err());
+    let mut data = small();
+    data.demos.trajectories.push(Trajectory {
+        id: 0,
+        steps: vec![Step {
+            state: 0,
+            action: 0,
+        }],
+    });
+    assert!(data.validate().unwrap_err().to_string().contains("twice"));
+    let mut data = small();
+    data.reward = Some(vec![0.0; 3]);
+    assert!(data.validate().is_err());
+}
+
+#[test]
+fn summary_reports_sizes() {
+    let data = objectworld(FeatureKind::Continuous);
+    let s = data.summary();
+    assert_eq!((s.states, s.actions, s.feature_dim), (36, 5, 4));
+    assert_eq!(s.nnz, data.mdp.transitions.nnz());
+    assert_eq!((s.min_successors, s.max_successors), (3, 5));
+    assert_eq!(
+        (s.trajectories, s.steps, s.min_length, s.max_length),
+        (20, 160, 8, 8)
+    );
+    let r = s.reward.as_ref().unwrap();
+    assert!(r.min >= -1.0 && r.max <= 1.0 && r.distinct <= 3);
+    assert_eq!(s.objects, Some(5));
+    let text = s.to_string();
+    for word in [
+        "objectworld",
+        "36",
+        "6 x 6",
+        "inner0_dist",
+        "trajectories",
+        "reward",
+        "objects",
+    ] {
+        assert!(text.contains(word), "{text}");
+    }
+}
+
+#[test]
+fn split_is_deterministic_and_disjoint() {
+    let data = GridworldConfig {
+        trajectories: 30,
+        ..Default::default()
+    }
+    .generate()
+    .unwrap();
+    let (train, valid) = data.demos.split(0.2, 7);
+    assert_eq!((train.len(), valid.len()), (24, 6));
+    assert_eq!(data.demos.split(0.2, 7), (train.clone(), valid.clone()));
+    assert_ne!(data.demos.split(0.2, 8).1, valid);
+    let mut ids: Vec<u64> = train
+        .trajectories
+        .iter()
+        .chain(&valid.trajectories)
+        .map(|t| t.id)
+        .collect();
+    ids.sort_unstable();
+    assert_eq!(ids, (0..30).collect::<Vec<_>>());
+}

@@ -1,0 +1,118 @@
+//! The full-state pass: f, Q, V and R for every state, on the inference model.
+
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use fairl_mdp::{Backup, Features, Transitions};
+
+use crate::backup::backup;
+use crate::vr::VrFunction;
+
+/// f, Q, V and R = f - gamma V for every state (SPEC section 1), on the host.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extraction {
+    /// VR values f(s): `[states]`.
+    pub f: Vec<f32>,
+    /// Q(s, a) = sum_s' P(s'|s,a) f(s'): `[states * actions]`, row-major.
+    pub q: Vec<f32>,
+    /// V(s) = backup_a Q(s, a): `[states]`.
+    pub v: Vec<f32>,
+    /// R(s) = f(s) - gamma V(s): `[states]`.
+    pub r: Vec<f32>,
+}
+
+/// Rows per chunk of the full-state pass: bounds the memory of one forward pass.
+pub const DEFAULT_CHUNK: usize = 65_536;
+
+/// Evaluates f on every state, in chunks of `chunk` rows: `features` -> `[states]` on `device`.
+///
+/// `model` should be the inference copy (`model.valid()`): an autodiff model would keep the graph.
+pub fn vr_values(
+    model: &VrFunction,
+    features: &Features,
+    device: &Device,
+    chunk: usize,
+) -> Tensor<1> {
+    let (n, d) = (features.states(), features.dim());
+    let chunk = chunk.max(1);
+    let parts: Vec<Tensor<1>> = (0..n)
+        .step_by(chunk)
+        .map(|start| {
+            let end = (start + chunk).min(n);
+            let rows = features.data()[start * d..end * d].to_vec();
+            model.forward(Tensor::from_data(
+                TensorData::new(rows, [end - start, d]),
+                device,
+            ))
+        })
+        .collect();
+    Tensor::cat(parts, 0)
+}
+
+/// The full-state pass: f, Q, V and R for every state, computed as tensors in chunks of `chunk`
+/// states on `device` and read back once per chunk.
+pub fn extract(
+    model: &VrFunction,
+    features: &Features,
+    transitions: &Transitions,
+    gamma: f64,
+    op: Backup,
+    device: &Device,
+    chunk: usize,
+) -> Extraction {
+    let (n, n_actions) = (transitions.states(), transitions.actions());
+    let f_all = vr_values(model, features, device, chunk);
+    let k = transitions.max_successors().max(1);
+    let chunk = (chunk / (n_actions * k)).max(1);
+    let mut out = Extraction {
+        f: Vec::with_capacity(n),
+        q: Vec::with_capacity(n * n_actions),
+        v: Vec::with_capacity(n),
+        r: Vec::with_capacity(n),
+    };
+    for start in (0..n).step_by(chunk) {
+        let end = (start + chunk).min(n);
+        let rows = end - start;
+        let (idx, probs) = padded_rows(transitions, start..end, k);
+        let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows * n_actions * k]), device);
+        let probs = Tensor::<3>::from_data(TensorData::new(probs, [rows, n_actions, k]), device);
+        let succ = f_all.clone().select(0, idx).reshape([rows, n_actions, k]);
+        let q = (succ * probs).sum_dim(2).squeeze_dim::<2>(2);
+        let v = backup(q.clone(), op);
+        let f = f_all.clone().narrow(0, start, rows);
+        let r = f.clone() - v.clone().mul_scalar(gamma);
+        out.f.extend(to_vec(f));
+        out.q.extend(
+            q.into_data()
+                .try_into_vec_as::<f32>()
+                .expect("float tensor"),
+        );
+        out.v.extend(to_vec(v));
+        out.r.extend(to_vec(r));
+    }
+    out
+}
+
+fn to_vec(t: Tensor<1>) -> Vec<f32> {
+    t.into_data()
+        .try_into_vec_as::<f32>()
+        .expect("float tensor")
+}
+
+/// Successor indices and probabilities of the states in `range`, padded to `k` per (state, action).
+fn padded_rows(t: &Transitions, range: std::ops::Range<usize>, k: usize) -> (Vec<i32>, Vec<f32>) {
+    let n_actions = t.actions();
+    let len = range.len() * n_actions * k;
+    let mut idx = vec![0i32; len];
+    let mut probs = vec![0f32; len];
+    let mut at = 0;
+    for s in range {
+        for a in 0..n_actions {
+            let (next, p) = t.successors(s, a);
+            for (j, (&n, &p)) in next.iter().zip(p).enumerate() {
+                idx[at + j] = n as i32;
+                probs[at + j] = p;
+            }
+            at += k;
+        }
+    }
+    (idx, probs)
+}

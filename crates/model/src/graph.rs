@@ -1,0 +1,76 @@
+//! The FAIRL graph: from a VR function to Q and the log-likelihood of a minibatch.
+
+use burn::tensor::{Int, Tensor};
+use fairl_mdp::{Backup, MotionModel};
+
+use crate::backup::backup;
+use crate::batch::PairBatch;
+use crate::motion;
+use crate::vr::VrFunction;
+
+/// f on the successors of every pair's state, evaluated once per distinct successor:
+/// `features` `[states, d]` (the whole feature table, on the batch's device) -> `[batch, actions, k]`.
+pub fn successor_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<3> {
+    let f_distinct = model.forward(features.clone().select(0, batch.successors.clone()));
+    f_distinct
+        .select(0, batch.slots.clone())
+        .reshape([batch.batch, batch.n_actions, batch.k])
+}
+
+/// Q(s, a) = sum_s' P(s'|s,a) f(s') for every pair's state and every action: `[batch, actions]`.
+pub fn q_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<2> {
+    let f = successor_values(model, features, batch);
+    (f * batch.probs.clone()).sum_dim(2).squeeze_dim::<2>(2)
+}
+
+/// log p(a|s) of every pair of the batch under `motion`: `[batch]`.
+pub fn log_likelihood(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+    motion: MotionModel,
+) -> Tensor<1> {
+    let f = successor_values(model, features, batch);
+    motion::log_likelihood(
+        motion,
+        f,
+        batch.probs.clone(),
+        || batch.log_probs(),
+        batch.actions.clone(),
+    )
+}
+
+/// The training loss of a minibatch: the mean negative log-likelihood of its pairs, minus the
+/// family's log-prior times `prior_scale`: a scalar `[1]`.
+///
+/// The objective is `sum_pairs log p + log prior`; divided by the number N of training pairs it is
+/// a per-pair mean, so pass `prior_scale = 1 / N` for every minibatch.
+pub fn loss(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+    motion: MotionModel,
+    prior_scale: f64,
+) -> Tensor<1> {
+    let nll = log_likelihood(model, features, batch, motion).mean().neg();
+    match model.log_prior() {
+        Some(prior) => nll - prior.mul_scalar(prior_scale),
+        None => nll,
+    }
+}
+
+/// R(s) = f(s) - gamma V(s) at the state of every pair of `batch`: `states` `[batch]` -> `[batch]`.
+///
+/// Differentiable, so a penalty or a test can reach the backup operator through it.
+pub fn rewards(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    states: Tensor<1, Int>,
+    batch: &PairBatch,
+    op: Backup,
+    gamma: f64,
+) -> Tensor<1> {
+    let f = model.forward(features.clone().select(0, states));
+    let v = backup(q_values(model, features, batch), op);
+    f - v.mul_scalar(gamma)
+}

@@ -1,0 +1,39 @@
+//! Motion models: the log-likelihood log p(a|s) of observed pairs (SPEC section 1).
+
+use burn::tensor::activation::log_softmax;
+use burn::tensor::{Int, Tensor};
+use fairl_mdp::MotionModel;
+
+use crate::backup::{log_sum_exp, log_sum_exp3};
+
+/// log p(a|s) of each observed pair: `[batch]`.
+///
+/// - `succ_values`: f on the successors of each pair's state, `[batch, actions, k]`;
+/// - `probs` / `log_probs`: P(s'|s,a) and its log (padding: 0 / [`crate::batch::LOG_ZERO`]);
+/// - `actions`: the observed action of each pair, `[batch, 1]`.
+pub fn log_likelihood(
+    motion: MotionModel,
+    succ_values: Tensor<3>,
+    probs: Tensor<3>,
+    log_probs: impl FnOnce() -> Tensor<3>,
+    actions: Tensor<2, Int>,
+) -> Tensor<1> {
+    let log_p = match motion {
+        MotionModel::BoltzmannQ { confidence } => {
+            let q = (succ_values * probs).sum_dim(2).squeeze_dim::<2>(2);
+            log_softmax(q.mul_scalar(confidence), 1)
+        }
+        MotionModel::MaxEntReward => {
+            let q = (succ_values * probs).sum_dim(2).squeeze_dim::<2>(2);
+            let v = log_sum_exp(q.clone(), 1).unsqueeze_dim::<2>(1);
+            q - v
+        }
+        MotionModel::LmdpValue => {
+            // log sum_s' P(s'|s,a) exp f(s'), then normalised over actions, all in log space.
+            let log_z = log_sum_exp3(succ_values + log_probs());
+            let norm = log_sum_exp(log_z.clone(), 1).unsqueeze_dim::<2>(1);
+            log_z - norm
+        }
+    };
+    log_p.gather(1, actions).squeeze_dim::<1>(1)
+}

@@ -1,0 +1,96 @@
+//! Loading the experiment's data and preparing what training needs from it.
+
+use std::path::Path;
+
+use burn::tensor::{Device, Tensor, TensorData};
+use fairl_mdp::{Dataset, Demonstrations, Features, Step};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{DataConfig, GenerateConfig};
+use crate::error::TrainError;
+
+/// Reads `[data] dir` (relative paths are taken from `base`, the config file's folder) or runs the
+/// `[data.generate]` generator. `dir_override` (the `--data` flag) wins over both.
+pub fn load(
+    config: &DataConfig,
+    base: &Path,
+    dir_override: Option<&Path>,
+) -> Result<Dataset, TrainError> {
+    if let Some(dir) = dir_override {
+        return Ok(Dataset::read(dir)?);
+    }
+    match (&config.dir, &config.generate) {
+        (Some(dir), _) => {
+            let dir = if dir.is_relative() {
+                base.join(dir)
+            } else {
+                dir.clone()
+            };
+            Ok(Dataset::read(&dir)?)
+        }
+        (None, Some(GenerateConfig::Objectworld(c))) => Ok(c.generate()?),
+        (None, Some(GenerateConfig::Gridworld(c))) => Ok(c.generate()?),
+        (None, None) => Err(TrainError::Invalid(
+            "[data] names neither `dir` nor `[data.generate]`".into(),
+        )),
+    }
+}
+
+/// Per-column feature scaling, saved with a run so that a learned VR function can be applied to
+/// another MDP with the same feature space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureScaling {
+    pub names: Vec<String>,
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+impl FeatureScaling {
+    /// Standardisation statistics of `features`, or the identity when `normalize` is false.
+    pub fn fit(features: &Features, normalize: bool) -> Self {
+        let stats = if normalize {
+            features.column_stats()
+        } else {
+            vec![(0.0, 1.0); features.dim()]
+        };
+        Self {
+            names: features.names().to_vec(),
+            mean: stats.iter().map(|s| s.0).collect(),
+            std: stats.iter().map(|s| s.1).collect(),
+        }
+    }
+
+    /// `features` scaled; an error when the columns differ from the ones this was fitted on.
+    pub fn apply(&self, features: &Features) -> Result<Features, TrainError> {
+        if features.names() != self.names.as_slice() {
+            return Err(TrainError::Invalid(format!(
+                "the dataset's features ({}) differ from the ones the model was trained on ({})",
+                features.names().join(", "),
+                self.names.join(", ")
+            )));
+        }
+        let stats: Vec<(f32, f32)> = self
+            .mean
+            .iter()
+            .copied()
+            .zip(self.std.iter().copied())
+            .collect();
+        Ok(features.standardised(&stats))
+    }
+}
+
+/// The feature table as a `[states, dim]` tensor on `device`.
+pub fn feature_tensor(features: &Features, device: &Device) -> Tensor<2> {
+    Tensor::from_data(
+        TensorData::new(
+            features.data().to_vec(),
+            [features.states(), features.dim()],
+        ),
+        device,
+    )
+}
+
+/// Every (state, action) pair of `demos`, in order.
+pub fn pairs(demos: &Demonstrations) -> Vec<Step> {
+    demos.pairs().collect()
+}

@@ -1,0 +1,40 @@
+//! Errors of the trainer; each says what is wrong and, where it helps, what to do.
+
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("{}: {message}", file.display())]
+    Config { file: PathBuf, message: String },
+    #[error(transparent)]
+    Data(#[from] fairl_mdp::MdpError),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {message}", dir.display())]
+    RunDir { dir: PathBuf, message: String },
+    #[error("{0}")]
+    Checkpoint(String),
+    #[error("training diverged at epoch {epoch}: the loss is {loss}; the last good checkpoint is kept (try a smaller train.learning_rate or set train.grad_clip)")]
+    Diverged { epoch: usize, loss: f64 },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl TrainError {
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+    pub fn run_dir(dir: impl AsRef<Path>, message: impl Into<String>) -> Self {
+        Self::RunDir {
+            dir: dir.as_ref().to_path_buf(),
+            message: message.into(),
+        }
+    }
+}

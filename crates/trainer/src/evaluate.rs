@@ -1,0 +1,72 @@
+//! `fairl evaluate`: the metrics of a finished run, on its own data or on another dataset with the
+//! same feature space (the VR function transfers to a new MDP).
+
+use std::path::Path;
+
+use burn::module::Module;
+use fairl_model::batch::BatchBuilder;
+use serde::{Deserialize, Serialize};
+
+use crate::data;
+use crate::error::TrainError;
+use crate::metrics::ground_truth;
+use crate::run::{self, SUMMARY_FILE};
+use crate::session::Session;
+
+/// What `fairl evaluate` prints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Where the data came from: the run's own data or the `--data` folder.
+    pub data: String,
+    pub states: usize,
+    pub pairs: usize,
+    /// Mean NLL over every demonstrated pair of the dataset.
+    pub nll: f64,
+    /// Mean NLL of the held-out split (the run's own data only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub valid_nll: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pearson: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub evd: Option<f64>,
+}
+
+/// Evaluates the final model of `run_dir` on its data, or on `data_dir`.
+pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, TrainError> {
+    let opened = run::open(run_dir)?;
+    if !run_dir.join(SUMMARY_FILE).is_file() {
+        return Err(TrainError::run_dir(
+            run_dir,
+            "has not finished; run `fairl resume` on it first",
+        ));
+    }
+    let dataset = data::load(&opened.config.data, run_dir, data_dir)?;
+    let session = Session::new(&opened.config, dataset, Some(opened.scaling))?;
+    let model_path = run_dir.join("model.bpk");
+    let model = session
+        .vr_config
+        .init(&session.device)
+        .try_load_file(&model_path)
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
+    let table = session.table(&session.device);
+    let mut builder = BatchBuilder::new(session.states());
+    let all: Vec<_> = session.dataset.demos.pairs().collect();
+    let ex = session.extract(&model);
+    let gt = session
+        .dataset
+        .reward
+        .as_deref()
+        .map(|t| ground_truth(&session.dataset.mdp, t, &ex.r));
+    Ok(Evaluation {
+        data: data_dir
+            .map(|d| d.display().to_string())
+            .unwrap_or_else(|| "the run's own data".into()),
+        states: session.states(),
+        pairs: all.len(),
+        nll: session.nll(&model, &table, &mut builder, &all),
+        valid_nll: (data_dir.is_none() && !session.valid_pairs.is_empty())
+            .then(|| session.nll(&model, &table, &mut builder, &session.valid_pairs)),
+        pearson: gt.map(|g| g.pearson),
+        evd: gt.map(|g| g.evd),
+    })
+}

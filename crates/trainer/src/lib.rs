@@ -1,0 +1,32 @@
+//! # fairl-trainer
+//!
+//! Config-driven FAIRL experiments: a TOML [`config::ExperimentConfig`] (with `--set` overrides)
+//! names the data, the VR function, the IRL operators and the optimisation; [`run::train`] writes a
+//! run directory with metrics, checkpoints and the learned reward; [`run::resume`] continues one
+//! bit for bit; [`evaluate::evaluate`] scores it, also on another MDP.
+//!
+//! ```no_run
+//! use std::path::Path;
+//! let prepared = fairl_trainer::run::prepare(Path::new("configs/objectworld.toml"), &[], None)?;
+//! let summary = fairl_trainer::run::train(prepared, Path::new("runs/ow"), false, &mut fairl_trainer::train::Silent)?;
+//! println!("pearson {:?}", summary.pearson);
+//! # Ok::<(), fairl_trainer::error::TrainError>(())
+//! ```
+
+pub mod backend;
+pub mod checkpoint;
+pub mod config;
+pub mod data;
+pub mod error;
+pub mod evaluate;
+pub mod metrics;
+pub mod output;
+pub mod overrides;
+pub mod run;
+pub mod session;
+pub mod train;
+
+pub use config::ExperimentConfig;
+pub use error::TrainError;
+pub use fairl_mdp;
+pub use fairl_model;

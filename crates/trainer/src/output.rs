@@ -1,0 +1,79 @@
+//! The files of a finished run: reward, value, Q, summary.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+
+use fairl_model::Extraction;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+
+/// Writes `bytes` to `path` through a temporary file and a rename: readers see the old file or
+/// the new one, never half of one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    fs::write(&tmp, bytes).map_err(|e| TrainError::io(&tmp, e))?;
+    fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
+}
+
+/// `reward.csv`, `value.csv` and `q.csv` of an extraction.
+pub fn write_extraction(dir: &Path, ex: &Extraction, actions: usize) -> Result<(), TrainError> {
+    let column = |name: &str, values: &[f32]| {
+        let mut s = String::with_capacity(values.len() * 12);
+        let _ = writeln!(s, "state,{name}");
+        for (i, v) in values.iter().enumerate() {
+            let _ = writeln!(s, "{i},{v}");
+        }
+        s
+    };
+    write_atomic(&dir.join("reward.csv"), column("reward", &ex.r).as_bytes())?;
+    write_atomic(&dir.join("value.csv"), column("value", &ex.v).as_bytes())?;
+    let mut q = String::with_capacity(ex.q.len() * 14);
+    q.push_str("state,action,q\n");
+    for (i, v) in ex.q.iter().enumerate() {
+        let _ = writeln!(q, "{},{},{v}", i / actions, i % actions);
+    }
+    write_atomic(&dir.join("q.csv"), q.as_bytes())
+}
+
+/// `summary.json`: the headline numbers of a run. Its presence marks the run as finished.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub method: String,
+    #[serde(default)]
+    pub pearson: Option<f64>,
+    #[serde(default)]
+    pub evd: Option<f64>,
+    pub valid_nll: f64,
+    pub train_nll: f64,
+    pub best_epoch: usize,
+    /// Epochs run.
+    pub epochs: usize,
+    pub stopped_early: bool,
+    pub train_seconds: f64,
+    pub seconds_per_epoch: f64,
+    pub device: String,
+    pub states: usize,
+    pub actions: usize,
+    pub train_pairs: usize,
+    pub valid_pairs: usize,
+    pub backup: String,
+    pub motion: String,
+}
+
+impl Summary {
+    pub fn read(path: &Path) -> Result<Self, TrainError> {
+        let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        serde_json::from_str(&text)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
+    }
+    pub fn write(&self, path: &Path) -> Result<(), TrainError> {
+        let json = serde_json::to_string_pretty(self).expect("summary serialises");
+        write_atomic(path, json.as_bytes())
+    }
+}

@@ -1,0 +1,164 @@
+//! Run directories: `fairl train` creates one, `fairl resume` continues it, `fairl evaluate`
+//! reads it.
+//!
+//! ```text
+//! RUN/config.toml      the resolved config (enough to rerun it)
+//! RUN/scaling.json     the feature scaling the model was trained with
+//! RUN/metrics.csv      one row per epoch
+//! RUN/checkpoints/     epoch-NNNNNN/{model,optim}.bpk + state.json, best-epoch-NNNNNN.bpk
+//! RUN/model.bpk        the final model;  reward.csv, value.csv, q.csv
+//! RUN/summary.json     written last: its presence means the run is finished
+//! ```
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use fairl_mdp::Dataset;
+
+use crate::config::ExperimentConfig;
+use crate::data::{self, FeatureScaling};
+use crate::error::TrainError;
+use crate::output::{write_atomic, Summary};
+use crate::session::Session;
+use crate::train::{self, Observer};
+
+pub const CONFIG_FILE: &str = "config.toml";
+pub const SCALING_FILE: &str = "scaling.json";
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// A new run directory: refuses a non-empty existing folder unless `force` (which empties it).
+pub fn create_run_dir(dir: &Path, force: bool) -> Result<(), TrainError> {
+    if dir.exists() {
+        let non_empty = fs::read_dir(dir)
+            .map_err(|e| TrainError::io(dir, e))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(TrainError::run_dir(
+                dir,
+                "already exists and is not empty; choose another --out or pass --force to replace it",
+            ));
+        }
+        if non_empty {
+            fs::remove_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
+        }
+    }
+    fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))
+}
+
+/// `runs/NAME`, or `runs/NAME-2`, `-3`, ... : the first that does not exist yet.
+pub fn default_run_dir(config_path: &Path) -> PathBuf {
+    let stem = config_path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    let base = PathBuf::from("runs");
+    let mut candidate = base.join(&stem);
+    let mut i = 2;
+    while candidate.exists() {
+        candidate = base.join(format!("{stem}-{i}"));
+        i += 1;
+    }
+    candidate
+}
+
+/// Everything `fairl train` needs, validated before anything is written.
+pub struct Prepared {
+    pub config: ExperimentConfig,
+    pub dataset: Dataset,
+}
+
+/// Loads the config (with overrides) and the dataset; nothing is written.
+pub fn prepare(
+    config_path: &Path,
+    overrides: &[String],
+    data_dir: Option<&Path>,
+) -> Result<Prepared, TrainError> {
+    let mut config = ExperimentConfig::load(config_path, overrides)?;
+    let base = config_path.parent().unwrap_or(Path::new("."));
+    let dataset = data::load(&config.data, base, data_dir)?;
+    // The resolved config names the data it used as an absolute path, so the run can be repeated
+    // (and resumed) from any working directory.
+    if let Some(dir) = data_dir {
+        config.data.dir = Some(absolute(dir));
+        config.data.generate = None;
+    } else if let Some(dir) = &config.data.dir {
+        let dir = if dir.is_relative() {
+            base.join(dir)
+        } else {
+            dir.clone()
+        };
+        config.data.dir = Some(absolute(&dir));
+    }
+    Ok(Prepared { config, dataset })
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// `fairl train`: a fresh run in `run_dir` (which must be new or empty, or `force`).
+pub fn train(
+    prepared: Prepared,
+    run_dir: &Path,
+    force: bool,
+    observer: &mut dyn Observer,
+) -> Result<Summary, TrainError> {
+    let Prepared { config, dataset } = prepared;
+    let session = Session::new(&config, dataset, None)?;
+    create_run_dir(run_dir, force)?;
+    write_atomic(&run_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+    let scaling = serde_json::to_string_pretty(&session.scaling).expect("scaling serialises");
+    write_atomic(&run_dir.join(SCALING_FILE), scaling.as_bytes())?;
+    train::run(&session, &config, run_dir, observer)
+}
+
+/// What `fairl resume` found.
+pub enum Resumed {
+    /// The run had finished already; nothing was changed.
+    AlreadyFinished(Summary),
+    /// The run was continued to its end.
+    Finished(Summary),
+}
+
+/// An existing run: its config, its scaling, and its dataset (or `data_dir` instead).
+pub struct OpenRun {
+    pub config: ExperimentConfig,
+    pub scaling: FeatureScaling,
+}
+
+/// Reads the config and scaling of a run directory, with a clear error when it is not one.
+pub fn open(run_dir: &Path) -> Result<OpenRun, TrainError> {
+    let config_path = run_dir.join(CONFIG_FILE);
+    if !config_path.is_file() {
+        return Err(TrainError::run_dir(
+            run_dir,
+            format!(
+                "is not a fairl run directory (no {CONFIG_FILE}); runs are made by `fairl train`"
+            ),
+        ));
+    }
+    let config = ExperimentConfig::load(&config_path, &[])?;
+    let scaling_path = run_dir.join(SCALING_FILE);
+    let text = fs::read_to_string(&scaling_path).map_err(|e| TrainError::io(&scaling_path, e))?;
+    let scaling = serde_json::from_str(&text)
+        .map_err(|e| TrainError::Invalid(format!("{}: {e}", scaling_path.display())))?;
+    Ok(OpenRun { config, scaling })
+}
+
+/// `fairl resume`: continues from the newest complete checkpoint.
+pub fn resume(run_dir: &Path, observer: &mut dyn Observer) -> Result<Resumed, TrainError> {
+    let run = open(run_dir)?;
+    let summary_path = run_dir.join(SUMMARY_FILE);
+    if summary_path.is_file() {
+        return Ok(Resumed::AlreadyFinished(Summary::read(&summary_path)?));
+    }
+    let dataset = data::load(&run.config.data, run_dir, None)?;
+    let session = Session::new(&run.config, dataset, Some(run.scaling))?;
+    Ok(Resumed::Finished(train::run(
+        &session,
+        &run.config,
+        run_dir,
+        observer,
+    )?))
+}

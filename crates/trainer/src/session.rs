@@ -1,0 +1,145 @@
+//! Everything a training or evaluation pass needs, prepared once from a config and a dataset.
+
+use burn::optim::decay::WeightDecayConfig;
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
+use burn::tensor::{Device, Tensor};
+use fairl_mdp::{Backup, Dataset, MotionModel, Step};
+use fairl_model::batch::{BatchBuilder, PairBatch};
+use fairl_model::graph;
+use fairl_model::vr::{LinearVrConfig, MlpVrConfig};
+use fairl_model::{VrFunction, VrFunctionConfig};
+
+use crate::config::{ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig};
+use crate::data::{self, FeatureScaling};
+use crate::error::TrainError;
+
+/// A dataset made ready for FAIRL: scaled features, split pairs, operators, devices.
+pub struct Session {
+    pub dataset: Dataset,
+    pub scaling: FeatureScaling,
+    pub train_pairs: Vec<Step>,
+    pub valid_pairs: Vec<Step>,
+    pub backup: Backup,
+    pub motion: MotionModel,
+    pub gamma: f64,
+    pub vr_config: VrFunctionConfig,
+    /// Inference device.
+    pub device: Device,
+    /// Training (autodiff) device.
+    pub ad: Device,
+    pub device_name: String,
+}
+
+/// How many pairs one inference forward pass takes.
+pub const EVAL_CHUNK: usize = 8192;
+
+impl Session {
+    /// Prepares `dataset` for `config`. `scaling` is the saved scaling of an existing run (resume,
+    /// evaluate); a new run fits it on `dataset`.
+    pub fn new(
+        config: &ExperimentConfig,
+        mut dataset: Dataset,
+        scaling: Option<FeatureScaling>,
+    ) -> Result<Self, TrainError> {
+        let scaling = scaling.unwrap_or_else(|| {
+            FeatureScaling::fit(&dataset.features, config.model.normalize_features)
+        });
+        dataset.features = scaling.apply(&dataset.features)?;
+        let (train, valid) = dataset
+            .demos
+            .split(config.train.validation_fraction, config.train.seed);
+        let train_pairs = data::pairs(&train);
+        if train_pairs.is_empty() {
+            return Err(TrainError::Invalid(
+                "the training split has no (state, action) pairs".into(),
+            ));
+        }
+        let device = crate::backend::device(&config.backend)?;
+        let gamma = config.irl.gamma.unwrap_or(dataset.mdp.gamma);
+        Ok(Self {
+            scaling,
+            train_pairs,
+            valid_pairs: data::pairs(&valid),
+            backup: config.irl.backup().map_err(TrainError::Invalid)?,
+            motion: config.irl.motion().map_err(TrainError::Invalid)?,
+            gamma,
+            vr_config: vr_config(&config.model, dataset.features.dim()),
+            ad: device.clone().autodiff(),
+            device,
+            device_name: config.backend.device.clone(),
+            dataset,
+        })
+    }
+
+    pub fn states(&self) -> usize {
+        self.dataset.mdp.states()
+    }
+
+    /// The feature table on `device`.
+    pub fn table(&self, device: &Device) -> Tensor<2> {
+        data::feature_tensor(&self.dataset.features, device)
+    }
+
+    /// Mean negative log-likelihood of `pairs` under the inference model `model` (NaN when empty).
+    pub fn nll(
+        &self,
+        model: &VrFunction,
+        table: &Tensor<2>,
+        builder: &mut BatchBuilder,
+        pairs: &[Step],
+    ) -> f64 {
+        if pairs.is_empty() {
+            return f64::NAN;
+        }
+        let mut total = 0.0;
+        for chunk in pairs.chunks(EVAL_CHUNK) {
+            let data = builder.build(&self.dataset.mdp.transitions, chunk);
+            let batch = PairBatch::new(&data, &self.device);
+            let ll = graph::log_likelihood(model, table, &batch, self.motion).sum();
+            total -= ll.into_scalar::<f64>();
+        }
+        total / pairs.len() as f64
+    }
+
+    /// f, Q, V and R on every state with the inference model.
+    pub fn extract(&self, model: &VrFunction) -> fairl_model::Extraction {
+        fairl_model::extract(
+            model,
+            &self.dataset.features,
+            &self.dataset.mdp.transitions,
+            self.gamma,
+            self.backup,
+            &self.device,
+            fairl_model::extract::DEFAULT_CHUNK,
+        )
+    }
+}
+
+/// The VR function config of `[model]` for `d_input` features.
+pub fn vr_config(model: &ModelConfig, d_input: usize) -> VrFunctionConfig {
+    match model.kind {
+        ModelKind::Mlp => VrFunctionConfig::Mlp(
+            MlpVrConfig::new(d_input)
+                .with_hidden(model.hidden.clone())
+                .with_activation(model.activation),
+        ),
+        ModelKind::Linear => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
+    }
+}
+
+/// A fresh optimiser of `[train]`.
+pub fn optimizer(t: &TrainConfig) -> ModuleOptimizer {
+    let decay = (t.weight_decay > 0.0).then(|| WeightDecayConfig::new(t.weight_decay as f32));
+    let clip = t.grad_clip.map(|c| GradientClippingConfig::Norm(c as f32));
+    match t.optimizer {
+        OptimizerKind::Adam => AdamConfig::new()
+            .with_weight_decay(decay)
+            .with_grad_clipping(clip)
+            .init(),
+        OptimizerKind::Sgd => SgdConfig::new()
+            .with_weight_decay(decay)
+            .with_gradient_clipping(clip)
+            .init(),
+    }
+}

@@ -1,0 +1,213 @@
+//! The FAIRL training loop: minibatches of observed pairs, Adam (or SGD), validation NLL, early
+//! stopping, checkpoints; then the reward, value and Q of the chosen model.
+
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use fairl_mdp::Step;
+use fairl_model::batch::{BatchBuilder, PairBatch};
+use fairl_model::{graph, VrFunction};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::checkpoint::{Checkpoints, TrainState};
+use crate::config::ExperimentConfig;
+use crate::error::TrainError;
+use crate::metrics::{ground_truth, write_metrics, EpochRecord};
+use crate::output::{write_extraction, Summary};
+use crate::session::{optimizer, Session};
+
+/// Receives progress; the command line draws a progress bar with it.
+pub trait Observer {
+    /// Called once before the first epoch that runs, with the epoch to start from (0-based).
+    fn start(&mut self, _total_epochs: usize, _completed: usize) {}
+    fn epoch(&mut self, _record: &EpochRecord, _state: &TrainState) {}
+    fn note(&mut self, _message: &str) {}
+    fn finish(&mut self) {}
+}
+
+/// An observer that ignores everything.
+pub struct Silent;
+impl Observer for Silent {}
+
+/// The order of the training pairs in `epoch`: a function of (seed, epoch) alone, so a resumed run
+/// sees exactly the minibatches of an uninterrupted one.
+pub fn epoch_order(pairs: usize, seed: u64, epoch: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..pairs).collect();
+    let stream = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (epoch as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(stream));
+    order
+}
+
+/// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
+/// the outputs of the run. Continues from the newest checkpoint when there is one.
+pub fn run(
+    session: &Session,
+    config: &ExperimentConfig,
+    run_dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<Summary, TrainError> {
+    let t = &config.train;
+    let ck = Checkpoints::new(run_dir);
+    let (mut model, mut optim, mut state) =
+        match ck.load_latest(&session.vr_config, optimizer(t), &session.ad)? {
+            Some(loaded) => loaded,
+            None => {
+                session.ad.seed(t.seed);
+                (
+                    session.vr_config.init(&session.ad),
+                    optimizer(t),
+                    TrainState::new(),
+                )
+            }
+        };
+    let truth = session.dataset.reward.as_deref();
+    let table_ad = session.table(&session.ad);
+    let table = session.table(&session.device);
+    let mut builder = BatchBuilder::new(session.states());
+    let transitions = &session.dataset.mdp.transitions;
+    let prior_scale = 1.0 / session.train_pairs.len() as f64;
+    let has_valid = !session.valid_pairs.is_empty();
+    let patience = if has_valid {
+        t.early_stopping.patience
+    } else {
+        0
+    };
+    observer.start(t.epochs, state.epoch);
+
+    while !state.stopped && state.epoch < t.epochs {
+        let epoch = state.epoch + 1;
+        let started = Instant::now();
+        let order = epoch_order(session.train_pairs.len(), t.seed, epoch);
+        let mut total = 0.0;
+        let mut pairs: Vec<Step> = Vec::with_capacity(t.batch_size);
+        for chunk in order.chunks(t.batch_size) {
+            pairs.clear();
+            pairs.extend(chunk.iter().map(|&i| session.train_pairs[i]));
+            let batch = PairBatch::new(&builder.build(transitions, &pairs), &session.ad);
+            let loss = graph::loss(&model, &table_ad, &batch, session.motion, prior_scale);
+            let value = loss.clone().into_scalar::<f64>();
+            if !value.is_finite() {
+                return Err(TrainError::Diverged { epoch, loss: value });
+            }
+            total += value * pairs.len() as f64;
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(t.learning_rate, model, grads);
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        let valid_model = model.valid();
+        let valid_nll = session.nll(&valid_model, &table, &mut builder, &session.valid_pairs);
+        if has_valid && !valid_nll.is_finite() {
+            return Err(TrainError::Diverged {
+                epoch,
+                loss: valid_nll,
+            });
+        }
+        let mut record = EpochRecord {
+            epoch,
+            train_nll: total / session.train_pairs.len() as f64,
+            valid_nll,
+            seconds,
+            pearson: None,
+            evd: None,
+        };
+        if let Some(truth) = truth {
+            if t.ground_truth_every > 0 && epoch % t.ground_truth_every == 0 {
+                let gt = ground_truth(
+                    &session.dataset.mdp,
+                    truth,
+                    &session.extract(&valid_model).r,
+                );
+                record.pearson = Some(gt.pearson);
+                record.evd = Some(gt.evd);
+            }
+        }
+        if has_valid && valid_nll < state.best_valid_nll - t.early_stopping.min_delta {
+            state.best_valid_nll = valid_nll;
+            state.best_epoch = epoch;
+            state.epochs_since_best = 0;
+            ck.save_best(&model, epoch)?;
+        } else {
+            state.epochs_since_best += 1;
+        }
+        state.stopped = epoch == t.epochs || (patience > 0 && state.epochs_since_best >= patience);
+        state.epoch = epoch;
+        state.train_seconds += seconds;
+        state.history.push(record);
+        write_metrics(
+            &run_dir.join("metrics.csv"),
+            &state.history,
+            truth.is_some(),
+        )?;
+        if epoch % t.checkpoint_every == 0 || state.stopped {
+            ck.save(&model, &optim, &state, t.keep_checkpoints)?;
+        }
+        observer.epoch(state.history.last().expect("just pushed"), &state);
+    }
+    observer.finish();
+    finish(session, config, run_dir, &ck, model, &state)
+}
+
+/// Chooses the final model (the best validation epoch when restoring), writes reward, value, Q,
+/// the model and, last, `summary.json`.
+fn finish(
+    session: &Session,
+    config: &ExperimentConfig,
+    run_dir: &Path,
+    ck: &Checkpoints,
+    last: VrFunction,
+    state: &TrainState,
+) -> Result<Summary, TrainError> {
+    let restore = config.train.early_stopping.restore_best;
+    let model = match ck.load_best(&session.vr_config, state, &session.ad)? {
+        Some(best) if restore => best,
+        _ => last,
+    };
+    let valid_model = model.valid();
+    let ex = session.extract(&valid_model);
+    write_extraction(run_dir, &ex, session.dataset.mdp.actions())?;
+    let model_path = run_dir.join("model.bpk");
+    let tmp = run_dir.join(".model.bpk.tmp");
+    valid_model
+        .clone()
+        .save_file(&tmp)
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", tmp.display())))?;
+    std::fs::rename(&tmp, &model_path).map_err(|e| TrainError::io(&model_path, e))?;
+    let table = session.table(&session.device);
+    let mut builder = BatchBuilder::new(session.states());
+    let gt = session
+        .dataset
+        .reward
+        .as_deref()
+        .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r));
+    let epochs = state.epoch;
+    let summary = Summary {
+        method: "fairl".into(),
+        pearson: gt.map(|g| g.pearson),
+        evd: gt.map(|g| g.evd),
+        valid_nll: session.nll(&valid_model, &table, &mut builder, &session.valid_pairs),
+        train_nll: session.nll(&valid_model, &table, &mut builder, &session.train_pairs),
+        best_epoch: if restore && state.best_epoch > 0 {
+            state.best_epoch
+        } else {
+            epochs
+        },
+        epochs,
+        stopped_early: epochs < config.train.epochs,
+        train_seconds: state.train_seconds,
+        seconds_per_epoch: state.train_seconds / epochs.max(1) as f64,
+        device: session.device_name.clone(),
+        states: session.states(),
+        actions: session.dataset.mdp.actions(),
+        train_pairs: session.train_pairs.len(),
+        valid_pairs: session.valid_pairs.len(),
+        backup: session.backup.to_string(),
+        motion: session.motion.to_string(),
+    };
+    summary.write(&run_dir.join("summary.json"))?;
+    Ok(summary)
+}
