@@ -10,6 +10,7 @@ use fairl_model::vr::Activation;
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
+use crate::method::MethodName;
 use crate::overrides;
 
 /// The whole experiment.
@@ -25,6 +26,15 @@ pub struct ExperimentConfig {
     pub train: TrainConfig,
     #[serde(default)]
     pub backend: BackendConfig,
+    #[serde(default)]
+    pub method: MethodConfig,
+}
+
+/// `[method]`: which IRL method learns the reward.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MethodConfig {
+    pub name: MethodName,
 }
 
 /// Where the demonstrations come from: a dataset directory or an inline generator.

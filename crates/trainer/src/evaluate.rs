@@ -4,7 +4,6 @@
 use std::path::Path;
 
 use burn::module::Module;
-use fairl_model::batch::BatchBuilder;
 use serde::{Deserialize, Serialize};
 
 use crate::data;
@@ -48,10 +47,9 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         .init(&session.device)
         .try_load_file(&model_path)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
-    let table = session.table(&session.device);
-    let mut builder = BatchBuilder::new(session.states());
+    let mut method = crate::method::build(&session, &opened.config)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
-    let ex = session.extract(&model);
+    let ex = method.extract(&model);
     let gt = session
         .dataset
         .reward
@@ -63,9 +61,9 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
             .unwrap_or_else(|| "the run's own data".into()),
         states: session.states(),
         pairs: all.len(),
-        nll: session.nll(&model, &table, &mut builder, &all),
+        nll: method.nll(&model, &all),
         valid_nll: (data_dir.is_none() && !session.valid_pairs.is_empty())
-            .then(|| session.nll(&model, &table, &mut builder, &session.valid_pairs)),
+            .then(|| method.nll(&model, &session.valid_pairs)),
         pearson: gt.map(|g| g.pearson),
         evd: gt.map(|g| g.evd),
     })

@@ -19,6 +19,8 @@ pub mod config;
 pub mod data;
 pub mod error;
 pub mod evaluate;
+pub mod fairl;
+pub mod method;
 pub mod metrics;
 pub mod output;
 pub mod overrides;

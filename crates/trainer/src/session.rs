@@ -5,10 +5,8 @@ use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
 use burn::tensor::{Device, Tensor};
 use fairl_mdp::{Backup, Dataset, MotionModel, Step};
-use fairl_model::batch::{BatchBuilder, PairBatch};
-use fairl_model::graph;
 use fairl_model::vr::{LinearVrConfig, MlpVrConfig};
-use fairl_model::{VrFunction, VrFunctionConfig};
+use fairl_model::VrFunctionConfig;
 
 use crate::config::{ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig};
 use crate::data::{self, FeatureScaling};
@@ -30,9 +28,6 @@ pub struct Session {
     pub ad: Device,
     pub device_name: String,
 }
-
-/// How many pairs one inference forward pass takes.
-pub const EVAL_CHUNK: usize = 8192;
 
 impl Session {
     /// Prepares `dataset` for `config`. `scaling` is the saved scaling of an existing run (resume,
@@ -79,40 +74,6 @@ impl Session {
     /// The feature table on `device`.
     pub fn table(&self, device: &Device) -> Tensor<2> {
         data::feature_tensor(&self.dataset.features, device)
-    }
-
-    /// Mean negative log-likelihood of `pairs` under the inference model `model` (NaN when empty).
-    pub fn nll(
-        &self,
-        model: &VrFunction,
-        table: &Tensor<2>,
-        builder: &mut BatchBuilder,
-        pairs: &[Step],
-    ) -> f64 {
-        if pairs.is_empty() {
-            return f64::NAN;
-        }
-        let mut total = 0.0;
-        for chunk in pairs.chunks(EVAL_CHUNK) {
-            let data = builder.build(&self.dataset.mdp.transitions, chunk);
-            let batch = PairBatch::new(&data, &self.device);
-            let ll = graph::log_likelihood(model, table, &batch, self.motion).sum();
-            total -= ll.into_scalar::<f64>();
-        }
-        total / pairs.len() as f64
-    }
-
-    /// f, Q, V and R on every state with the inference model.
-    pub fn extract(&self, model: &VrFunction) -> fairl_model::Extraction {
-        fairl_model::extract(
-            model,
-            &self.dataset.features,
-            &self.dataset.mdp.transitions,
-            self.gamma,
-            self.backup,
-            &self.device,
-            fairl_model::extract::DEFAULT_CHUNK,
-        )
     }
 }
 

@@ -5,17 +5,12 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::GradientsParams;
-use fairl_mdp::Step;
-use fairl_model::batch::{BatchBuilder, PairBatch};
-use fairl_model::{graph, VrFunction};
-use rand::seq::SliceRandom;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use fairl_model::VrFunction;
 
 use crate::checkpoint::{Checkpoints, TrainState};
 use crate::config::ExperimentConfig;
 use crate::error::TrainError;
+use crate::method::{self, Method};
 use crate::metrics::{ground_truth, write_metrics, EpochRecord};
 use crate::output::{write_extraction, Summary};
 use crate::session::{optimizer, Session};
@@ -32,16 +27,6 @@ pub trait Observer {
 /// An observer that ignores everything.
 pub struct Silent;
 impl Observer for Silent {}
-
-/// The order of the training pairs in `epoch`: a function of (seed, epoch) alone, so a resumed run
-/// sees exactly the minibatches of an uninterrupted one.
-pub fn epoch_order(pairs: usize, seed: u64, epoch: usize) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..pairs).collect();
-    let stream = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (epoch as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(stream));
-    order
-}
 
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
 /// the outputs of the run. Continues from the newest checkpoint when there is one.
@@ -66,11 +51,7 @@ pub fn run(
             }
         };
     let truth = session.dataset.reward.as_deref();
-    let table_ad = session.table(&session.ad);
-    let table = session.table(&session.device);
-    let mut builder = BatchBuilder::new(session.states());
-    let transitions = &session.dataset.mdp.transitions;
-    let prior_scale = 1.0 / session.train_pairs.len() as f64;
+    let mut method = method::build(session, config)?;
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
         t.early_stopping.patience
@@ -82,25 +63,11 @@ pub fn run(
     while !state.stopped && state.epoch < t.epochs {
         let epoch = state.epoch + 1;
         let started = Instant::now();
-        let order = epoch_order(session.train_pairs.len(), t.seed, epoch);
-        let mut total = 0.0;
-        let mut pairs: Vec<Step> = Vec::with_capacity(t.batch_size);
-        for chunk in order.chunks(t.batch_size) {
-            pairs.clear();
-            pairs.extend(chunk.iter().map(|&i| session.train_pairs[i]));
-            let batch = PairBatch::new(&builder.build(transitions, &pairs), &session.ad);
-            let loss = graph::loss(&model, &table_ad, &batch, session.motion, prior_scale);
-            let value = loss.clone().into_scalar::<f64>();
-            if !value.is_finite() {
-                return Err(TrainError::Diverged { epoch, loss: value });
-            }
-            total += value * pairs.len() as f64;
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(t.learning_rate, model, grads);
-        }
+        let (trained, train_nll) = method.train_epoch(model, &mut optim, epoch)?;
+        model = trained;
         let seconds = started.elapsed().as_secs_f64();
         let valid_model = model.valid();
-        let valid_nll = session.nll(&valid_model, &table, &mut builder, &session.valid_pairs);
+        let valid_nll = method.nll(&valid_model, &session.valid_pairs);
         if has_valid && !valid_nll.is_finite() {
             return Err(TrainError::Diverged {
                 epoch,
@@ -109,7 +76,7 @@ pub fn run(
         }
         let mut record = EpochRecord {
             epoch,
-            train_nll: total / session.train_pairs.len() as f64,
+            train_nll,
             valid_nll,
             seconds,
             pearson: None,
@@ -117,11 +84,7 @@ pub fn run(
         };
         if let Some(truth) = truth {
             if t.ground_truth_every > 0 && epoch % t.ground_truth_every == 0 {
-                let gt = ground_truth(
-                    &session.dataset.mdp,
-                    truth,
-                    &session.extract(&valid_model).r,
-                );
+                let gt = ground_truth(&session.dataset.mdp, truth, &method.extract(&valid_model).r);
                 record.pearson = Some(gt.pearson);
                 record.evd = Some(gt.evd);
             }
@@ -138,24 +101,35 @@ pub fn run(
         state.epoch = epoch;
         state.train_seconds += seconds;
         state.history.push(record);
-        write_metrics(
-            &run_dir.join("metrics.csv"),
-            &state.history,
-            truth.is_some(),
-        )?;
         if epoch % t.checkpoint_every == 0 || state.stopped {
+            // metrics.csv is rewritten with each checkpoint, so it always matches a state that a
+            // resumed run continues from.
+            write_metrics(
+                &run_dir.join("metrics.csv"),
+                &state.history,
+                truth.is_some(),
+            )?;
             ck.save(&model, &optim, &state, t.keep_checkpoints)?;
         }
         observer.epoch(state.history.last().expect("just pushed"), &state);
     }
     observer.finish();
-    finish(session, config, run_dir, &ck, model, &state)
+    finish(
+        session,
+        method.as_mut(),
+        config,
+        run_dir,
+        &ck,
+        model,
+        &state,
+    )
 }
 
 /// Chooses the final model (the best validation epoch when restoring), writes reward, value, Q,
 /// the model and, last, `summary.json`.
 fn finish(
     session: &Session,
+    method: &mut dyn Method,
     config: &ExperimentConfig,
     run_dir: &Path,
     ck: &Checkpoints,
@@ -168,7 +142,7 @@ fn finish(
         _ => last,
     };
     let valid_model = model.valid();
-    let ex = session.extract(&valid_model);
+    let ex = method.extract(&valid_model);
     write_extraction(run_dir, &ex, session.dataset.mdp.actions())?;
     let model_path = run_dir.join("model.bpk");
     let tmp = run_dir.join(".model.bpk.tmp");
@@ -177,8 +151,6 @@ fn finish(
         .save_file(&tmp)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", tmp.display())))?;
     std::fs::rename(&tmp, &model_path).map_err(|e| TrainError::io(&model_path, e))?;
-    let table = session.table(&session.device);
-    let mut builder = BatchBuilder::new(session.states());
     let gt = session
         .dataset
         .reward
@@ -186,11 +158,11 @@ fn finish(
         .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r));
     let epochs = state.epoch;
     let summary = Summary {
-        method: "fairl".into(),
+        method: config.method.name.as_str().into(),
         pearson: gt.map(|g| g.pearson),
         evd: gt.map(|g| g.evd),
-        valid_nll: session.nll(&valid_model, &table, &mut builder, &session.valid_pairs),
-        train_nll: session.nll(&valid_model, &table, &mut builder, &session.train_pairs),
+        valid_nll: method.nll(&valid_model, &session.valid_pairs),
+        train_nll: method.nll(&valid_model, &session.train_pairs),
         best_epoch: if restore && state.best_epoch > 0 {
             state.best_epoch
         } else {

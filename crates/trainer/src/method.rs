@@ -1,0 +1,61 @@
+//! IRL methods behind one interface, so every method shares the training loop, checkpoints,
+//! early stopping and the run directory.
+//!
+//! A method owns its parameters as a burn module (a [`VrFunction`] family: for FAIRL the VR
+//! function, for the baselines the reward function) and is driven one epoch at a time.
+
+use burn::optim::ModuleOptimizer;
+use fairl_mdp::Step;
+use fairl_model::{Extraction, VrFunction};
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExperimentConfig;
+use crate::error::TrainError;
+use crate::fairl::Fairl;
+use crate::session::Session;
+
+/// `[method] name`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodName {
+    /// Li & Burdick's function-approximation IRL (this project's method).
+    #[default]
+    Fairl,
+}
+
+impl MethodName {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            MethodName::Fairl => "fairl",
+        }
+    }
+}
+
+/// One IRL method, trained by [`crate::train::run`].
+pub trait Method {
+    /// Runs the optimisation of one epoch (`epoch` is 1-based). Returns the updated module and
+    /// the mean training NLL seen during the epoch; a non-finite loss is
+    /// [`TrainError::Diverged`].
+    fn train_epoch(
+        &mut self,
+        model: VrFunction,
+        optim: &mut ModuleOptimizer,
+        epoch: usize,
+    ) -> Result<(VrFunction, f64), TrainError>;
+
+    /// Mean negative log-likelihood of `pairs` under the inference module `model` (NaN if empty).
+    fn nll(&mut self, model: &VrFunction, pairs: &[Step]) -> f64;
+
+    /// f, Q, V and R on every state for the inference module `model`.
+    fn extract(&mut self, model: &VrFunction) -> Extraction;
+}
+
+/// The method `config` names, over `session`.
+pub fn build<'a>(
+    session: &'a Session,
+    config: &ExperimentConfig,
+) -> Result<Box<dyn Method + 'a>, TrainError> {
+    match config.method.name {
+        MethodName::Fairl => Ok(Box::new(Fairl::new(session, &config.train))),
+    }
+}
