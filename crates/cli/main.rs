@@ -10,6 +10,8 @@
 //!
 //! The binary only parses arguments and prints; the work is done by the library crates.
 
+mod bench;
+mod cop;
 mod generate;
 mod inspect;
 mod progress;
@@ -44,6 +46,11 @@ enum Command {
     Resume(train::ResumeArgs),
     /// Print pearson, evd and NLL of a finished run, on its data or another dataset.
     Evaluate(train::EvaluateArgs),
+    /// Measure seconds per gradient iteration vs states (every method), per FAIRL step, per extraction.
+    Bench(bench::BenchArgs),
+    /// The clinical pipeline: centre-of-pressure recordings to per-instruction rewards and scores.
+    #[command(subcommand)]
+    Cop(cop::CopCommand),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +61,8 @@ fn main() -> ExitCode {
         Command::Train(args) => train::train(args),
         Command::Resume(args) => train::resume(args),
         Command::Evaluate(args) => train::evaluate(args),
+        Command::Bench(args) => bench::run(args),
+        Command::Cop(cmd) => cop::run(cmd),
     };
     match result {
         Ok(code) => code,

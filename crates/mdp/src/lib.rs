@@ -18,6 +18,7 @@ pub mod demos;
 pub mod env;
 pub mod error;
 pub mod features;
+pub mod io;
 pub mod mdp;
 pub mod metrics;
 pub mod operators;

@@ -6,10 +6,11 @@ use std::path::{Path, PathBuf};
 use fairl_mdp::env::gridworld::GridworldConfig;
 use fairl_mdp::env::objectworld::ObjectworldConfig;
 use fairl_mdp::{Backup, MotionModel};
-use fairl_model::vr::Activation;
+use fairl_model::vr::{Activation, KernelPrior};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
+use crate::inducing::InducingMethod;
 use crate::method::MethodName;
 use crate::overrides;
 
@@ -17,6 +18,8 @@ use crate::overrides;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExperimentConfig {
+    /// Required in practice; defaulted so that a missing `[data]` gets the error of `validate`.
+    #[serde(default)]
     pub data: DataConfig,
     #[serde(default)]
     pub model: ModelConfig,
@@ -61,6 +64,8 @@ pub enum GenerateConfig {
 pub enum ModelKind {
     Mlp,
     Linear,
+    /// Sparse Gaussian process (the `inducing`, `jitter` and prior keys).
+    Gp,
 }
 
 /// `[model]`.
@@ -74,6 +79,19 @@ pub struct ModelConfig {
     /// Standardise every feature column to zero mean and unit variance (statistics of the training
     /// MDP, stored in the run directory and reused on transfer).
     pub normalize_features: bool,
+    /// GP: number of supporting states S_u (fewer when the data offer fewer distinct ones).
+    pub inducing: usize,
+    /// GP: how S_u is chosen: random, kmeans, demonstrated or explicit (seeded by train.seed).
+    pub inducing_method: InducingMethod,
+    /// GP: the states of `inducing_method = "explicit"`.
+    pub inducing_states: Vec<usize>,
+    /// GP: jitter on the kernel matrix's diagonal, relative to beta.
+    pub jitter: f64,
+    /// GP: prior on the signal variance beta, e.g. `{ kind = "lognormal", mean = 0.0, std = 1.0 }`
+    /// or `{ kind = "gamma", shape = 2.0, rate = 1.0 }`; `{ kind = "none" }` (flat) by default.
+    pub beta_prior: KernelPrior,
+    /// GP: prior on every inverse squared length scale lambda_i (same forms as `beta_prior`).
+    pub lambda_prior: KernelPrior,
 }
 
 impl Default for ModelConfig {
@@ -83,6 +101,12 @@ impl Default for ModelConfig {
             hidden: vec![32, 32],
             activation: Activation::Tanh,
             normalize_features: true,
+            inducing: 64,
+            inducing_method: InducingMethod::Random,
+            inducing_states: Vec::new(),
+            jitter: 1e-6,
+            beta_prior: KernelPrior::None,
+            lambda_prior: KernelPrior::None,
         }
     }
 }
@@ -270,8 +294,12 @@ impl ExperimentConfig {
         if self.model.kind == ModelKind::Mlp && self.model.hidden.contains(&0) {
             return Err("model.hidden: layer sizes must be positive".into());
         }
+        if self.model.kind == ModelKind::Gp {
+            self.model.validate_gp()?;
+        }
         self.irl.backup().map_err(|e| format!("irl.backup: {e}"))?;
         self.irl.motion().map_err(|e| format!("irl.motion: {e}"))?;
+        crate::baselines::validate_config(self)?;
         if let Some(g) = self.irl.gamma {
             if !(0.0..1.0).contains(&g) {
                 return Err(format!("irl.gamma = {g} must lie in [0, 1)"));
@@ -314,6 +342,40 @@ impl ExperimentConfig {
     /// The resolved configuration as TOML (every default written out).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("an ExperimentConfig always serialises")
+    }
+}
+
+impl ModelConfig {
+    /// The checks of the GP keys; the message names the key.
+    fn validate_gp(&self) -> Result<(), String> {
+        if self.inducing == 0 {
+            return Err("model.inducing must be at least 1".into());
+        }
+        positive("model.jitter", self.jitter)?;
+        self.beta_prior
+            .validate()
+            .map_err(|e| format!("model.beta_prior: {e}"))?;
+        self.lambda_prior
+            .validate()
+            .map_err(|e| format!("model.lambda_prior: {e}"))?;
+        let explicit = self.inducing_method == InducingMethod::Explicit;
+        if explicit && self.inducing_states.is_empty() {
+            return Err(
+                "model.inducing_method = \"explicit\" needs a non-empty model.inducing_states"
+                    .into(),
+            );
+        }
+        if !explicit && !self.inducing_states.is_empty() {
+            return Err(format!(
+                "model.inducing_states is given but model.inducing_method = \"{}\"; set it to \"explicit\"",
+                self.inducing_method.name()
+            ));
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(s) = self.inducing_states.iter().find(|&&s| !seen.insert(s)) {
+            return Err(format!("model.inducing_states lists state {s} twice"));
+        }
+        Ok(())
     }
 }
 

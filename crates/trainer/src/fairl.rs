@@ -68,7 +68,7 @@ impl Method for Fairl<'_> {
         let transitions = &s.dataset.mdp.transitions;
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
-        let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size);
+        let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size.min(s.train_pairs.len()));
         for chunk in order.chunks(self.batch_size) {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));

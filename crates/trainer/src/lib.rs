@@ -14,16 +14,21 @@
 //! ```
 
 pub mod backend;
+pub mod baselines;
+pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod cop;
 pub mod data;
 pub mod error;
 pub mod evaluate;
 pub mod fairl;
+pub mod inducing;
 pub mod method;
 pub mod metrics;
 pub mod output;
 pub mod overrides;
+pub mod plot;
 pub mod run;
 pub mod session;
 pub mod train;

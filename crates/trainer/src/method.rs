@@ -21,12 +21,21 @@ pub enum MethodName {
     /// Li & Burdick's function-approximation IRL (this project's method).
     #[default]
     Fairl,
+    /// MaxEnt IRL (Ziebart et al. 2008): a linear reward, visitation-frequency gradient.
+    Maxent,
+    /// Deep MaxEnt IRL (Wulfmeier et al. 2015): the MaxEnt gradient through an MLP reward.
+    DeepMaxent,
+    /// Bellman Gradient Iteration (Li & Burdick 2017): Boltzmann-Q likelihood, pnorm or gsoft.
+    Bgi,
 }
 
 impl MethodName {
     pub fn as_str(&self) -> &'static str {
         match self {
             MethodName::Fairl => "fairl",
+            MethodName::Maxent => "maxent",
+            MethodName::DeepMaxent => "deep-maxent",
+            MethodName::Bgi => "bgi",
         }
     }
 }
@@ -57,5 +66,18 @@ pub fn build<'a>(
 ) -> Result<Box<dyn Method + 'a>, TrainError> {
     match config.method.name {
         MethodName::Fairl => Ok(Box::new(Fairl::new(session, &config.train))),
+        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => {
+            crate::baselines::build(session, config)
+        }
+    }
+}
+
+impl std::str::FromStr for MethodName {
+    type Err = String;
+    /// Parses the config spelling (`fairl`, `maxent`, ...).
+    fn from_str(s: &str) -> Result<Self, String> {
+        use serde::de::value::{Error, StrDeserializer};
+        MethodName::deserialize(StrDeserializer::<Error>::new(s))
+            .map_err(|e| format!("method: {e}"))
     }
 }

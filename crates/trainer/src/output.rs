@@ -9,16 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
 
-/// Writes `bytes` to `path` through a temporary file and a rename: readers see the old file or
-/// the new one, never half of one.
+/// Writes `bytes` to `path` atomically (temporary file, sync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    fs::write(&tmp, bytes).map_err(|e| TrainError::io(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
+    Ok(fairl_mdp::io::write_atomic(path, bytes)?)
 }
 
 /// `reward.csv`, `value.csv` and `q.csv` of an extraction.

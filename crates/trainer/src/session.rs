@@ -5,7 +5,7 @@ use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
 use burn::tensor::{Device, Tensor};
 use fairl_mdp::{Backup, Dataset, MotionModel, Step};
-use fairl_model::vr::{LinearVrConfig, MlpVrConfig};
+use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig};
 use fairl_model::VrFunctionConfig;
 
 use crate::config::{ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig};
@@ -37,6 +37,7 @@ impl Session {
         mut dataset: Dataset,
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
+        let scaling_given = scaling.is_some();
         let scaling = scaling.unwrap_or_else(|| {
             FeatureScaling::fit(&dataset.features, config.model.normalize_features)
         });
@@ -51,6 +52,15 @@ impl Session {
             ));
         }
         let device = crate::backend::device(&config.backend)?;
+        let vr_config =
+            match vr_config_for(&config.model, &dataset, &train_pairs, config.train.seed) {
+                Ok(c) => c,
+                // An existing run (resume, evaluate) loads its supporting inputs from the checkpoint,
+                // so a choice that fails on other data (an explicit state out of range) only needs the
+                // shapes; on the run's own data the choice succeeded when the run was created.
+                Err(_) if scaling_given => vr_config(&config.model, dataset.features.dim()),
+                Err(e) => return Err(TrainError::Invalid(e)),
+            };
         let gamma = config.irl.gamma.unwrap_or(dataset.mdp.gamma);
         Ok(Self {
             scaling,
@@ -59,7 +69,7 @@ impl Session {
             backup: config.irl.backup().map_err(TrainError::Invalid)?,
             motion: config.irl.motion().map_err(TrainError::Invalid)?,
             gamma,
-            vr_config: vr_config(&config.model, dataset.features.dim()),
+            vr_config,
             ad: device.clone().autodiff(),
             device,
             device_name: config.backend.device.clone(),
@@ -78,6 +88,9 @@ impl Session {
 }
 
 /// The VR function config of `[model]` for `d_input` features.
+///
+/// For the GP this has the right shapes for loading a checkpoint (which restores the supporting
+/// inputs) but no supporting inputs: a fresh model needs [`vr_config_for`].
 pub fn vr_config(model: &ModelConfig, d_input: usize) -> VrFunctionConfig {
     match model.kind {
         ModelKind::Mlp => VrFunctionConfig::Mlp(
@@ -86,7 +99,49 @@ pub fn vr_config(model: &ModelConfig, d_input: usize) -> VrFunctionConfig {
                 .with_activation(model.activation),
         ),
         ModelKind::Linear => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
+        ModelKind::Gp => VrFunctionConfig::Gp(gp_config(model, d_input)),
     }
+}
+
+/// The VR function config of `[model]` for `dataset` (features already scaled): for the GP, with
+/// the supporting inputs chosen by `model.inducing_method` from the features, the training pairs
+/// `train_pairs` (for `demonstrated`) and `seed`; otherwise [`vr_config`].
+pub fn vr_config_for(
+    model: &ModelConfig,
+    dataset: &Dataset,
+    train_pairs: &[Step],
+    seed: u64,
+) -> Result<VrFunctionConfig, String> {
+    let d_input = dataset.features.dim();
+    if model.kind != ModelKind::Gp {
+        return Ok(vr_config(model, d_input));
+    }
+    let chosen = crate::inducing::select(
+        model.inducing_method,
+        model.inducing,
+        &model.inducing_states,
+        &dataset.features,
+        train_pairs,
+        seed,
+    )
+    .map_err(|e| format!("model: {e}"))?;
+    Ok(VrFunctionConfig::Gp(
+        gp_config(model, d_input).with_inducing_features(chosen.features),
+    ))
+}
+
+/// The GP config of `[model]` without supporting inputs. An explicit list fixes the number of
+/// rows; otherwise `inducing` does (whatever the data offer, so that checkpoints load anywhere).
+fn gp_config(model: &ModelConfig, d_input: usize) -> GpVrConfig {
+    let rows = match model.inducing_method {
+        crate::inducing::InducingMethod::Explicit => model.inducing_states.len(),
+        _ => model.inducing,
+    };
+    GpVrConfig::new(d_input)
+        .with_inducing(rows)
+        .with_jitter(model.jitter)
+        .with_beta_prior(model.beta_prior)
+        .with_lambda_prior(model.lambda_prior)
 }
 
 /// A fresh optimiser of `[train]`.

@@ -1,7 +1,7 @@
 //! Writing a dataset directory, one file at a time, each atomically.
 
-use std::fs::{self, File};
-use std::io::{self, BufWriter, Write};
+use std::fs;
+use std::io::{self, Write};
 use std::path::Path;
 
 use super::csvio::{write_f32, write_f64};
@@ -10,6 +10,7 @@ use super::{
     TRANSITIONS_FILE,
 };
 use crate::error::MdpError;
+use crate::io::write_atomic_with;
 
 impl Dataset {
     /// Writes the dataset directory of SPEC section 4, creating `dir` if needed.
@@ -22,11 +23,11 @@ impl Dataset {
     pub fn write(&self, dir: &Path) -> Result<(), MdpError> {
         self.validate()?;
         fs::create_dir_all(dir).map_err(|e| MdpError::io(dir, e))?;
-        write_atomic(dir, FEATURES_FILE, |w| self.write_features(w))?;
-        write_atomic(dir, TRANSITIONS_FILE, |w| self.write_transitions(w))?;
-        write_atomic(dir, DEMOS_FILE, |w| self.write_demos(w))?;
+        write_atomic_with(&dir.join(FEATURES_FILE), |w| self.write_features(w))?;
+        write_atomic_with(&dir.join(TRANSITIONS_FILE), |w| self.write_transitions(w))?;
+        write_atomic_with(&dir.join(DEMOS_FILE), |w| self.write_demos(w))?;
         match &self.reward {
-            Some(reward) => write_atomic(dir, REWARD_FILE, |w| {
+            Some(reward) => write_atomic_with(&dir.join(REWARD_FILE), |w| {
                 w.write_all(b"state,reward\n")?;
                 for (s, &r) in reward.iter().enumerate() {
                     write!(w, "{s},")?;
@@ -38,7 +39,7 @@ impl Dataset {
             None => remove_stale(dir, REWARD_FILE)?,
         }
         match &self.objects {
-            Some(objects) => write_atomic(dir, OBJECTS_FILE, |w| {
+            Some(objects) => write_atomic_with(&dir.join(OBJECTS_FILE), |w| {
                 w.write_all(b"x,y,inner,outer\n")?;
                 for o in objects {
                     writeln!(w, "{},{},{},{}", o.x, o.y, o.inner, o.outer)?;
@@ -56,7 +57,7 @@ impl Dataset {
         };
         let text = toml::to_string(&header)
             .map_err(|e| MdpError::invalid(format!("cannot encode {MDP_FILE}: {e}")))?;
-        write_atomic(dir, MDP_FILE, |w| w.write_all(text.as_bytes()))
+        write_atomic_with(&dir.join(MDP_FILE), |w| w.write_all(text.as_bytes()))
     }
 
     fn write_features(&self, w: &mut impl Write) -> io::Result<()> {
@@ -114,28 +115,6 @@ impl Dataset {
         }
         Ok(())
     }
-}
-
-/// Writes `dir/name` through a temporary file that is synced and renamed into place.
-fn write_atomic(
-    dir: &Path,
-    name: &str,
-    fill: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
-) -> Result<(), MdpError> {
-    let target = dir.join(name);
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let result = (|| {
-        let mut w = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
-        fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        fs::rename(&tmp, &target)
-    })();
-    result.map_err(|e| {
-        // Best effort: the temporary file is useless after a failure.
-        let _ = fs::remove_file(&tmp);
-        MdpError::io(&target, e)
-    })
 }
 
 fn remove_stale(dir: &Path, name: &str) -> Result<(), MdpError> {

@@ -7,6 +7,7 @@
 
 pub mod gridworld;
 pub mod objectworld;
+pub mod pose;
 
 pub use gridworld::{grid_transitions, GridFeatures, GridworldConfig};
 pub use objectworld::{FeatureKind, Object, ObjectworldConfig};

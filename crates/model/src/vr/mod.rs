@@ -1,9 +1,12 @@
 //! VR functions f(s) = r(s) + gamma V(s): every family behind one [`VrFunction`] enum, so the
 //! trainer treats them all the same.
 
+pub mod cholesky;
+mod gp;
 mod linear;
 mod mlp;
 
+pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
 pub use mlp::{Activation, MlpVr, MlpVrConfig};
 
@@ -16,6 +19,7 @@ use burn::tensor::{Device, Tensor};
 pub enum VrFunctionConfig {
     Mlp(MlpVrConfig),
     Linear(LinearVrConfig),
+    Gp(GpVrConfig),
 }
 
 /// A VR function of any family.
@@ -23,6 +27,7 @@ pub enum VrFunctionConfig {
 pub enum VrFunction {
     Mlp(MlpVr),
     Linear(LinearVr),
+    Gp(GpVr),
 }
 
 impl VrFunctionConfig {
@@ -31,6 +36,7 @@ impl VrFunctionConfig {
         match self {
             VrFunctionConfig::Mlp(c) => VrFunction::Mlp(c.init(device)),
             VrFunctionConfig::Linear(c) => VrFunction::Linear(c.init(device)),
+            VrFunctionConfig::Gp(c) => VrFunction::Gp(c.init(device)),
         }
     }
     /// Number of input features.
@@ -38,6 +44,7 @@ impl VrFunctionConfig {
         match self {
             VrFunctionConfig::Mlp(c) => c.d_input,
             VrFunctionConfig::Linear(c) => c.d_input,
+            VrFunctionConfig::Gp(c) => c.d_input,
         }
     }
 }
@@ -48,6 +55,7 @@ impl VrFunction {
         match self {
             VrFunction::Mlp(m) => m.forward(features),
             VrFunction::Linear(m) => m.forward(features),
+            VrFunction::Gp(m) => m.forward(features),
         }
     }
 
@@ -56,6 +64,7 @@ impl VrFunction {
     pub fn log_prior(&self) -> Option<Tensor<1>> {
         match self {
             VrFunction::Mlp(_) | VrFunction::Linear(_) => None,
+            VrFunction::Gp(m) => Some(m.log_prior()),
         }
     }
 }

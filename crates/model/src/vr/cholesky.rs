@@ -1,0 +1,92 @@
+//! A Cholesky factorisation written as burn tensor ops, so that autodiff differentiates through it.
+//!
+//! burn 0.22 has no Cholesky factor and no triangular solve (`burn-linalg` offers LU, QR and SVD,
+//! none of them with a backward pass), so the factor is computed column by column (the
+//! Cholesky-Banachiewicz recurrence): m small steps for an `[m, m]` matrix, each a slice, a
+//! matrix-vector product and a division. Every step is an ordinary differentiable op, so the
+//! gradient with respect to the matrix (and hence the kernel parameters) is exact up to rounding,
+//! with no hand-written backward to get wrong. For the m = 64 of a sparse GP that is a few hundred
+//! small ops per pass.
+//!
+//! The factorisation is *augmented*: the matrix `a` may carry extra rows `B` below the
+//! symmetric block, and the same recurrence then also yields `B L^-T`, i.e. the forward
+//! substitution `L^-1 B'`, for free. A GP uses that for `L^-1 f_u` and `L^-1 K(S_u, s)` without a
+//! separate triangular solve, and never forms an inverse.
+
+use burn::tensor::{Tensor, TensorData};
+
+/// The Cholesky factor of the top `[m, m]` block of an augmented matrix, with the forward
+/// substitution of its extra rows.
+#[derive(Debug, Clone)]
+pub struct AugmentedFactor {
+    /// Lower-triangular L with L L' = A (the top block of the input): `[m, m]`.
+    pub lower: Tensor<2>,
+    /// The diagonal of L: `[m]` (log|A| = 2 sum log diag).
+    pub diag: Tensor<1>,
+    /// `B L^-T` for the extra rows B of the input: `[r, m]` (row i is `(L^-1 b_i)'`); `None`
+    /// when r = 0.
+    pub extra: Option<Tensor<2>>,
+}
+
+/// Factorises `a` = `[A; B]`, `[m + r, m]`: A `[m, m]` symmetric positive definite on top, r
+/// extra rows B below (r may be 0).
+///
+/// `floor` > 0 is a lower bound on every squared pivot. The caller adds a jitter `j` to the
+/// diagonal; in exact arithmetic every pivot of `A` is then at least `j` (the smallest eigenvalue
+/// bounds the Schur complements), so clamping at `floor <= j` changes nothing except when rounding
+/// makes a pivot of a nearly singular matrix collapse, and there it keeps the factor finite instead
+/// of producing NaN. Only the lower triangle of A is read. Runs in the float type of `a`.
+pub fn cholesky_augmented(a: Tensor<2>, floor: f64) -> AugmentedFactor {
+    let [rows, m] = a.dims();
+    assert!(
+        rows >= m,
+        "cholesky_augmented: {rows} rows for a {m} x {m} block"
+    );
+    assert!(m > 0, "cholesky_augmented: empty matrix");
+    let (device, dtype) = (a.device(), a.dtype());
+    // 0/1 masks for "row below the diagonal" and "row on the diagonal" of column j, built on the
+    // host once per column: constant tensors, so they add nothing to the graph's gradients.
+    let mask = |j: usize, on_diag: bool| {
+        let v: Vec<f32> = (0..rows)
+            .map(|i| {
+                let hit = if on_diag { i == j } else { i > j };
+                if hit {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Tensor::<2>::from_data(TensorData::new(v, [rows, 1]), &device).cast(dtype)
+    };
+    // L grows in place (slice_assign), so the columns to the right of j are still zero and the
+    // products below may run over the full width instead of a growing concatenation.
+    let mut full = Tensor::<2>::zeros([rows, m], &device).cast(dtype);
+    let mut pivots: Vec<Tensor<2>> = Vec::with_capacity(m);
+    for j in 0..m {
+        let col = a.clone().slice([0..rows, j..j + 1]);
+        // v = a_j - L[:, :j] L[j, :j]': the part of column j not yet explained by earlier columns.
+        let v = if j == 0 {
+            col
+        } else {
+            let row_j = full.clone().slice([j..j + 1, 0..m]);
+            col - full.clone().matmul(row_j.transpose())
+        };
+        let pivot = v.clone().slice([j..j + 1, 0..1]).clamp_min(-1.0).sqrt();
+        // The diagonal entry is the pivot itself (not v_j / pivot, which differs when clamped);
+        // rows above the diagonal are exact zeros (rounding leaves tiny values there).
+        let column = (v / pivot.clone()) * mask(j, false) + pivot.clone() * mask(j, true);
+        full = full.slice_assign([0..rows, j..j + 1], column);
+        pivots.push(pivot);
+    }
+    AugmentedFactor {
+        lower: full.clone().slice([0..m, 0..m]),
+        diag: Tensor::cat(pivots, 0).reshape([m]),
+        extra: (rows > m).then(|| full.slice([m..rows, 0..m])),
+    }
+}
+
+/// `2 sum log diag(L)` = log|A| from the factor's diagonal `[m]`: a scalar `[1]`.
+pub fn log_det(diag: Tensor<1>) -> Tensor<1> {
+    diag.log().sum().mul_scalar(2.0)
+}

@@ -1,0 +1,362 @@
+//! A sparse Gaussian-process VR function (Li & Burdick, section III-D).
+//!
+//! f is the posterior mean of a GP conditioned on learned values `f_u` at m supporting inputs
+//! S_u, under the ARD kernel k(x, x') = beta exp(-sum_i lambda_i (x_i - x'_i)^2):
+//!
+//! ```text
+//! f(s) = K(s, S_u) K_uu^-1 f_u          K_uu = beta (exp(-D_uu) + jitter I)
+//! log prior = -f_u' K_uu^-1 f_u / 2 - log|K_uu| / 2 - m log(2 pi) / 2 + log p(beta) + sum_i log p(lambda_i)
+//! ```
+//!
+//! (The author's public code multiplies by K_uu instead of solving with it and adds the prior term
+//! with the wrong sign; this is the formula of the paper.) beta and lambda are learned in log space.
+//!
+//! Everything goes through one Cholesky factor L of `exp(-D_uu) + jitter I` (see
+//! [`super::cholesky`]), never an inverse: with z = L^-1 f_u and W = K~(s, S_u) L^-T,
+//! f(s) = W z, the quadratic form is |z|^2 / beta and log|K_uu| = m log beta + 2 sum log diag L.
+//! The jitter is relative to beta, so f does not depend on beta at all (beta cancels in
+//! K(s, S_u) K_uu^-1); beta is set by the prior term alone (its optimum is |z|^2 / m).
+//!
+//! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
+//! trained), together with a 0/1 `active` mask: a model always has `inducing` rows, whatever the
+//! data offered, and inactive rows drop out exactly (identity row in K_uu, zero column in
+//! K(s, S_u), zero f_u), so a checkpoint loads into a model built for any other MDP.
+
+use burn::config::Config;
+use burn::module::{Module, Param};
+use burn::tensor::{DType, Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use super::cholesky::{cholesky_augmented, log_det};
+
+/// Prior on a kernel parameter theta (beta, or each lambda_i), added to the log prior.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum KernelPrior {
+    /// Flat in log theta: scale-free and uninformative (the paper's choice); adds nothing.
+    None,
+    /// log theta ~ Normal(mean, std^2): the density of the learned log-parameter.
+    LogNormal { mean: f64, std: f64 },
+    /// theta ~ Gamma(shape, rate): (shape - 1) log theta - rate theta, up to a constant (the
+    /// density of theta itself, as in GPIRL; no Jacobian of the log transform).
+    Gamma { shape: f64, rate: f64 },
+}
+
+impl KernelPrior {
+    /// Checks the hyperparameters: std, shape and rate positive and finite, mean finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be a positive number"))
+            }
+        };
+        match *self {
+            KernelPrior::None => Ok(()),
+            KernelPrior::LogNormal { mean, std } => {
+                if !mean.is_finite() {
+                    return Err(format!("mean = {mean} must be finite"));
+                }
+                positive("std", std)
+            }
+            KernelPrior::Gamma { shape, rate } => {
+                positive("shape", shape)?;
+                positive("rate", rate)
+            }
+        }
+    }
+
+    /// The log density summed over the entries of `log_theta` `[k]`: `[1]`, or `None` for the
+    /// flat prior.
+    pub fn log_density(&self, log_theta: Tensor<1>) -> Option<Tensor<1>> {
+        match *self {
+            KernelPrior::None => None,
+            KernelPrior::LogNormal { mean, std } => {
+                let k = log_theta.dims()[0] as f64;
+                let norm = k * (std * (2.0 * std::f64::consts::PI).sqrt()).ln();
+                Some(
+                    log_theta
+                        .sub_scalar(mean)
+                        .square()
+                        .sum()
+                        .mul_scalar(-0.5 / (std * std))
+                        .sub_scalar(norm),
+                )
+            }
+            KernelPrior::Gamma { shape, rate } => Some(
+                (log_theta.clone().mul_scalar(shape - 1.0) - log_theta.exp().mul_scalar(rate))
+                    .sum(),
+            ),
+        }
+    }
+}
+
+/// Configuration of [`GpVr`]. `inducing_features` holds the supporting inputs row-major,
+/// `[k, d_input]` with k <= `inducing`; the remaining rows are inactive. Left empty, the model has
+/// the right shapes for loading a checkpoint (which restores the inputs) but computes f = 0.
+#[derive(Config, Debug)]
+pub struct GpVrConfig {
+    pub d_input: usize,
+    /// Number m of supporting rows in the module (its parameter shapes).
+    #[config(default = 64)]
+    pub inducing: usize,
+    /// Supporting inputs (features of S_u, in the model's feature scaling): `[k * d_input]`.
+    #[config(default = "Vec::new()")]
+    pub inducing_features: Vec<f32>,
+    /// Added to the diagonal of exp(-D_uu), i.e. relative to beta; also the smallest squared
+    /// pivot the factorisation lets through. Must be positive.
+    #[config(default = 1e-6)]
+    pub jitter: f64,
+    /// Initial signal variance beta.
+    #[config(default = 1.0)]
+    pub beta_init: f64,
+    /// Initial inverse squared length scale of every feature; 1 / d_input when absent, so the
+    /// exponent is of order one for standardised features.
+    #[config(default = "None")]
+    pub lambda_init: Option<f64>,
+    #[config(default = "KernelPrior::None")]
+    pub beta_prior: KernelPrior,
+    #[config(default = "KernelPrior::None")]
+    pub lambda_prior: KernelPrior,
+    /// Compute the kernel matrices and the factorisation in f64 on devices that support it
+    /// (every CPU backend, CUDA), whatever the model's float type. The posterior mean is as
+    /// ill-conditioned as K_uu (condition number up to 1 + m / jitter): in f32, near-duplicate
+    /// supporting inputs can move f by several percent, in f64 not measurably. The parameters stay
+    /// in the model's type; only the intermediate algebra is promoted.
+    #[config(default = true)]
+    pub f64_algebra: bool,
+}
+
+/// The sparse GP VR function; see the module documentation.
+#[derive(Module, Debug)]
+pub struct GpVr {
+    /// Learned VR values at the supporting inputs: `[m]` (inactive entries get no gradient).
+    f_u: Param<Tensor<1>>,
+    /// log beta: `[1]`.
+    log_beta: Param<Tensor<1>>,
+    /// log lambda: `[d]`.
+    log_lambda: Param<Tensor<1>>,
+    /// Supporting inputs, frozen: `[m, d]`.
+    inducing: Param<Tensor<2>>,
+    /// 1 for a supporting row in use, 0 for padding, frozen: `[m]`.
+    active: Param<Tensor<1>>,
+    #[module(skip)]
+    jitter: f64,
+    #[module(skip)]
+    beta_prior: KernelPrior,
+    #[module(skip)]
+    lambda_prior: KernelPrior,
+    #[module(skip)]
+    f64_algebra: bool,
+}
+
+impl GpVrConfig {
+    /// Builds the module on `device`: f_u = 0, beta = `beta_init`, lambda = `lambda_init`.
+    ///
+    /// Panics when `inducing_features` is not a whole number of rows of `d_input` values, has
+    /// more than `inducing` rows, or when `inducing`, `d_input`, `jitter` or `beta_init` is not
+    /// positive.
+    pub fn init(&self, device: &Device) -> GpVr {
+        let (m, d) = (self.inducing, self.d_input);
+        assert!(m > 0 && d > 0, "GpVrConfig: inducing = {m}, d_input = {d}");
+        assert!(self.jitter > 0.0, "GpVrConfig: jitter must be positive");
+        assert!(
+            self.beta_init > 0.0,
+            "GpVrConfig: beta_init must be positive"
+        );
+        let values = self.inducing_features.len();
+        assert!(
+            values % d == 0 && values / d <= m,
+            "GpVrConfig: {values} inducing values are not at most {m} rows of {d}"
+        );
+        let k = values / d;
+        let mut inputs = self.inducing_features.clone();
+        inputs.resize(m * d, 0.0);
+        let active: Vec<f32> = (0..m).map(|i| if i < k { 1.0 } else { 0.0 }).collect();
+        let lambda = self.lambda_init.unwrap_or(1.0 / d as f64);
+        assert!(lambda > 0.0, "GpVrConfig: lambda_init must be positive");
+        let vector = |v: Vec<f32>| {
+            let n = v.len();
+            Tensor::<1>::from_data(TensorData::new(v, [n]), device)
+        };
+        GpVr {
+            f_u: Param::from_tensor(Tensor::zeros([m], device)),
+            log_beta: Param::from_tensor(vector(vec![self.beta_init.ln() as f32])),
+            log_lambda: Param::from_tensor(vector(vec![lambda.ln() as f32; d])),
+            inducing: Param::from_tensor(Tensor::from_data(
+                TensorData::new(inputs, [m, d]),
+                device,
+            ))
+            .set_require_grad(false),
+            active: Param::from_tensor(vector(active)).set_require_grad(false),
+            jitter: self.jitter,
+            beta_prior: self.beta_prior,
+            lambda_prior: self.lambda_prior,
+            f64_algebra: self.f64_algebra,
+        }
+    }
+}
+
+impl GpVr {
+    /// `features`: `[n, d]` -> the posterior mean f `[n]`.
+    pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
+        let n = features.dims()[0];
+        let m = self.size();
+        let out = features.dtype();
+        let p = self.params();
+        let cross = p.unit_cross_kernel(features.cast(p.dtype));
+        let factor = p.factor(self.jitter, Some(cross));
+        let extra = factor.extra.expect("the f_u row is always there");
+        let z = extra.clone().slice([0..1, 0..m]);
+        let w = extra.slice([1..n + 1, 0..m]);
+        w.matmul(z.transpose()).reshape([n]).cast(out)
+    }
+
+    /// The GP prior term plus the kernel-parameter priors (see the module documentation): `[1]`.
+    pub fn log_prior(&self) -> Tensor<1> {
+        let out = self.log_beta.val().dtype();
+        let p = self.params();
+        let factor = p.factor(self.jitter, None);
+        let z = factor.extra.expect("the f_u row is always there");
+        let log_beta = p.log_beta.clone();
+        let active = p.active.clone().sum();
+        let quad = z.square().sum() * log_beta.clone().neg().exp();
+        let logdet = log_det(factor.diag) + active.clone() * log_beta.clone();
+        let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let mut prior = (quad + logdet).mul_scalar(-0.5) - active.mul_scalar(half_log_2pi);
+        if let Some(b) = self.beta_prior.log_density(log_beta) {
+            prior = prior + b;
+        }
+        if let Some(l) = self.lambda_prior.log_density(p.log_lambda) {
+            prior = prior + l;
+        }
+        prior.cast(out)
+    }
+
+    /// Number m of supporting rows (active or not).
+    pub fn size(&self) -> usize {
+        self.f_u.val().dims()[0]
+    }
+
+    /// Number of active supporting rows.
+    pub fn active_count(&self) -> usize {
+        self.active
+            .val()
+            .into_data()
+            .iter::<f64>()
+            .filter(|&a| a > 0.5)
+            .count()
+    }
+
+    /// The signal variance beta.
+    pub fn beta(&self) -> f64 {
+        self.log_beta.val().exp().into_scalar::<f64>()
+    }
+
+    /// The inverse squared length scales lambda: `[d]`.
+    pub fn lambda(&self) -> Vec<f64> {
+        read(self.log_lambda.val().exp())
+    }
+
+    /// The learned values at the active supporting inputs: `[active]`.
+    pub fn f_u(&self) -> Vec<f64> {
+        let k = self.active_count();
+        read(self.f_u.val())[..k].to_vec()
+    }
+
+    /// The active supporting inputs, row-major: `[active * d]`.
+    pub fn inducing_features(&self) -> Vec<f64> {
+        let k = self.active_count();
+        let d = self.inducing.val().dims()[1];
+        read(self.inducing.val().reshape([self.size() * d]))[..k * d].to_vec()
+    }
+
+    /// The parameters in the float type of the algebra (f64 when enabled and supported).
+    fn params(&self) -> Work {
+        let device = self.f_u.val().device();
+        let dtype = if self.f64_algebra && device.supports_dtype(DType::F64) {
+            DType::F64
+        } else {
+            self.f_u.val().dtype()
+        };
+        Work {
+            f_u: self.f_u.val().cast(dtype),
+            log_beta: self.log_beta.val().cast(dtype),
+            log_lambda: self.log_lambda.val().cast(dtype),
+            inducing: self.inducing.val().cast(dtype),
+            active: self.active.val().cast(dtype),
+            dtype,
+        }
+    }
+}
+
+/// [`GpVr`]'s parameter values for one pass, cast to the float type of the algebra (the casts are
+/// differentiable, so gradients reach the parameters in their own type).
+struct Work {
+    f_u: Tensor<1>,
+    log_beta: Tensor<1>,
+    log_lambda: Tensor<1>,
+    inducing: Tensor<2>,
+    active: Tensor<1>,
+    dtype: DType,
+}
+
+impl Work {
+    /// exp(-sum_i lambda_i (x_i - u_i)^2) of every row x of `features` `[n, d]` against every
+    /// supporting input u, with inactive columns zeroed: `[n, m]`.
+    ///
+    /// Squared distances by |x|^2 + |u|^2 - 2 x.u (one matmul instead of an `[n, m, d]` tensor);
+    /// their rounding only perturbs f slightly, unlike in K_uu where it could break definiteness.
+    fn unit_cross_kernel(&self, features: Tensor<2>) -> Tensor<2> {
+        let m = self.inducing.dims()[0];
+        let d = features.dims()[1];
+        let scale = self
+            .log_lambda
+            .clone()
+            .mul_scalar(0.5)
+            .exp()
+            .reshape([1, d]);
+        let x = features * scale.clone();
+        let u = self.inducing.clone() * scale;
+        let xx = x.clone().square().sum_dim(1);
+        let uu = u.clone().square().sum_dim(1).reshape([1, m]);
+        let d2 = xx + uu - x.matmul(u.transpose()).mul_scalar(2.0);
+        d2.clamp_min(0.0).neg().exp() * self.active.clone().reshape([1, m])
+    }
+
+    /// exp(-D_uu) + jitter I on the active block, identity on the inactive rows: `[m, m]`.
+    ///
+    /// Differences by broadcasting, so the diagonal and duplicated inputs give exact zeros and the
+    /// matrix stays symmetric positive semi-definite before the jitter.
+    fn unit_kernel_uu(&self, jitter: f64) -> Tensor<2> {
+        let u = self.inducing.clone();
+        let [m, d] = u.dims();
+        let lambda = self.log_lambda.clone().exp().reshape([1, 1, d]);
+        let diff = u.clone().unsqueeze_dim::<3>(1) - u.unsqueeze_dim::<3>(0);
+        let k = (diff.square() * lambda)
+            .sum_dim(2)
+            .reshape([m, m])
+            .neg()
+            .exp();
+        let active = self.active.clone();
+        let outer = active.clone().reshape([m, 1]) * active.clone().reshape([1, m]);
+        let diagonal = active.clone().mul_scalar(jitter) + active.neg().add_scalar(1.0);
+        let eye = Tensor::<2>::eye(m, &k.device()).cast(self.dtype);
+        k * outer + eye * diagonal.reshape([1, m])
+    }
+
+    /// The Cholesky factor of `unit_kernel_uu`, with the forward substitutions of f_u (first extra
+    /// row) and of the rows of `cross` `[n, m]` (the next n).
+    fn factor(&self, jitter: f64, cross: Option<Tensor<2>>) -> super::cholesky::AugmentedFactor {
+        let m = self.inducing.dims()[0];
+        let f_u = (self.f_u.clone() * self.active.clone()).reshape([1, m]);
+        let mut blocks = vec![self.unit_kernel_uu(jitter), f_u];
+        blocks.extend(cross);
+        cholesky_augmented(Tensor::cat(blocks, 0), jitter)
+    }
+}
+
+fn read<const D: usize>(t: Tensor<D>) -> Vec<f64> {
+    t.into_data().iter::<f64>().collect()
+}

@@ -1,0 +1,295 @@
+//! Bellman Gradient Iteration (Li & Burdick 2017): the likelihood of the Boltzmann-Q motion model
+//! under a differentiable backup (`pnorm` or `gsoft`), with the gradient of the value function
+//! obtained by iterating a Bellman-like equation to its fixed point.
+//!
+//! With `t(s) = r(s) + gamma V(s)`, `Q(s, a) = sum_s' P(s'|s,a) t(s')`, `V(s) = op_a Q(s, a)` and
+//! the backup's derivatives `w(s, a) = dV(s)/dQ(s, a)` ([`Backup::apply_with_weights`]), the
+//! paper's *forward mode* iterates, jointly with `V`, the tangent
+//!
+//! ```text
+//! dV(s) = sum_a w(s,a) sum_s' P(s'|s,a) (dr(s') + gamma dV(s'))      (dV = (I - gamma M)^-1 M dr)
+//! ```
+//!
+//! for each parameter direction `dr`, where `M(s, s') = sum_a w(s,a) P(s'|s,a)`. The NLL of the
+//! pairs depends on the rewards only through `Q`; with `lambda(s, a) = dNLL/dQ(s, a)` its
+//! differential is `lambda' P (dr + gamma dV) = lambda' P (I - gamma M)^-1 dr` (since
+//! `I + gamma (I - gamma M)^-1 M = (I - gamma M)^-1`). Training uses the *reverse mode* of the same
+//! fixed point: one adjoint solve
+//!
+//! ```text
+//! u = P' lambda + gamma M' u      (u(x) = sum_{s,a} P(x|s,a) (lambda(s,a) + gamma w(s,a) u(s)))
+//! ```
+//!
+//! gives `dNLL/dr = u` for every state at once, so a step costs one value iteration plus one
+//! adjoint iteration, `O(S x A x successors x sweeps)`, whatever the number of parameters (the
+//! forward mode would cost that per parameter). [`Bgi::forward_mode_derivative`] implements the
+//! forward mode for a single direction; the tests check that both agree and match finite
+//! differences. The adjoint contracts exactly like value iteration (the spectral radius of
+//! `gamma M'` is that of `gamma M`), so it converges whenever the values do.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+
+use fairl_mdp::operators::log_sum_exp;
+use fairl_mdp::{Backup, Mdp, Step};
+
+use super::{solve_values, RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
+
+/// The BGI objective of a set of training pairs.
+pub struct Bgi<'a> {
+    mdp: Cow<'a, Mdp>,
+    backup: Backup,
+    confidence: f64,
+    /// The distinct demonstrated states, ascending.
+    demo_states: Vec<u32>,
+    /// Observed action counts `[demo_states.len(), actions]`.
+    demo_counts: Vec<f64>,
+    /// Number of training pairs N.
+    pairs: f64,
+}
+
+/// `M(s, .) = sum_a w(s, a) P(. | s, a)`, one merged sparse row per state.
+struct Mixed {
+    offsets: Vec<usize>,
+    next: Vec<u32>,
+    weights: Vec<f64>,
+}
+
+impl<'a> Bgi<'a> {
+    /// The objective of `pairs` on `mdp` with `backup` (`gsoft` or `pnorm`) and the Boltzmann
+    /// confidence `b`. Refuses a `pnorm` whose value iteration need not converge.
+    pub fn new(
+        mdp: Cow<'a, Mdp>,
+        backup: Backup,
+        confidence: f64,
+        pairs: &[Step],
+    ) -> Result<Self, String> {
+        let actions = mdp.actions();
+        match backup {
+            Backup::GSoft { .. } => {}
+            Backup::PNorm { k } => {
+                // pnorm exceeds the max by up to A^(1/k): value iteration contracts only when
+                // gamma A^(1/k) < 1.
+                let growth = mdp.gamma * (actions as f64).powf(1.0 / k);
+                if growth >= 1.0 {
+                    let k_min = (actions as f64).ln() / -mdp.gamma.ln();
+                    return Err(format!(
+                        "bgi with pnorm(k={k}) on {actions} actions and gamma {} diverges \
+                         (gamma A^(1/k) = {growth:.4} >= 1): set irl.k above {k_min:.1}",
+                        mdp.gamma
+                    ));
+                }
+            }
+            other => return Err(format!("bgi needs the gsoft or pnorm backup, got {other}")),
+        }
+        let mut map: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+        for p in pairs {
+            map.entry(p.state).or_insert_with(|| vec![0.0; actions])[p.action as usize] += 1.0;
+        }
+        let demo_states = map.keys().copied().collect();
+        let demo_counts = map.into_values().flatten().collect();
+        Ok(Self {
+            mdp,
+            backup,
+            confidence,
+            demo_states,
+            demo_counts,
+            pairs: pairs.len() as f64,
+        })
+    }
+
+    fn target(&self, reward: &[f64], values: &[f64]) -> Vec<f64> {
+        reward
+            .iter()
+            .zip(values)
+            .map(|(&r, &v)| r + self.mdp.gamma * v)
+            .collect()
+    }
+
+    /// The mean NLL of the training pairs and `lambda = dNLL/dQ` `[demo_states, actions]`, for
+    /// the arrival values `target` `[states]`.
+    fn likelihood(&self, target: &[f64]) -> (f64, Vec<f64>) {
+        let (t, actions, b) = (&self.mdp.transitions, self.mdp.actions(), self.confidence);
+        let mut lambda = vec![0.0; self.demo_counts.len()];
+        let mut logits = vec![0.0; actions];
+        let mut nll = 0.0;
+        for (i, &s) in self.demo_states.iter().enumerate() {
+            for (a, l) in logits.iter_mut().enumerate() {
+                *l = b * t.expect(s as usize, a, target);
+            }
+            let lse = log_sum_exp(&logits, 1.0);
+            let counts = &self.demo_counts[i * actions..(i + 1) * actions];
+            let n: f64 = counts.iter().sum();
+            for a in 0..actions {
+                nll -= counts[a] * (logits[a] - lse);
+                // d/dQ(s,a) of -sum_pairs log p = -b (count(s,a) - n(s) p(a|s)).
+                lambda[i * actions + a] =
+                    -b * (counts[a] - n * (logits[a] - lse).exp()) / self.pairs;
+            }
+        }
+        (nll / self.pairs, lambda)
+    }
+
+    /// `P' lambda` `[states]`: the direct effect of every arrival value on the NLL.
+    fn pull_back(&self, lambda: &[f64]) -> Vec<f64> {
+        let (t, actions) = (&self.mdp.transitions, self.mdp.actions());
+        let mut b = vec![0.0; self.mdp.states()];
+        for (i, &s) in self.demo_states.iter().enumerate() {
+            for a in 0..actions {
+                let l = lambda[i * actions + a];
+                let (next, probs) = t.successors(s as usize, a);
+                for (&n, &p) in next.iter().zip(probs) {
+                    b[n as usize] += l * p as f64;
+                }
+            }
+        }
+        b
+    }
+
+    /// The backup weights at `target`, merged over the actions into one row per state.
+    fn mixed(&self, target: &[f64]) -> Mixed {
+        let (t, states, actions) = (&self.mdp.transitions, self.mdp.states(), self.mdp.actions());
+        let mut out = Mixed {
+            offsets: Vec::with_capacity(states + 1),
+            next: Vec::with_capacity(t.nnz()),
+            weights: Vec::with_capacity(t.nnz()),
+        };
+        out.offsets.push(0);
+        let (mut q, mut w) = (vec![0.0; actions], vec![0.0; actions]);
+        let mut row: Vec<(u32, f64)> = Vec::new();
+        for s in 0..states {
+            for (a, qa) in q.iter_mut().enumerate() {
+                *qa = t.expect(s, a, target);
+            }
+            self.backup.apply_with_weights(&q, &mut w);
+            row.clear();
+            for (a, &wa) in w.iter().enumerate() {
+                let (next, probs) = t.successors(s, a);
+                row.extend(next.iter().zip(probs).map(|(&n, &p)| (n, wa * p as f64)));
+            }
+            // A stable sort: equal successors are summed in action order, always the same.
+            row.sort_by_key(|&(n, _)| n);
+            for &(n, m) in &row {
+                if out.next.len() > out.offsets[s] && *out.next.last().unwrap() == n {
+                    *out.weights.last_mut().unwrap() += m;
+                } else {
+                    out.next.push(n);
+                    out.weights.push(m);
+                }
+            }
+            out.offsets.push(out.next.len());
+        }
+        out
+    }
+
+    /// Solves `u = b + gamma M' u` by Jacobi iteration from `u = b`.
+    fn adjoint(&self, mixed: &Mixed, b: Vec<f64>) -> Result<Vec<f64>, String> {
+        let gamma = self.mdp.gamma;
+        let tolerance = VALUE_TOLERANCE * b.iter().fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
+        let mut u = b.clone();
+        let mut next = vec![0.0; u.len()];
+        for _ in 0..MAX_SWEEPS {
+            next.copy_from_slice(&b);
+            for (s, &us) in u.iter().enumerate() {
+                if us == 0.0 {
+                    continue;
+                }
+                let r = mixed.offsets[s]..mixed.offsets[s + 1];
+                for (&x, &m) in mixed.next[r.clone()].iter().zip(&mixed.weights[r]) {
+                    next[x as usize] += gamma * m * us;
+                }
+            }
+            let mut residual = 0f64;
+            for (a, b) in next.iter().zip(&u) {
+                let change = (a - b).abs();
+                if change > residual || change.is_nan() {
+                    residual = change;
+                }
+            }
+            std::mem::swap(&mut u, &mut next);
+            if residual <= tolerance {
+                return Ok(u);
+            }
+            if !residual.is_finite() {
+                break;
+            }
+        }
+        Err(format!(
+            "the bgi adjoint with {} did not converge",
+            self.backup
+        ))
+    }
+
+    /// The paper's forward mode for one direction: iterates `V` and the tangent `dV` of the
+    /// rewards' perturbation `direction` `[states]` jointly (Gauss-Seidel) to their fixed point,
+    /// and returns the NLL and its directional derivative `sum_s dNLL/dr(s) direction(s)`.
+    pub fn forward_mode_derivative(
+        &self,
+        reward: &[f64],
+        direction: &[f64],
+    ) -> Result<(f64, f64), String> {
+        let (t, states, actions) = (&self.mdp.transitions, self.mdp.states(), self.mdp.actions());
+        let gamma = self.mdp.gamma;
+        let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        let (mut v, mut dv) = (vec![0.0; states], vec![0.0; states]);
+        let (mut target, mut dtarget) = (reward.to_vec(), direction.to_vec());
+        let (mut q, mut dq, mut w) = (vec![0.0; actions], vec![0.0; actions], vec![0.0; actions]);
+        let mut converged = false;
+        for _ in 0..MAX_SWEEPS {
+            let mut residual = 0f64;
+            for s in 0..states {
+                for a in 0..actions {
+                    q[a] = t.expect(s, a, &target);
+                    dq[a] = t.expect(s, a, &dtarget);
+                }
+                let vs = self.backup.apply_with_weights(&q, &mut w);
+                let dvs: f64 = w.iter().zip(&dq).map(|(w, d)| w * d).sum();
+                residual = residual.max((vs - v[s]).abs()).max((dvs - dv[s]).abs());
+                (v[s], dv[s]) = (vs, dvs);
+                target[s] = reward[s] + gamma * vs;
+                dtarget[s] = direction[s] + gamma * dvs;
+            }
+            if residual <= VALUE_TOLERANCE * scale {
+                converged = true;
+                break;
+            }
+            if !residual.is_finite() {
+                break;
+            }
+        }
+        if !converged {
+            return Err("the bgi forward mode did not converge".into());
+        }
+        let (nll, lambda) = self.likelihood(&target);
+        let mut derivative = 0.0;
+        for (i, &s) in self.demo_states.iter().enumerate() {
+            for a in 0..actions {
+                derivative += lambda[i * actions + a] * t.expect(s as usize, a, &dtarget);
+            }
+        }
+        Ok((nll, derivative))
+    }
+}
+
+impl RewardObjective for Bgi<'_> {
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
+        let values = solve_values(&self.mdp, reward, self.backup)?;
+        let target = self.target(reward, &values);
+        let (nll, lambda) = self.likelihood(&target);
+        let b = self.pull_back(&lambda);
+        let grad = self.adjoint(&self.mixed(&target), b)?;
+        Ok((nll, grad))
+    }
+
+    fn mdp(&self) -> &Mdp {
+        &self.mdp
+    }
+
+    fn backup(&self) -> Backup {
+        self.backup
+    }
+
+    fn confidence(&self) -> f64 {
+        self.confidence
+    }
+}

@@ -1,0 +1,96 @@
+//! MaxEnt IRL (Ziebart et al. 2008) and, with an MLP reward, Deep MaxEnt IRL (Wulfmeier et al.
+//! 2015): the same visitation-frequency gradient, back-propagated through whichever reward
+//! module the session holds.
+//!
+//! The objective is the negative log-likelihood of the training trajectories under the
+//! maximum-entropy model over their own horizon, per recorded pair:
+//!
+//! ```text
+//! NLL = -(1/N) sum_i [ sum_{t=1}^{T_i - 1} r(s_t^i) - U_{T_i - 1}(s_0^i) ]
+//! dNLL/dr(s) = -(1/N) (empirical(s) - expected(s))
+//! ```
+//!
+//! with `U` and the expected visitation counts of [`super::visitation`] (soft value iteration with
+//! logsumexp, the stochastic policy, a forward pass from the demonstrations' start states). The
+//! gradient is the classical "empirical minus expected feature counts" (here per state; the
+//! features enter through the back-propagation) and is exact for this objective, because the
+//! forward pass uses the time-indexed policy of the same backward recursion.
+//!
+//! Held-out pairs are scored with the soft policy `exp(Q - V)` of the infinite-horizon soft
+//! value iteration with the session's discount (what `extract` writes out), since pairs carry no
+//! time index.
+
+use std::borrow::Cow;
+
+use fairl_mdp::{Backup, Mdp, Trajectory};
+
+use super::visitation::{empirical_counts, forward_backward, Starts};
+use super::RewardObjective;
+
+/// The MaxEnt objective of a set of training trajectories.
+pub struct MaxEnt<'a> {
+    mdp: Cow<'a, Mdp>,
+    starts: Starts,
+    /// Empirical counts `[states]` of the recorded states `s_0 .. s_{T-1}`.
+    empirical: Vec<f64>,
+    /// Empirical counts `[states]` of the arrivals `s_1 .. s_{T-1}` (the reward terms).
+    arrivals: Vec<f64>,
+    /// Number of recorded pairs N.
+    pairs: f64,
+}
+
+impl<'a> MaxEnt<'a> {
+    /// The objective of `trajectories` on `mdp` (whose discount is used only for the held-out
+    /// likelihood and the extracted values).
+    pub fn new(mdp: Cow<'a, Mdp>, trajectories: &[Trajectory]) -> Self {
+        let states = mdp.states();
+        let empirical = empirical_counts(states, trajectories);
+        let mut arrivals = empirical.clone();
+        for first in trajectories.iter().filter_map(|t| t.steps.first()) {
+            arrivals[first.state as usize] -= 1.0;
+        }
+        let starts = Starts::from_trajectories(trajectories);
+        Self {
+            pairs: starts.total_states(),
+            starts,
+            empirical,
+            arrivals,
+            mdp,
+        }
+    }
+
+    /// The demonstrations' starts.
+    pub fn starts(&self) -> &Starts {
+        &self.starts
+    }
+}
+
+impl RewardObjective for MaxEnt<'_> {
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
+        if self.pairs == 0.0 {
+            return Err("maxent: no training trajectories".into());
+        }
+        let pass = forward_backward(&self.mdp.transitions, reward, &self.starts);
+        let collected: f64 = self.arrivals.iter().zip(reward).map(|(&c, &r)| c * r).sum();
+        let nll = -(collected - pass.start_value) / self.pairs;
+        let grad = self
+            .empirical
+            .iter()
+            .zip(&pass.counts)
+            .map(|(&e, &x)| -(e - x) / self.pairs)
+            .collect();
+        Ok((nll, grad))
+    }
+
+    fn mdp(&self) -> &Mdp {
+        &self.mdp
+    }
+
+    fn backup(&self) -> Backup {
+        Backup::LogSumExp
+    }
+
+    fn confidence(&self) -> f64 {
+        1.0
+    }
+}

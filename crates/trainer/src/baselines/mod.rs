@@ -1,0 +1,349 @@
+//! The IRL baselines of the paper's comparison, in the same harness as FAIRL: MaxEnt IRL
+//! (Ziebart et al. 2008), Deep MaxEnt IRL (Wulfmeier et al. 2015) and Bellman Gradient Iteration
+//! (Li & Burdick 2017).
+//!
+//! For a baseline the burn module *is* the reward function: `r_theta(s) = module(x(s))`. One epoch is
+//! one full-data gradient iteration:
+//!
+//! 1. evaluate `r_theta` on every state (on the autodiff device, keeping the graph);
+//! 2. on the host, in f64 and on the sparse transitions, compute the method's objective (a mean
+//!    negative log-likelihood per demonstrated pair) and its gradient `g(s) = dNLL/dr(s)`;
+//! 3. back-propagate the surrogate `sum_s g(s) r_theta(s)` (plus the family's log-prior, if any),
+//!    whose parameter gradient is exactly `dNLL/dtheta` by the chain rule, and take an optimiser
+//!    step. Adam, weight decay, clipping, checkpoints and resume then work as for FAIRL.
+//!
+//! Everything on the host is sequential, so a run is bit-for-bit reproducible and a resumed run
+//! equals an uninterrupted one. Each step costs `O(S x A x successors x sweeps)` time and
+//! `O(S x A x successors)` memory (MaxEnt adds `O(T x S)` for its horizon of `T` steps).
+
+pub mod bgi;
+pub mod maxent;
+pub mod visitation;
+
+use std::borrow::Cow;
+
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::tensor::{Gradients, Tensor, TensorData};
+use fairl_mdp::operators::log_sum_exp;
+use fairl_mdp::planning::{q_values, value_iteration};
+use fairl_mdp::{Backup, Mdp, MotionModel, Step};
+use fairl_model::extract::{vr_values, DEFAULT_CHUNK};
+use fairl_model::{Extraction, VrFunction};
+
+use crate::config::{ExperimentConfig, ModelKind};
+use crate::error::TrainError;
+use crate::method::{Method, MethodName};
+use crate::session::Session;
+
+pub use bgi::Bgi;
+pub use maxent::MaxEnt;
+
+/// Relative convergence tolerance of value iteration: sweeps stop when no value changes by more
+/// than this times `1 + max |r|`. Tight, so that the analytic gradients agree with finite
+/// differences and the values do not depend on how far the iteration happened to run.
+pub const VALUE_TOLERANCE: f64 = 1e-10;
+
+/// Sweep cap of every fixed-point iteration here.
+pub const MAX_SWEEPS: usize = 100_000;
+
+/// The host side of a baseline: its objective as a function of the per-state rewards.
+pub trait RewardObjective {
+    /// The mean NLL per training pair at `reward` `[states]` and its gradient `[states]` with
+    /// respect to every `r(s)`; an error when a fixed point does not converge.
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String>;
+
+    /// The MDP the values are planned on (the session's discount).
+    fn mdp(&self) -> &Mdp;
+
+    /// The backup of the method's value function (extraction and held-out likelihood).
+    fn backup(&self) -> Backup;
+
+    /// Confidence `b` of the likelihood of held-out pairs, `b Q(s,a) - log sum exp(b Q(s, .))`
+    /// (1 for MaxEnt, where this is the soft policy `exp(Q - V)`).
+    fn confidence(&self) -> f64;
+}
+
+/// `mdp` with discount `gamma`: borrowed when it already has it.
+pub fn with_gamma(mdp: &Mdp, gamma: f64) -> Cow<'_, Mdp> {
+    if mdp.gamma == gamma {
+        Cow::Borrowed(mdp)
+    } else {
+        let mut owned = mdp.clone();
+        owned.gamma = gamma;
+        Cow::Owned(owned)
+    }
+}
+
+/// Value iteration with `backup` to [`VALUE_TOLERANCE`]: `V` `[states]`, or an error when it
+/// does not converge (a diverging `pnorm`, non-finite rewards).
+pub fn solve_values(mdp: &Mdp, reward: &[f64], backup: Backup) -> Result<Vec<f64>, String> {
+    let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    let vi = value_iteration(mdp, reward, backup, VALUE_TOLERANCE * scale, MAX_SWEEPS);
+    if vi.converged {
+        Ok(vi.values)
+    } else {
+        Err(format!(
+            "value iteration with {backup} did not converge ({} sweeps, residual {:e})",
+            vi.iterations, vi.residual
+        ))
+    }
+}
+
+/// Mean `-log p(a|s)` over `pairs` of the Boltzmann model `p(a|s) ∝ exp(b Q(s, a))`, with `Q`
+/// from `values` `[states]` under `reward` `[states]`; only the pairs' Q rows are computed.
+pub fn boltzmann_nll(
+    mdp: &Mdp,
+    reward: &[f64],
+    values: &[f64],
+    confidence: f64,
+    pairs: &[Step],
+) -> f64 {
+    if pairs.is_empty() {
+        return f64::NAN;
+    }
+    let target: Vec<f64> = reward
+        .iter()
+        .zip(values)
+        .map(|(&r, &v)| r + mdp.gamma * v)
+        .collect();
+    let mut logits = vec![0.0; mdp.actions()];
+    let mut total = 0.0;
+    for p in pairs {
+        for (a, l) in logits.iter_mut().enumerate() {
+            *l = confidence * mdp.transitions.expect(p.state as usize, a, &target);
+        }
+        total += log_sum_exp(&logits, 1.0) - logits[p.action as usize];
+    }
+    total / pairs.len() as f64
+}
+
+fn host(values: Tensor<1>) -> Vec<f64> {
+    values
+        .into_data()
+        .try_into_vec_as::<f64>()
+        .expect("float tensor")
+}
+
+/// A baseline over a [`Session`]: the shared [`Method`] around a [`RewardObjective`].
+pub struct Baseline<'a> {
+    session: &'a Session,
+    objective: Box<dyn RewardObjective + 'a>,
+    /// The feature table `[states, d]` on the training (autodiff) device and on the inference one.
+    table_ad: Tensor<2>,
+    learning_rate: f64,
+    /// 1 / training pairs: the per-pair share of the family's log-prior.
+    prior_scale: f64,
+    /// The last rewards and their values: `nll` and `extract` of one epoch plan once.
+    cache: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl<'a> Baseline<'a> {
+    /// The baseline `config` names (`maxent`, `deep-maxent` or `bgi`) over `session`.
+    pub fn new(session: &'a Session, config: &ExperimentConfig) -> Result<Self, TrainError> {
+        let mdp = with_gamma(&session.dataset.mdp, session.gamma);
+        let objective: Box<dyn RewardObjective + 'a> = match config.method.name {
+            MethodName::Maxent | MethodName::DeepMaxent => {
+                // The split of `Session::new`, again: MaxEnt needs whole trajectories.
+                let (train, _) = session
+                    .dataset
+                    .demos
+                    .split(config.train.validation_fraction, config.train.seed);
+                if !train.pairs().eq(session.train_pairs.iter().copied()) {
+                    return Err(TrainError::Invalid(
+                        "maxent: the training trajectories do not match the session's pairs".into(),
+                    ));
+                }
+                Box::new(MaxEnt::new(mdp, &train.trajectories))
+            }
+            MethodName::Bgi => {
+                let confidence = match session.motion {
+                    MotionModel::BoltzmannQ { confidence } => confidence,
+                    other => {
+                        return Err(TrainError::Invalid(format!(
+                            "bgi needs irl.motion = \"boltzmann-q\", got {other}"
+                        )))
+                    }
+                };
+                Box::new(
+                    Bgi::new(mdp, session.backup, confidence, &session.train_pairs)
+                        .map_err(TrainError::Invalid)?,
+                )
+            }
+            MethodName::Fairl => {
+                return Err(TrainError::Invalid(
+                    "fairl is not a baseline; use method::build".into(),
+                ))
+            }
+        };
+        Ok(Self {
+            table_ad: session.table(&session.ad),
+            learning_rate: config.train.learning_rate,
+            prior_scale: 1.0 / session.train_pairs.len() as f64,
+            objective,
+            session,
+            cache: None,
+        })
+    }
+
+    /// The objective (mean NLL per training pair, minus the log-prior share) of the autodiff
+    /// module `model` and the gradients of its parameters.
+    pub fn objective_and_gradients(
+        &mut self,
+        model: &VrFunction,
+    ) -> Result<(f64, Gradients), String> {
+        let r = model.forward(self.table_ad.clone());
+        let reward = host(r.clone());
+        let (mut value, grad) = self.objective.value_and_gradient(&reward)?;
+        let n = grad.len();
+        let g32: Vec<f32> = grad.iter().map(|&g| g as f32).collect();
+        let g = Tensor::<1>::from_data(TensorData::new(g32, [n]), &self.session.ad);
+        // d/dtheta sum_s g(s) r_theta(s) = sum_s dNLL/dr(s) dr(s)/dtheta = dNLL/dtheta.
+        let mut loss = (r * g).sum();
+        if let Some(prior) = model.log_prior() {
+            value -= prior.clone().into_scalar::<f64>() * self.prior_scale;
+            loss = loss - prior.mul_scalar(self.prior_scale);
+        }
+        Ok((value, loss.backward()))
+    }
+
+    /// Rewards `[states]` of the inference module `model` and their values under the method's
+    /// backup (cached for the last rewards seen).
+    fn planned(&mut self, model: &VrFunction) -> Result<(Vec<f64>, Vec<f64>), String> {
+        let s = self.session;
+        let reward = host(vr_values(
+            model,
+            &s.dataset.features,
+            &s.device,
+            DEFAULT_CHUNK,
+        ));
+        if let Some((r, v)) = &self.cache {
+            if *r == reward {
+                return Ok((reward, v.clone()));
+            }
+        }
+        let values = solve_values(self.objective.mdp(), &reward, self.objective.backup())?;
+        self.cache = Some((reward.clone(), values.clone()));
+        Ok((reward, values))
+    }
+}
+
+impl Method for Baseline<'_> {
+    fn train_epoch(
+        &mut self,
+        model: VrFunction,
+        optim: &mut ModuleOptimizer,
+        epoch: usize,
+    ) -> Result<(VrFunction, f64), TrainError> {
+        let (value, grads) = match self.objective_and_gradients(&model) {
+            Ok(ok) => ok,
+            Err(why) => {
+                return Err(TrainError::Invalid(format!(
+                    "training diverged at epoch {epoch}: {why} (try a smaller train.learning_rate)"
+                )))
+            }
+        };
+        if !value.is_finite() {
+            return Err(TrainError::Diverged { epoch, loss: value });
+        }
+        let grads = GradientsParams::from_grads(grads, &model);
+        Ok((optim.step(self.learning_rate, model, grads), value))
+    }
+
+    fn nll(&mut self, model: &VrFunction, pairs: &[Step]) -> f64 {
+        if pairs.is_empty() {
+            return f64::NAN;
+        }
+        match self.planned(model) {
+            Ok((reward, values)) => boltzmann_nll(
+                self.objective.mdp(),
+                &reward,
+                &values,
+                self.objective.confidence(),
+                pairs,
+            ),
+            Err(_) => f64::NAN,
+        }
+    }
+
+    fn extract(&mut self, model: &VrFunction) -> Extraction {
+        let (reward, values) = self.planned(model).unwrap_or_else(|_| {
+            let n = self.session.states();
+            (vec![f64::NAN; n], vec![f64::NAN; n])
+        });
+        let mdp = self.objective.mdp();
+        let q = q_values(mdp, &reward, &values);
+        let narrow = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+        let f: Vec<f64> = reward
+            .iter()
+            .zip(&values)
+            .map(|(&r, &v)| r + mdp.gamma * v)
+            .collect();
+        Extraction {
+            f: narrow(&f),
+            q: narrow(&q),
+            v: narrow(&values),
+            r: narrow(&reward),
+        }
+    }
+}
+
+/// The baseline `config` names, boxed for [`crate::method::build`].
+pub fn build<'a>(
+    session: &'a Session,
+    config: &ExperimentConfig,
+) -> Result<Box<dyn Method + 'a>, TrainError> {
+    Ok(Box::new(Baseline::new(session, config)?))
+}
+
+/// The constraints a baseline puts on the rest of the config (called by
+/// [`ExperimentConfig::validate`]); the message names the key to change.
+pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
+    let name = config.method.name;
+    let (model, irl) = (&config.model, &config.irl);
+    let need = |key: &str, value: &str, why: &str| {
+        Err(format!(
+            "method.name = \"{}\" {why}: set {key} = \"{value}\"",
+            name.as_str()
+        ))
+    };
+    match name {
+        MethodName::Fairl => Ok(()),
+        MethodName::Maxent | MethodName::DeepMaxent => {
+            let (kind, family) = if name == MethodName::Maxent {
+                (ModelKind::Linear, "linear")
+            } else {
+                (ModelKind::Mlp, "mlp")
+            };
+            if model.kind != kind {
+                return need("model.kind", family, &format!("learns a {family} reward"));
+            }
+            if irl.backup != "logsumexp" {
+                return need("irl.backup", "logsumexp", "plans with soft value iteration");
+            }
+            if irl.motion != "maxent-reward" {
+                return need(
+                    "irl.motion",
+                    "maxent-reward",
+                    "scores pairs by its soft policy",
+                );
+            }
+            Ok(())
+        }
+        MethodName::Bgi => {
+            if irl.backup != "gsoft" && irl.backup != "pnorm" {
+                return Err(format!(
+                    "method.name = \"bgi\" needs irl.backup = \"gsoft\" or \"pnorm\", got \"{}\"",
+                    irl.backup
+                ));
+            }
+            if irl.motion != "boltzmann-q" {
+                return need(
+                    "irl.motion",
+                    "boltzmann-q",
+                    "scores pairs by Boltzmann on Q",
+                );
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,189 @@
+//! Benchmarks behind `fairl bench`: seconds per gradient iteration against the number of states
+//! for every method (the paper's scalability experiment), the FAIRL minibatch step, and the
+//! full-state reward extraction.
+//!
+//! Each figure is the median of `repeats` timed runs after one warm-up run.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use fairl_mdp::env::objectworld::ObjectworldConfig;
+use fairl_mdp::Dataset;
+use serde::Serialize;
+
+use crate::config::{ExperimentConfig, GenerateConfig};
+use crate::error::TrainError;
+use crate::method::{self, MethodName};
+use crate::session::{optimizer, Session};
+
+/// The objectworld of the scalability experiment at `grid`: demonstrations grow with the grid
+/// (one trajectory of 10 steps per 5 states), so a full-data iteration has about 2 pairs per state.
+pub fn scaling_world(grid: usize, seed: u64) -> ObjectworldConfig {
+    ObjectworldConfig {
+        grid,
+        objects: (grid * grid / 6).clamp(4, 400),
+        trajectories: (grid * grid / 5).max(4),
+        length: 10,
+        seed,
+        ..ObjectworldConfig::default()
+    }
+}
+
+/// One measured figure.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchRow {
+    pub method: String,
+    pub states: usize,
+    pub pairs: usize,
+    /// Median seconds of one iteration.
+    pub seconds: f64,
+    pub min_seconds: f64,
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// Times `repeats` epochs of `config`'s method on `dataset` (after one warm-up epoch): with the batch
+/// size set to all pairs, one epoch is one full-data gradient iteration.
+pub fn time_iterations(
+    config: &ExperimentConfig,
+    dataset: Dataset,
+    repeats: usize,
+) -> Result<BenchRow, TrainError> {
+    let session = Session::new(config, dataset, None)?;
+    let mut method = method::build(&session, config)?;
+    session.ad.seed(config.train.seed);
+    let mut model = session.vr_config.init(&session.ad);
+    let mut optim = optimizer(&config.train);
+    let mut times = Vec::with_capacity(repeats);
+    for epoch in 0..=repeats {
+        let started = Instant::now();
+        let (m, _) = method.train_epoch(model, &mut optim, epoch + 1)?;
+        model = m;
+        // Make sure queued device work is counted (a no-op on the CPU backends).
+        let _ = session.ad.sync();
+        if epoch > 0 {
+            times.push(started.elapsed().as_secs_f64());
+        }
+    }
+    Ok(BenchRow {
+        method: config.method.name.as_str().into(),
+        states: session.states(),
+        pairs: session.train_pairs.len(),
+        min_seconds: times.iter().copied().fold(f64::INFINITY, f64::min),
+        seconds: median(times),
+    })
+}
+
+/// The scalability experiment: for every grid and method, seconds per full-data gradient iteration.
+pub fn scaling(
+    base: &ExperimentConfig,
+    grids: &[usize],
+    methods: &[MethodName],
+    repeats: usize,
+    mut progress: impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, TrainError> {
+    let mut rows = Vec::new();
+    for &grid in grids {
+        let world = scaling_world(grid, base.train.seed);
+        let dataset = world.generate()?;
+        for &name in methods {
+            let mut config = base.clone();
+            config.method.name = name;
+            config.data.generate = Some(GenerateConfig::Objectworld(world.clone()));
+            config.data.dir = None;
+            config.train.batch_size = usize::MAX / 2;
+            config.train.validation_fraction = 0.0;
+            config.validate().map_err(TrainError::Invalid)?;
+            let row = time_iterations(&config, dataset.clone(), repeats)?;
+            progress(&row);
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
+/// The FAIRL minibatch step (forward, backward, optimiser) at `config`'s batch size on `dataset`:
+/// median seconds per step over one epoch of steps (after a warm-up epoch).
+pub fn minibatch_step(
+    config: &ExperimentConfig,
+    dataset: Dataset,
+    epochs: usize,
+) -> Result<BenchRow, TrainError> {
+    let session = Session::new(config, dataset, None)?;
+    let steps_per_epoch = session.train_pairs.len().div_ceil(config.train.batch_size);
+    let mut row = time_iterations(config, session.dataset.clone(), epochs)?;
+    row.seconds /= steps_per_epoch as f64;
+    row.min_seconds /= steps_per_epoch as f64;
+    row.pairs = config.train.batch_size.min(session.train_pairs.len());
+    Ok(row)
+}
+
+/// The full-state pass (f, Q, V, R on every state) of `config`'s model on `dataset`.
+pub fn extraction(
+    config: &ExperimentConfig,
+    dataset: Dataset,
+    repeats: usize,
+) -> Result<BenchRow, TrainError> {
+    let session = Session::new(config, dataset, None)?;
+    let mut method = method::build(&session, config)?;
+    session.device.seed(config.train.seed);
+    let model = session.vr_config.init(&session.device).valid();
+    let mut times = Vec::new();
+    for i in 0..=repeats {
+        let started = Instant::now();
+        let ex = method.extract(&model);
+        assert_eq!(ex.r.len(), session.states());
+        if i > 0 {
+            times.push(started.elapsed().as_secs_f64());
+        }
+    }
+    Ok(BenchRow {
+        method: "extract".into(),
+        states: session.states(),
+        pairs: 0,
+        min_seconds: times.iter().copied().fold(f64::INFINITY, f64::min),
+        seconds: median(times),
+    })
+}
+
+/// Markdown table of rows: one line per state count, one column per method.
+pub fn markdown(rows: &[BenchRow]) -> String {
+    let mut methods: Vec<&str> = Vec::new();
+    let mut states: Vec<usize> = Vec::new();
+    for r in rows {
+        if !methods.contains(&r.method.as_str()) {
+            methods.push(&r.method);
+        }
+        if !states.contains(&r.states) {
+            states.push(r.states);
+        }
+    }
+    let mut out = format!(
+        "| states | {} |\n|---|{}\n",
+        methods.join(" | "),
+        "---|".repeat(methods.len())
+    );
+    for s in states {
+        out.push_str(&format!("| {s} |"));
+        for m in &methods {
+            match rows.iter().find(|r| r.states == s && r.method == *m) {
+                Some(r) => out.push_str(&format!(" {} |", format_seconds(r.seconds))),
+                None => out.push_str(" |"),
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// A duration for tables: milliseconds below a second, seconds above.
+pub fn format_seconds(s: f64) -> String {
+    if s < 1.0 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{s:.3} s")
+    }
+}

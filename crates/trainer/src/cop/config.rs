@@ -1,0 +1,440 @@
+//! `configs/cop.toml`: how to read the recordings, the grid, and how each segment's reward is
+//! learned. Unknown keys are refused; every key has a default.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use fairl_model::vr::Activation;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{
+    BackendConfig, DataConfig, EarlyStoppingConfig, ExperimentConfig, IrlConfig, ModelConfig,
+    ModelKind, OptimizerKind, TrainConfig,
+};
+use crate::error::TrainError;
+use crate::overrides;
+
+/// The whole clinical-pipeline configuration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CopConfig {
+    #[serde(default)]
+    pub input: InputConfig,
+    #[serde(default)]
+    pub grid: GridConfig,
+    #[serde(default)]
+    pub model: CopModelConfig,
+    /// Backup, motion model and discount, as in `fairl train` (`gamma` defaults to 0.9 here).
+    #[serde(default)]
+    pub irl: IrlConfig,
+    #[serde(default)]
+    pub train: CopTrainConfig,
+    #[serde(default)]
+    pub backend: BackendConfig,
+    #[serde(default)]
+    pub plot: PlotConfig,
+}
+
+/// `[input]`: the columns of a force-plate export.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InputConfig {
+    /// Time column (seconds or any unit; it must never decrease within a session).
+    pub time: String,
+    /// COP columns (ignored when `[input.plate]` is given).
+    pub x: String,
+    pub y: String,
+    /// Instruction label column; an empty cell means no instruction is in force.
+    pub instruction: String,
+    /// Session id column; when unset, each file is one session named after the file (`1u.csv`
+    /// is session `1u`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub session: Option<String>,
+    /// Field delimiter (one ASCII character).
+    pub delimiter: String,
+    /// Lines before the header to skip (the preamble some plate software writes).
+    pub skip_lines: usize,
+    /// Which signed COP axis points to the patient's right and which forwards.
+    pub right: Axis,
+    pub forward: Axis,
+    /// Extra labels: `"links" = "left"`; the value `"none"` ignores a label (no instruction).
+    /// Built in: case, `-`/`_`/space, word order of diagonals, front/top/back/bottom,
+    /// centre/center/home.
+    pub aliases: BTreeMap<String, String>,
+    /// Raw plate columns to compute the COP from, instead of `x` and `y`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plate: Option<PlateConfig>,
+}
+
+impl Default for InputConfig {
+    fn default() -> Self {
+        Self {
+            time: "time".into(),
+            x: "x".into(),
+            y: "y".into(),
+            instruction: "instruction".into(),
+            session: None,
+            delimiter: ",".into(),
+            skip_lines: 0,
+            right: Axis::PlusX,
+            forward: Axis::PlusY,
+            aliases: BTreeMap::new(),
+            plate: None,
+        }
+    }
+}
+
+/// A signed COP axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Axis {
+    #[serde(rename = "+x")]
+    PlusX,
+    #[serde(rename = "-x")]
+    MinusX,
+    #[serde(rename = "+y")]
+    PlusY,
+    #[serde(rename = "-y")]
+    MinusY,
+}
+
+impl Axis {
+    /// The component of COP point (x, y) along this axis.
+    pub fn pick(&self, x: f64, y: f64) -> f64 {
+        match self {
+            Axis::PlusX => x,
+            Axis::MinusX => -x,
+            Axis::PlusY => y,
+            Axis::MinusY => -y,
+        }
+    }
+    fn is_x(&self) -> bool {
+        matches!(self, Axis::PlusX | Axis::MinusX)
+    }
+}
+
+/// `[input.plate]`: COP from forces and moments, x = (-h Fx - My) / Fz, y = (h Fy + Mx) / Fz.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlateConfig {
+    pub fx: String,
+    pub fy: String,
+    pub fz: String,
+    pub mx: String,
+    pub my: String,
+    /// Height h of the contact surface above the plate's origin, in the moments' length unit.
+    pub height: f64,
+    /// A row whose |Fz| is at or below this is an error (nobody on the plate: the COP is undefined).
+    pub min_fz: f64,
+}
+
+impl Default for PlateConfig {
+    fn default() -> Self {
+        Self {
+            fx: "Fx".into(),
+            fy: "Fy".into(),
+            fz: "Fz".into(),
+            mx: "Mx".into(),
+            my: "My".into(),
+            height: 0.0,
+            min_fz: 0.0,
+        }
+    }
+}
+
+/// `[grid]`: the discretisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GridConfig {
+    /// Cells per side G: G x G x 8 states.
+    pub size: usize,
+    /// `"all"` (one square box around every file's COP, so sessions are comparable),
+    /// `"session"` (a box per session) or `[right_min, right_max, forward_min, forward_max]`
+    /// in COP units of the patient frame (points outside are clamped, with a warning).
+    pub bounds: Bounds,
+    /// Share of the data range added on each side of a box taken from the data.
+    pub margin: f64,
+    /// Where `origin` points to: `"start"` (each session's first sample), `"grid"` (the box's
+    /// centre), `"zero"` (COP (0, 0)) or `[right, forward]` in COP units.
+    pub centre: Centre,
+}
+
+impl Default for GridConfig {
+    fn default() -> Self {
+        Self {
+            size: 100,
+            bounds: Bounds::Named("all".into()),
+            margin: 0.05,
+            centre: Centre::Named("start".into()),
+        }
+    }
+}
+
+/// See [`GridConfig::bounds`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Bounds {
+    Named(String),
+    Fixed([f64; 4]),
+}
+
+/// See [`GridConfig::centre`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Centre {
+    Named(String),
+    Fixed([f64; 2]),
+}
+
+/// `[model]`: the VR function of every segment (the paper: tanh MLP [100, 50, 25]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CopModelConfig {
+    pub kind: ModelKind,
+    pub hidden: Vec<usize>,
+    pub activation: Activation,
+    pub normalize_features: bool,
+}
+
+impl Default for CopModelConfig {
+    fn default() -> Self {
+        Self {
+            kind: ModelKind::Mlp,
+            hidden: vec![100, 50, 25],
+            activation: Activation::Tanh,
+            normalize_features: true,
+        }
+    }
+}
+
+/// `[train]`: the same for every segment, so that sessions are compared from the same initial
+/// parameters (`seed`) and the same number of iterations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CopTrainConfig {
+    /// Passes over a segment's pairs; with the default full batch, one pass is one gradient step.
+    pub iterations: usize,
+    pub learning_rate: f64,
+    pub optimizer: OptimizerKind,
+    /// Pairs per gradient step; 0 = all pairs of the segment (full batch).
+    pub batch_size: usize,
+    pub weight_decay: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grad_clip: Option<f64>,
+    /// Seed of the initial parameters, shared by every segment.
+    pub seed: u64,
+    /// Segments with fewer (state, action) pairs are skipped with a warning.
+    pub min_pairs: usize,
+}
+
+impl Default for CopTrainConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 10_000,
+            learning_rate: 1e-3,
+            optimizer: OptimizerKind::Adam,
+            batch_size: 0,
+            weight_decay: 0.0,
+            grad_clip: None,
+            seed: 0,
+            min_pairs: 10,
+        }
+    }
+}
+
+/// `[plot]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlotConfig {
+    /// Write the SVG plots.
+    pub enabled: bool,
+    /// Largest number of heat-map cells per side in the reward plots (blocks are averaged), which
+    /// bounds the size of the SVG files.
+    pub max_cells: usize,
+}
+
+impl Default for PlotConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_cells: 50,
+        }
+    }
+}
+
+/// Discount of the pose MDP when `[irl] gamma` is not set.
+pub const DEFAULT_GAMMA: f64 = 0.9;
+
+impl CopConfig {
+    /// Reads `path`, applies `--set` overrides and validates.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        Self::parse(&text, path, overrides)
+    }
+
+    /// Parses `text` (from `origin`, named in errors), applies overrides and validates.
+    pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+        let err = |message: String| TrainError::Config {
+            file: origin.to_path_buf(),
+            message,
+        };
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| err(e.to_string()))?;
+        for o in overrides {
+            overrides::apply(&mut table, o).map_err(|m| err(format!("--set {o}: {m}")))?;
+        }
+        let config: CopConfig = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.to_string()))?;
+        config.validate().map_err(err)?;
+        Ok(config)
+    }
+
+    /// Range and consistency checks; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let i = &self.input;
+        if i.delimiter.len() != 1 || !i.delimiter.is_ascii() {
+            return Err(format!(
+                "input.delimiter = {:?} must be one ASCII character",
+                i.delimiter
+            ));
+        }
+        if i.right.is_x() == i.forward.is_x() {
+            return Err("input.right and input.forward must use different COP axes".into());
+        }
+        for (alias, target) in &i.aliases {
+            if !is_ignored(target)
+                && fairl_mdp::env::pose::Instruction::parse_label(target).is_none()
+            {
+                return Err(format!(
+                    "input.aliases.{alias:?} = {target:?} is not an instruction (or \"none\")"
+                ));
+            }
+        }
+        if let Some(p) = &i.plate {
+            if !p.height.is_finite() || !(p.min_fz >= 0.0 && p.min_fz.is_finite()) {
+                return Err("input.plate: height must be finite and min_fz >= 0".into());
+            }
+        }
+        let g = &self.grid;
+        fairl_mdp::env::pose::PoseMdp::new(g.size).map_err(|e| format!("grid.size: {e}"))?;
+        match &g.bounds {
+            Bounds::Named(n) if n == "all" || n == "session" => {}
+            Bounds::Named(n) => {
+                return Err(format!(
+                    "grid.bounds = {n:?}: expected \"all\", \"session\" or [right_min, right_max, forward_min, forward_max]"
+                ))
+            }
+            Bounds::Fixed(b) => {
+                if b.iter().any(|v| !v.is_finite()) || b[0] >= b[1] || b[2] >= b[3] {
+                    return Err(format!(
+                        "grid.bounds = {b:?} must be finite with min < max on both axes"
+                    ));
+                }
+            }
+        }
+        if !(0.0..=1.0).contains(&g.margin) {
+            return Err(format!("grid.margin = {} must lie in [0, 1]", g.margin));
+        }
+        match &g.centre {
+            Centre::Named(n) if ["start", "grid", "zero"].contains(&n.as_str()) => {}
+            Centre::Named(n) => return Err(format!(
+                "grid.centre = {n:?}: expected \"start\", \"grid\", \"zero\" or [right, forward]"
+            )),
+            Centre::Fixed(c) if c.iter().any(|v| !v.is_finite()) => {
+                return Err("grid.centre must be finite".into())
+            }
+            Centre::Fixed(_) => {}
+        }
+        if self.train.iterations == 0 {
+            return Err("train.iterations must be at least 1".into());
+        }
+        if self.train.min_pairs == 0 {
+            return Err("train.min_pairs must be at least 1".into());
+        }
+        if self.plot.max_cells < 2 {
+            return Err("plot.max_cells must be at least 2".into());
+        }
+        // The per-segment experiment checks the rest (learning rate, model, operators, device).
+        self.experiment(Path::new("data"), 10)
+            .map(|_| ())
+            .map_err(|e| match e {
+                TrainError::Config { message, .. } => message,
+                other => other.to_string(),
+            })
+    }
+
+    /// The discount of the pose MDP.
+    pub fn gamma(&self) -> f64 {
+        self.irl.gamma.unwrap_or(DEFAULT_GAMMA)
+    }
+
+    /// The `fairl train` experiment of one segment with `pairs` pairs whose dataset is `data_dir`:
+    /// no validation split, no early stopping, one checkpoint at the end, the shared seed.
+    pub fn experiment(
+        &self,
+        data_dir: &Path,
+        pairs: usize,
+    ) -> Result<ExperimentConfig, TrainError> {
+        let t = &self.train;
+        let batch_size = if t.batch_size == 0 {
+            pairs.max(1)
+        } else {
+            t.batch_size
+        };
+        let config = ExperimentConfig {
+            data: DataConfig {
+                dir: Some(PathBuf::from(data_dir)),
+                ..Default::default()
+            },
+            model: ModelConfig {
+                kind: self.model.kind,
+                hidden: self.model.hidden.clone(),
+                activation: self.model.activation,
+                normalize_features: self.model.normalize_features,
+                ..Default::default()
+            },
+            irl: IrlConfig {
+                gamma: Some(self.gamma()),
+                ..self.irl.clone()
+            },
+            train: TrainConfig {
+                optimizer: t.optimizer,
+                learning_rate: t.learning_rate,
+                batch_size,
+                epochs: t.iterations,
+                validation_fraction: 0.0,
+                early_stopping: EarlyStoppingConfig {
+                    patience: 0,
+                    min_delta: 0.0,
+                    restore_best: false,
+                },
+                weight_decay: t.weight_decay,
+                grad_clip: t.grad_clip,
+                // One checkpoint, at the end: the loop saves on the last epoch anyway.
+                checkpoint_every: t.iterations.max(1),
+                keep_checkpoints: 1,
+                ground_truth_every: 0,
+                seed: t.seed,
+            },
+            backend: self.backend.clone(),
+            method: Default::default(),
+        };
+        config.validate().map_err(|message| TrainError::Config {
+            file: PathBuf::from("[train]"),
+            message,
+        })?;
+        Ok(config)
+    }
+
+    /// The resolved configuration as TOML (every default written out).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a CopConfig always serialises")
+    }
+}
+
+/// Whether an alias target means "no instruction".
+pub fn is_ignored(target: &str) -> bool {
+    matches!(
+        target.trim().to_lowercase().as_str(),
+        "none" | "ignore" | ""
+    )
+}

@@ -1,0 +1,199 @@
+//! FAIRL with the sparse GP VR function through the trainer: reward recovery on a small
+//! objectworld, bit-for-bit resume, evaluation on another MDP, and the `[model]` GP keys.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use fairl_trainer::run::{self, Resumed};
+use fairl_trainer::train::Silent;
+use fairl_trainer::ExperimentConfig;
+
+/// A 10 x 10 objectworld with plenty of demonstrations and a GP on 48 random supporting states.
+const GP: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 10
+objects = 12
+trajectories = 60
+length = 20
+seed = 7
+
+[model]
+kind = "gp"
+inducing = 48
+
+[train]
+batch_size = 200
+epochs = 40
+learning_rate = 0.05
+seed = 1
+
+[train.early_stopping]
+patience = 0
+"#;
+
+fn write_config(dir: &Path, text: &str) -> PathBuf {
+    let path = dir.join("gp.toml");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+fn train(config: &Path, out: &Path, overrides: &[&str]) -> fairl_trainer::output::Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let prepared = run::prepare(config, &overrides, None).unwrap();
+    run::train(prepared, out, false, &mut Silent).unwrap()
+}
+
+fn read(path: &Path) -> String {
+    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn the_gp_recovers_the_objectworld_reward() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), GP);
+    let s = train(&config, &tmp.path().join("run"), &[]);
+    let pearson = s.pearson.expect("objectworld has a ground truth");
+    eprintln!("GP pearson {pearson:.3} after {} epochs", s.epochs);
+    assert!(pearson > 0.6, "pearson {pearson}");
+    // A GP that has not learned anything (f_u = 0 after no step) has no correlation at all;
+    // the training NLL must have fallen below the uniform policy's log 5.
+    assert!(s.train_nll < (5.0f64).ln(), "train nll {}", s.train_nll);
+}
+
+#[test]
+fn every_inducing_method_trains_and_resume_is_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), GP);
+    let short = [
+        "train.epochs=4",
+        "data.generate.trajectories=20",
+        "model.inducing=16",
+    ];
+    for method in ["kmeans", "demonstrated"] {
+        let over = format!("model.inducing_method={method}");
+        let mut args = short.to_vec();
+        args.push(&over);
+        let s = train(&config, &tmp.path().join(method), &args);
+        assert!(s.valid_nll.is_finite(), "{method}");
+    }
+    let mut args = short.to_vec();
+    args.extend([
+        "model.inducing_method=explicit",
+        "model.inducing_states=[0, 11, 55, 99]",
+    ]);
+    train(&config, &tmp.path().join("explicit"), &args);
+
+    let full = tmp.path().join("full");
+    train(&config, &full, &short);
+    let reference = read(&full.join("reward.csv"));
+    // Emulate a crash after epoch 2: later checkpoints and the outputs are gone.
+    let cut = tmp.path().join("cut");
+    copy_dir(&full, &cut);
+    for e in 3..=4 {
+        let _ = fs::remove_dir_all(cut.join(format!("checkpoints/epoch-{e:06}")));
+    }
+    for f in [
+        "summary.json",
+        "reward.csv",
+        "value.csv",
+        "q.csv",
+        "model.bpk",
+    ] {
+        fs::remove_file(cut.join(f)).unwrap();
+    }
+    match run::resume(&cut, &mut Silent).unwrap() {
+        Resumed::Finished(s) => assert_eq!(s.epochs, 4),
+        Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+    }
+    assert_eq!(read(&cut.join("reward.csv")), reference);
+
+    // The model transfers to another MDP with the same features: its supporting inputs come from
+    // the checkpoint, even though the other MDP has fewer states than the explicit list needs.
+    let other = fairl_mdp::env::objectworld::ObjectworldConfig {
+        grid: 6,
+        objects: 8,
+        seed: 99,
+        ..Default::default()
+    }
+    .generate()
+    .unwrap();
+    let other_dir = tmp.path().join("other");
+    other.write(&other_dir).unwrap();
+    for run_name in ["full", "explicit"] {
+        let e = fairl_trainer::evaluate::evaluate(&tmp.path().join(run_name), Some(&other_dir))
+            .unwrap_or_else(|e| panic!("{run_name}: {e}"));
+        assert_eq!(e.states, 36);
+        assert!(e.nll.is_finite() && e.pearson.is_some(), "{run_name}");
+    }
+}
+
+#[test]
+fn the_gp_keys_are_checked_and_round_trip() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), GP);
+    let err = |over: &[&str]| {
+        let over: Vec<String> = over.iter().map(|s| s.to_string()).collect();
+        match ExperimentConfig::load(&config, &over) {
+            Ok(_) => panic!("{over:?} was accepted"),
+            Err(e) => e.to_string(),
+        }
+    };
+    assert!(err(&["model.jitter=0.0"]).contains("model.jitter"));
+    assert!(err(&["model.inducing=0"]).contains("model.inducing"));
+    assert!(err(&["model.inducing_method=explicit"]).contains("inducing_states"));
+    assert!(err(&["model.inducing_states=[1, 2]"]).contains("explicit"));
+    assert!(err(&[
+        "model.inducing_method=explicit",
+        "model.inducing_states=[1, 1]"
+    ])
+    .contains("twice"));
+    assert!(err(&["model.inducing_method=nearest"]).contains("inducing_method"));
+    assert!(err(&[
+        "model.lambda_prior.kind=gamma",
+        "model.lambda_prior.shape=-1.0",
+        "model.lambda_prior.rate=1.0"
+    ])
+    .contains("model.lambda_prior"));
+    // An explicit state beyond the MDP is reported when the run starts.
+    let over = vec![
+        "model.inducing_method=explicit".to_string(),
+        "model.inducing_states=[100]".to_string(),
+    ];
+    let prepared = run::prepare(&config, &over, None).unwrap();
+    let e = run::train(prepared, &tmp.path().join("bad"), false, &mut Silent)
+        .err()
+        .expect("state 100 of 100 accepted")
+        .to_string();
+    assert!(e.contains("out of range"), "{e}");
+
+    let over = vec![
+        "model.beta_prior.kind=lognormal".to_string(),
+        "model.beta_prior.mean=0.0".to_string(),
+        "model.beta_prior.std=2.0".to_string(),
+    ];
+    let parsed = ExperimentConfig::load(&config, &over).unwrap();
+    let again =
+        ExperimentConfig::parse(&parsed.to_toml(), Path::new("resolved.toml"), &[]).unwrap();
+    assert_eq!(parsed, again);
+    assert_eq!(
+        again.model.beta_prior,
+        fairl_trainer::fairl_model::vr::KernelPrior::LogNormal {
+            mean: 0.0,
+            std: 2.0
+        }
+    );
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for entry in fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}

@@ -1,0 +1,281 @@
+//! The training loop through the library: determinism, resume, early stopping, config errors.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use fairl_trainer::run::{self, Resumed};
+use fairl_trainer::train::Silent;
+use fairl_trainer::ExperimentConfig;
+
+const BASE: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 8
+objects = 10
+trajectories = 24
+length = 10
+seed = 3
+
+[model]
+hidden = [16, 16]
+
+[train]
+batch_size = 32
+epochs = 12
+learning_rate = 0.01
+keep_checkpoints = 100
+seed = 5
+
+[train.early_stopping]
+patience = 0
+"#;
+
+fn write_config(dir: &Path, text: &str) -> PathBuf {
+    let path = dir.join("exp.toml");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+fn train(config: &Path, out: &Path, overrides: &[&str]) -> fairl_trainer::output::Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let prepared = run::prepare(config, &overrides, None).unwrap();
+    run::train(prepared, out, false, &mut Silent).unwrap()
+}
+
+fn read(path: &Path) -> String {
+    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn same_config_and_seed_give_the_same_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let a = train(&config, &tmp.path().join("a"), &[]);
+    let b = train(&config, &tmp.path().join("b"), &[]);
+    assert_eq!(
+        read(&tmp.path().join("a/reward.csv")),
+        read(&tmp.path().join("b/reward.csv"))
+    );
+    assert_eq!(a.valid_nll, b.valid_nll);
+    assert_eq!(a.pearson, b.pearson);
+    let c = train(&config, &tmp.path().join("c"), &["train.seed=6"]);
+    assert_ne!(
+        read(&tmp.path().join("a/reward.csv")),
+        read(&tmp.path().join("c/reward.csv"))
+    );
+    assert_ne!(a.valid_nll, c.valid_nll);
+}
+
+#[test]
+fn resuming_from_any_checkpoint_reproduces_the_uninterrupted_run_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let full = tmp.path().join("full");
+    train(&config, &full, &[]);
+    let reference = read(&full.join("reward.csv"));
+    let q_reference = read(&full.join("q.csv"));
+    for keep_until in [1usize, 5, 11] {
+        // Emulate a crash after epoch `keep_until`: later checkpoints, outputs and summary gone,
+        // plus a half-written checkpoint folder and one without its state file.
+        let run = tmp.path().join(format!("cut{keep_until}"));
+        copy_dir(&full, &run);
+        for e in keep_until + 1..=12 {
+            let _ = fs::remove_dir_all(run.join(format!("checkpoints/epoch-{e:06}")));
+        }
+        for f in [
+            "summary.json",
+            "reward.csv",
+            "value.csv",
+            "q.csv",
+            "model.bpk",
+        ] {
+            fs::remove_file(run.join(f)).unwrap();
+        }
+        fs::create_dir_all(run.join("checkpoints/.epoch-000012.tmp")).unwrap();
+        fs::write(
+            run.join("checkpoints/.epoch-000012.tmp/model.bpk"),
+            b"garbage",
+        )
+        .unwrap();
+        fs::create_dir_all(run.join("checkpoints/epoch-000099")).unwrap();
+        match run::resume(&run, &mut Silent).unwrap() {
+            Resumed::Finished(s) => assert_eq!(s.epochs, 12),
+            Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+        }
+        assert_eq!(
+            read(&run.join("reward.csv")),
+            reference,
+            "resumed after epoch {keep_until}"
+        );
+        assert_eq!(
+            read(&run.join("q.csv")),
+            q_reference,
+            "resumed after epoch {keep_until}"
+        );
+    }
+}
+
+#[test]
+fn resuming_a_finished_run_changes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let out = tmp.path().join("run");
+    train(&config, &out, &["train.epochs=3"]);
+    let before = read(&out.join("summary.json"));
+    let modified = fs::metadata(out.join("reward.csv"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert!(matches!(
+        run::resume(&out, &mut Silent).unwrap(),
+        Resumed::AlreadyFinished(_)
+    ));
+    assert_eq!(read(&out.join("summary.json")), before);
+    assert_eq!(
+        fs::metadata(out.join("reward.csv"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        modified
+    );
+}
+
+#[test]
+fn early_stopping_restores_the_best_validation_epoch() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A large learning rate on few demonstrations overfits quickly: the validation NLL turns up.
+    let config = write_config(tmp.path(), BASE);
+    let out = tmp.path().join("run");
+    let s = train(
+        &config,
+        &out,
+        &[
+            "train.epochs=200",
+            "train.learning_rate=0.05",
+            "train.early_stopping.patience=5",
+        ],
+    );
+    let metrics = read(&out.join("metrics.csv"));
+    let rows: Vec<Vec<f64>> = metrics
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    assert!(s.stopped_early, "expected early stopping within 200 epochs");
+    assert_eq!(rows.len(), s.epochs);
+    let (best_epoch, best_nll) =
+        rows.iter()
+            .map(|r| (r[0] as usize, r[2]))
+            .fold(
+                (0, f64::INFINITY),
+                |acc, x| if x.1 < acc.1 { x } else { acc },
+            );
+    assert_eq!(s.best_epoch, best_epoch);
+    assert_eq!(
+        s.epochs,
+        best_epoch + 5,
+        "stops `patience` epochs after the best"
+    );
+    // The final model is the best epoch's: its validation NLL is the best one recorded.
+    assert!(
+        (s.valid_nll - best_nll).abs() < 1e-6,
+        "{} vs {best_nll}",
+        s.valid_nll
+    );
+}
+
+#[test]
+fn overrides_change_the_resolved_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let overrides = vec![
+        "train.epochs=2".to_string(),
+        "irl.backup=gsoft".to_string(),
+        "model.hidden=[8]".to_string(),
+        "data.generate.grid=6".to_string(),
+    ];
+    let c = ExperimentConfig::load(&config, &overrides).unwrap();
+    assert_eq!(c.train.epochs, 2);
+    assert_eq!(c.irl.backup, "gsoft");
+    assert_eq!(c.model.hidden, vec![8]);
+    let out = tmp.path().join("run");
+    let s = train(
+        &config,
+        &out,
+        &overrides.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+    );
+    assert_eq!(s.states, 36);
+    assert_eq!(s.epochs, 2);
+    let resolved = ExperimentConfig::load(&out.join("config.toml"), &[]).unwrap();
+    assert_eq!(resolved, c, "config.toml holds the resolved config");
+}
+
+fn config_error(text: &str, overrides: &[&str]) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), text);
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match run::prepare(&config, &overrides, None) {
+        Ok(_) => panic!("expected an error for {text} {overrides:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_configs_are_refused_with_the_file_and_key() {
+    let e = config_error(&format!("{BASE}\n[extra]\nx = 1\n"), &[]);
+    assert!(e.contains("exp.toml") && e.contains("extra"), "{e}");
+    let e = config_error(
+        &BASE.replace("batch_size = 32", "batch_size = 32\nbatchsize = 4"),
+        &[],
+    );
+    assert!(e.contains("batchsize"), "{e}");
+    let e = config_error(BASE, &["train.learning_rate=-1"]);
+    assert!(e.contains("train.learning_rate"), "{e}");
+    let e = config_error(BASE, &["train.batch_size=0"]);
+    assert!(e.contains("train.batch_size"), "{e}");
+    let e = config_error(BASE, &["irl.backup=softest"]);
+    assert!(e.contains("irl.backup") && e.contains("softest"), "{e}");
+    let e = config_error(BASE, &["train.unknown_key=3"]);
+    assert!(e.contains("unknown_key"), "{e}");
+    let e = config_error(BASE, &["train.epochs"]);
+    assert!(e.contains("section.key=value"), "{e}");
+    let e = config_error("[model]\nkind = \"mlp\"\n", &[]);
+    assert!(e.contains("[data]"), "{e}");
+    let e = config_error(&BASE.replace("grid = 8", "grid = 0"), &[]);
+    assert!(e.contains("grid"), "{e}");
+    let e = config_error("this is = not toml", &[]);
+    assert!(e.contains("exp.toml"), "{e}");
+}
+
+#[test]
+fn an_existing_run_directory_is_never_clobbered() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let out = tmp.path().join("run");
+    fs::create_dir_all(&out).unwrap();
+    fs::write(out.join("precious.txt"), "keep me").unwrap();
+    let prepared = run::prepare(&config, &[], None).unwrap();
+    let err = run::train(prepared, &out, false, &mut Silent)
+        .err()
+        .expect("refused");
+    assert!(err.to_string().contains("--force"), "{err}");
+    assert_eq!(read(&out.join("precious.txt")), "keep me");
+    assert!(!out.join("config.toml").exists());
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for entry in fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}

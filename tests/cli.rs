@@ -1,0 +1,215 @@
+//! End-to-end tests of the `fairl` binary.
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn fairl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fairl"))
+        .args(args)
+        .output()
+        .expect("runs the binary")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = fairl(args);
+    assert!(
+        out.status.success(),
+        "fairl {args:?} failed:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = fairl(args);
+    assert!(!out.status.success(), "fairl {args:?} should have failed");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn generate_then_inspect_a_default_objectworld() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ow");
+    ok(&["generate", "objectworld", "--out", s(&dir)]);
+    for f in [
+        "mdp.toml",
+        "features.csv",
+        "transitions.csv",
+        "demos.csv",
+        "reward.csv",
+        "objects.csv",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let summary = ok(&["inspect", s(&dir)]);
+    assert!(summary.contains("100"), "{summary}");
+    assert!(summary.contains("20 trajectories"), "{summary}");
+    // Generating again over it is refused unless forced.
+    let err = fails(&["generate", "objectworld", "--out", s(&dir)]);
+    assert!(err.contains("--force"), "{err}");
+    ok(&[
+        "generate",
+        "gridworld",
+        "--grid",
+        "6",
+        "--goal",
+        "1,2",
+        "--out",
+        s(&dir),
+        "--force",
+    ]);
+    assert!(ok(&["inspect", s(&dir)]).contains("36"));
+}
+
+#[test]
+fn inspect_names_the_transition_row_that_does_not_sum_to_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("ow");
+    ok(&["generate", "gridworld", "--grid", "4", "--out", s(&dir)]);
+    let path = dir.join("transitions.csv");
+    let text = fs::read_to_string(&path).unwrap();
+    // Scale the probability of the first entry of state 5, action 2.
+    let mut done = false;
+    let edited: Vec<String> = text
+        .lines()
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            if !done && f.len() == 4 && f[0] == "5" && f[1] == "2" {
+                done = true;
+                let p: f64 = f[3].parse().unwrap();
+                format!("5,2,{},{}", f[2], p * 0.5)
+            } else {
+                line.to_string()
+            }
+        })
+        .collect();
+    assert!(done);
+    fs::write(&path, edited.join("\n") + "\n").unwrap();
+    let err = fails(&["inspect", s(&dir)]);
+    assert!(err.contains("transitions.csv"), "{err}");
+    assert!(err.contains("state 5") && err.contains("action 2"), "{err}");
+    assert!(err.contains("sum"), "{err}");
+}
+
+#[test]
+fn train_evaluate_and_transfer_to_another_mdp() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("exp.toml");
+    fs::write(
+        &config,
+        "[data.generate]\nenv = \"objectworld\"\ngrid = 8\n\n[train]\nepochs = 5\n",
+    )
+    .unwrap();
+    let run = tmp.path().join("run");
+    let printed = ok(&["train", "--config", s(&config), "--out", s(&run), "--quiet"]);
+    assert!(printed.contains("pearson"), "{printed}");
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "reward.csv",
+        "value.csv",
+        "q.csv",
+        "summary.json",
+    ] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "pearson",
+        "evd",
+        "valid_nll",
+        "best_epoch",
+        "epochs",
+        "train_seconds",
+        "seconds_per_epoch",
+        "device",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    // Another objectworld (other map, other size) with the same feature columns.
+    let other = tmp.path().join("other");
+    ok(&[
+        "generate",
+        "objectworld",
+        "--grid",
+        "12",
+        "--seed",
+        "9",
+        "--out",
+        s(&other),
+    ]);
+    let json = ok(&["evaluate", s(&run), "--data", s(&other), "--json"]);
+    let e: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(e["states"], 144);
+    assert!(e["pearson"].as_f64().unwrap().is_finite());
+    assert!(e["nll"].as_f64().unwrap() > 0.0);
+    // Training into the same directory again is refused; evaluate on a non-run fails clearly.
+    let err = fails(&["train", "--config", s(&config), "--out", s(&run)]);
+    assert!(err.contains("--force"), "{err}");
+    let err = fails(&["evaluate", s(&other)]);
+    assert!(err.contains("not a fairl run directory"), "{err}");
+}
+
+#[test]
+fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("exp.toml");
+    // Epochs of many small minibatches, so that a kill lands inside an epoch.
+    fs::write(
+        &config,
+        "[data.generate]\nenv = \"objectworld\"\ngrid = 16\ntrajectories = 200\nlength = 20\n\n\
+         [train]\nepochs = 8\nbatch_size = 16\nkeep_checkpoints = 2\nground_truth_every = 0\n\n\
+         [train.early_stopping]\npatience = 0\n",
+    )
+    .unwrap();
+    let full = tmp.path().join("full");
+    ok(&[
+        "train",
+        "--config",
+        s(&config),
+        "--out",
+        s(&full),
+        "--quiet",
+    ]);
+
+    let cut = tmp.path().join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fairl"))
+        .args(["train", "--config", s(&config), "--out", s(&cut), "--quiet"])
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !cut.join("checkpoints/epoch-000002").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no checkpoint appeared"
+        );
+        if child.try_wait().unwrap().is_some() {
+            panic!("training finished before it could be interrupted");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(15));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !cut.join("summary.json").exists(),
+        "the run must have been interrupted"
+    );
+    let printed = ok(&["resume", s(&cut), "--quiet"]);
+    assert!(printed.contains("8 epochs"), "{printed}");
+    assert_eq!(
+        fs::read(full.join("reward.csv")).unwrap(),
+        fs::read(cut.join("reward.csv")).unwrap(),
+        "the resumed reward differs from the uninterrupted one"
+    );
+    let again = ok(&["resume", s(&cut)]);
+    assert!(again.contains("already finished"), "{again}");
+}
