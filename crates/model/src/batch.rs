@@ -13,11 +13,18 @@ pub const LOG_ZERO: f32 = -1e30;
 
 /// Host-side description of a minibatch; built by [`BatchBuilder`] and turned into tensors by
 /// [`PairBatch::new`].
+///
+/// Pairs that share a state share a row: Q is computed once per distinct state of the batch
+/// (`rows` of them) and each pair picks its row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairBatchData {
     /// Distinct successor states of the batch, in first-seen order: `[u]`.
     pub successors: Vec<i32>,
-    /// Slot in `successors` of each (pair, action, successor): `[batch * actions * k]`, padding 0.
+    /// Distinct states of the pairs, in first-seen order: `[rows]`.
+    pub states: Vec<i32>,
+    /// Row (index into `states`) of each pair: `[batch]`.
+    pub pair_rows: Vec<i32>,
+    /// Slot in `successors` of each (row, action, successor): `[rows * actions * k]`, padding 0.
     pub slots: Vec<i32>,
     /// P(s'|s,a) in the same layout; padding slots have probability 0.
     pub probs: Vec<f32>,
@@ -29,40 +36,61 @@ pub struct PairBatchData {
     pub k: usize,
 }
 
+impl PairBatchData {
+    /// Number of distinct states of the pairs (rows of Q).
+    pub fn rows(&self) -> usize {
+        self.states.len()
+    }
+}
+
 /// Builds [`PairBatchData`] with a reusable state-to-slot table (O(states) memory, allocated once,
 /// reset per batch in O(batch) time).
 #[derive(Debug, Clone)]
 pub struct BatchBuilder {
-    slot_of: Vec<u32>,
+    successor_slot: Vec<u32>,
+    state_row: Vec<u32>,
 }
 
 impl BatchBuilder {
     pub fn new(states: usize) -> Self {
         Self {
-            slot_of: vec![u32::MAX; states],
+            successor_slot: vec![u32::MAX; states],
+            state_row: vec![u32::MAX; states],
         }
     }
 
     /// Describes the batch `pairs` under `transitions`.
     pub fn build(&mut self, transitions: &Transitions, pairs: &[Step]) -> PairBatchData {
         let n_actions = transitions.actions();
-        let k = pairs
+        let mut states = Vec::new();
+        let pair_rows: Vec<i32> = pairs
             .iter()
-            .flat_map(|p| (0..n_actions).map(move |a| (p.state as usize, a)))
+            .map(|p| {
+                let row = &mut self.state_row[p.state as usize];
+                if *row == u32::MAX {
+                    *row = states.len() as u32;
+                    states.push(p.state as i32);
+                }
+                *row as i32
+            })
+            .collect();
+        let k = states
+            .iter()
+            .flat_map(|&s| (0..n_actions).map(move |a| (s as usize, a)))
             .map(|(s, a)| transitions.successors(s, a).0.len())
             .max()
             .unwrap_or(1)
             .max(1);
-        let len = pairs.len() * n_actions * k;
+        let len = states.len() * n_actions * k;
         let mut slots = vec![0i32; len];
         let mut probs = vec![0f32; len];
         let mut successors = Vec::new();
         let mut at = 0;
-        for pair in pairs {
+        for &state in &states {
             for a in 0..n_actions {
-                let (next, p) = transitions.successors(pair.state as usize, a);
+                let (next, p) = transitions.successors(state as usize, a);
                 for (j, (&n, &p)) in next.iter().zip(p).enumerate() {
-                    let slot = &mut self.slot_of[n as usize];
+                    let slot = &mut self.successor_slot[n as usize];
                     if *slot == u32::MAX {
                         *slot = successors.len() as u32;
                         successors.push(n as i32);
@@ -73,12 +101,18 @@ impl BatchBuilder {
                 at += k;
             }
         }
+        // Reset only what this batch touched: O(batch) rather than O(states).
         for &s in &successors {
-            self.slot_of[s as usize] = u32::MAX;
+            self.successor_slot[s as usize] = u32::MAX;
+        }
+        for &s in &states {
+            self.state_row[s as usize] = u32::MAX;
         }
         let actions = pairs.iter().map(|p| p.action as i32).collect();
         PairBatchData {
             successors,
+            states,
+            pair_rows,
             slots,
             probs,
             actions,
@@ -94,34 +128,42 @@ impl BatchBuilder {
 pub struct PairBatch {
     /// Distinct successor states: `[u]`.
     pub successors: Tensor<1, Int>,
-    /// Slot of each (pair, action, successor) in `successors`: `[batch * actions * k]`.
+    /// Distinct states of the pairs: `[rows]`.
+    pub states: Tensor<1, Int>,
+    /// Row of each pair in `states`: `[batch]`.
+    pub pair_rows: Tensor<1, Int>,
+    /// Slot of each (row, action, successor) in `successors`: `[rows * actions * k]`.
     pub slots: Tensor<1, Int>,
-    /// P(s'|s,a): `[batch, actions, k]`.
+    /// P(s'|s,a): `[rows, actions, k]`.
     pub probs: Tensor<3>,
     /// Observed actions: `[batch, 1]`.
     pub actions: Tensor<2, Int>,
     pub batch: usize,
+    pub rows: usize,
     pub n_actions: usize,
     pub k: usize,
 }
 
 impl PairBatch {
     pub fn new(data: &PairBatchData, device: &Device) -> Self {
-        let (b, a, k) = (data.batch, data.n_actions, data.k);
+        let (b, r, a, k) = (data.batch, data.rows(), data.n_actions, data.k);
         let int1 =
             |v: &[i32]| Tensor::<1, Int>::from_data(TensorData::new(v.to_vec(), [v.len()]), device);
         Self {
             successors: int1(&data.successors),
+            states: int1(&data.states),
+            pair_rows: int1(&data.pair_rows),
             slots: int1(&data.slots),
-            probs: Tensor::from_data(TensorData::new(data.probs.clone(), [b, a, k]), device),
+            probs: Tensor::from_data(TensorData::new(data.probs.clone(), [r, a, k]), device),
             actions: Tensor::from_data(TensorData::new(data.actions.clone(), [b, 1]), device),
             batch: b,
+            rows: r,
             n_actions: a,
             k,
         }
     }
 
-    /// log P(s'|s,a) with [`LOG_ZERO`] where P is 0: `[batch, actions, k]`.
+    /// log P(s'|s,a) with [`LOG_ZERO`] where P is 0: `[rows, actions, k]`.
     pub fn log_probs(&self) -> Tensor<3> {
         let zero = self.probs.clone().equal_elem(0.0);
         self.probs

@@ -1,6 +1,6 @@
 //! The FAIRL graph: from a VR function to Q and the log-likelihood of a minibatch.
 
-use burn::tensor::{Int, Tensor};
+use burn::tensor::Tensor;
 use fairl_mdp::{Backup, MotionModel};
 
 use crate::backup::backup;
@@ -8,16 +8,18 @@ use crate::batch::PairBatch;
 use crate::motion;
 use crate::vr::VrFunction;
 
-/// f on the successors of every pair's state, evaluated once per distinct successor:
-/// `features` `[states, d]` (the whole feature table, on the batch's device) -> `[batch, actions, k]`.
+/// f on the successors of every distinct state of the batch, evaluated once per distinct
+/// successor: `features` `[states, d]` (the whole feature table, on the batch's device) ->
+/// `[rows, actions, k]`.
 pub fn successor_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<3> {
     let f_distinct = model.forward(features.clone().select(0, batch.successors.clone()));
     f_distinct
         .select(0, batch.slots.clone())
-        .reshape([batch.batch, batch.n_actions, batch.k])
+        .reshape([batch.rows, batch.n_actions, batch.k])
 }
 
-/// Q(s, a) = sum_s' P(s'|s,a) f(s') for every pair's state and every action: `[batch, actions]`.
+/// Q(s, a) = sum_s' P(s'|s,a) f(s') for every distinct state of the batch (`batch.states`) and every
+/// action: `[rows, actions]`.
 pub fn q_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<2> {
     let f = successor_values(model, features, batch);
     (f * batch.probs.clone()).sum_dim(2).squeeze_dim::<2>(2)
@@ -36,6 +38,7 @@ pub fn log_likelihood(
         f,
         batch.probs.clone(),
         || batch.log_probs(),
+        batch.pair_rows.clone(),
         batch.actions.clone(),
     )
 }
@@ -59,18 +62,17 @@ pub fn loss(
     }
 }
 
-/// R(s) = f(s) - gamma V(s) at the state of every pair of `batch`: `states` `[batch]` -> `[batch]`.
+/// R(s) = f(s) - gamma V(s) at every distinct state of `batch` (`batch.states`): `[rows]`.
 ///
 /// Differentiable, so a penalty or a test can reach the backup operator through it.
 pub fn rewards(
     model: &VrFunction,
     features: &Tensor<2>,
-    states: Tensor<1, Int>,
     batch: &PairBatch,
     op: Backup,
     gamma: f64,
 ) -> Tensor<1> {
-    let f = model.forward(features.clone().select(0, states));
+    let f = model.forward(features.clone().select(0, batch.states.clone()));
     let v = backup(q_values(model, features, batch), op);
     f - v.mul_scalar(gamma)
 }

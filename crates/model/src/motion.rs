@@ -8,14 +8,16 @@ use crate::backup::{log_sum_exp, log_sum_exp3};
 
 /// log p(a|s) of each observed pair: `[batch]`.
 ///
-/// - `succ_values`: f on the successors of each pair's state, `[batch, actions, k]`;
+/// - `succ_values`: f on the successors of each distinct state, `[rows, actions, k]`;
 /// - `probs` / `log_probs`: P(s'|s,a) and its log (padding: 0 / [`crate::batch::LOG_ZERO`]);
+/// - `pair_rows`: the row of each pair's state, `[batch]`;
 /// - `actions`: the observed action of each pair, `[batch, 1]`.
 pub fn log_likelihood(
     motion: MotionModel,
     succ_values: Tensor<3>,
     probs: Tensor<3>,
     log_probs: impl FnOnce() -> Tensor<3>,
+    pair_rows: Tensor<1, Int>,
     actions: Tensor<2, Int>,
 ) -> Tensor<1> {
     let log_p = match motion {
@@ -35,5 +37,9 @@ pub fn log_likelihood(
             log_z - norm
         }
     };
-    log_p.gather(1, actions).squeeze_dim::<1>(1)
+    // Normalised once per distinct state, then picked per pair.
+    log_p
+        .select(0, pair_rows)
+        .gather(1, actions)
+        .squeeze_dim::<1>(1)
 }

@@ -28,9 +28,9 @@ fn naive_q(
     let f =
         model
             .forward(table.clone().select(0, idx))
-            .reshape([data.batch, data.n_actions, data.k]);
+            .reshape([data.rows(), data.n_actions, data.k]);
     let p = Tensor::<3>::from_data(
-        TensorData::new(data.probs.clone(), [data.batch, data.n_actions, data.k]),
+        TensorData::new(data.probs.clone(), [data.rows(), data.n_actions, data.k]),
         dev,
     );
     (f * p).sum_dim(2).squeeze_dim::<2>(2)
@@ -75,6 +75,7 @@ fn distinct_successors_give_the_naive_q_and_gradients() {
     let motion = MotionModel::BoltzmannQ { confidence: 1.0 };
     let ll_distinct = graph::log_likelihood(&model, &table, &batch, motion).sum();
     let ll_naive = burn::tensor::activation::log_softmax(q_naive, 1)
+        .select(0, batch.pair_rows.clone())
         .gather(1, batch.actions.clone())
         .sum();
     let g1 = params::gradient(&model, &ll_distinct.backward());
@@ -89,7 +90,10 @@ fn distinct_successors_give_the_naive_q_and_gradients() {
     // The distinct graph also agrees with Q computed on the host from f on every state.
     let f_all = fairl_model::extract::vr_values(&model.valid(), &features, &Device::flex(), 7);
     let f_all: Vec<f32> = f_all.into_data().try_into_vec_as::<f32>().unwrap();
+    assert_eq!(data.pair_rows.len(), pairs.len());
     for (i, pair) in pairs.iter().enumerate() {
+        let row = data.pair_rows[i] as usize;
+        assert_eq!(data.states[row], pair.state as i32);
         for act in 0..actions {
             let (next, p) = transitions.successors(pair.state as usize, act);
             let q: f32 = next
@@ -97,7 +101,7 @@ fn distinct_successors_give_the_naive_q_and_gradients() {
                 .zip(p)
                 .map(|(&n, &p)| p * f_all[n as usize])
                 .sum();
-            let got = a[i * actions + act];
+            let got = a[row * actions + act];
             assert!(
                 (q - got).abs() <= 1e-5 * (1.0 + q.abs()),
                 "pair {i} action {act}: {got} vs {q}"

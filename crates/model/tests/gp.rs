@@ -313,9 +313,9 @@ fn gp_objective_gradients_match_finite_differences_for_every_combination() {
     // The training loss (likelihood + GP prior, prior_scale 0.3) plus the batch states' rewards,
     // so the backup operator is exercised as well.
     let objective =
-        |model: &VrFunction, t: &Tensor<2>, b: &PairBatch, s: &Tensor<1, Int>, op, mm| {
+        |model: &VrFunction, t: &Tensor<2>, b: &PairBatch, _s: &Tensor<1, Int>, op, mm| {
             let loss = graph::loss(model, t, b, mm, 0.3);
-            let r = graph::rewards(model, t, s.clone(), b, op, 0.9);
+            let r = graph::rewards(model, t, b, op, 0.9);
             loss + r.sum().mul_scalar(0.1)
         };
     let (t_ad, b_ad, s_ad) = make(&ad);
@@ -366,10 +366,11 @@ fn duplicate_and_near_duplicate_supporting_inputs_stay_stable() {
     let m = rows.len() / d;
     let x = uniform(7 * d, 32);
     for log_lambda in [0.0, -12.0] {
-        let run = |dev: &Device, f64_algebra: bool| {
+        let run = |dev: &Device, f64_algebra: bool, jitter: f64| {
             let config = GpVrConfig::new(d)
                 .with_inducing(m)
                 .with_inducing_features(rows.iter().map(|&v| v as f32).collect())
+                .with_jitter(jitter)
                 .with_f64_algebra(f64_algebra);
             let model = VrFunctionConfig::Gp(config).init(dev);
             let mut theta = params::flatten(&model);
@@ -383,7 +384,7 @@ fn duplicate_and_near_duplicate_supporting_inputs_stay_stable() {
             let prior = model.log_prior().unwrap();
             (model, f, prior)
         };
-        let (_, f64_f, f64_prior) = run(&f64_device(), true);
+        let (_, f64_f, f64_prior) = run(&f64_device(), true, 1e-6);
         let reference = read(f64_f);
         let p64 = f64_prior.into_scalar::<f64>();
         let scale = reference.iter().fold(1.0f64, |a, v| a.max(v.abs()));
@@ -391,25 +392,36 @@ fn duplicate_and_near_duplicate_supporting_inputs_stay_stable() {
         // uses the ndarray backend, whose default float type is f32.
         #[allow(deprecated)]
         let ad = Device::ndarray().autodiff();
-        for (f64_algebra, tolerance) in [(true, 1e-4), (false, 0.2)] {
-            let (model, f, prior) = run(&ad, f64_algebra);
+        // A jitter below f32 rounding (1e-9) makes pivots of the f32 algebra come out negative:
+        // the pivot floor keeps them finite (without it this case gives NaN); no accuracy then.
+        let cases = [
+            (true, 1e-6, 1e-4),
+            (false, 1e-6, 0.2),
+            (false, 3e-8, f64::INFINITY),
+        ];
+        for (f64_algebra, jitter, tolerance) in cases {
+            let (model, f, prior) = run(&ad, f64_algebra, jitter);
             assert_eq!(f.dtype(), burn::tensor::DType::F32);
             let f32_f = read(f.clone());
             let p32 = read(prior.clone())[0];
-            let label = format!("log lambda {log_lambda}, f64 algebra {f64_algebra}");
+            let label =
+                format!("log lambda {log_lambda}, f64 algebra {f64_algebra}, jitter {jitter}");
             assert!(
                 p32.is_finite() && p64.is_finite(),
                 "{label}: log prior {p32}, {p64}"
             );
-            assert!(
-                (p32 - p64).abs() <= tolerance * p64.abs(),
-                "{label}: log prior {p32} vs {p64}"
-            );
-            for (a, b) in f32_f.iter().zip(&reference) {
+            assert!(f32_f.iter().all(|v| v.is_finite()), "{label}: {f32_f:?}");
+            if tolerance.is_finite() {
                 assert!(
-                    (a - b).abs() <= tolerance * scale,
-                    "{label}: mean {a} vs f64 {b}"
+                    (p32 - p64).abs() <= tolerance * p64.abs(),
+                    "{label}: prior {p32} vs {p64}"
                 );
+                for (a, b) in f32_f.iter().zip(&reference) {
+                    assert!(
+                        (a - b).abs() <= tolerance * scale,
+                        "{label}: mean {a} vs f64 {b}"
+                    );
+                }
             }
             let grads = (f.sum() + prior).backward();
             let g = params::gradient(&model, &grads);

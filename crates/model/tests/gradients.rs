@@ -20,13 +20,12 @@ fn objective(
     model: &VrFunction,
     table: &Tensor<2>,
     batch: &PairBatch,
-    states: &Tensor<1, Int>,
     weights: &Tensor<1>,
     backup: fairl_mdp::Backup,
     motion: fairl_mdp::MotionModel,
 ) -> Tensor<1> {
     let ll = graph::log_likelihood(model, table, batch, motion).sum();
-    let r = graph::rewards(model, table, states.clone(), batch, backup, 0.9);
+    let r = graph::rewards(model, table, batch, backup, 0.9);
     ll + (r * weights.clone()).sum()
 }
 
@@ -39,15 +38,13 @@ fn check(config: VrFunctionConfig, label: &str) {
     let features = random_features(STATES, 3, 2);
     let pairs = random_pairs(STATES, ACTIONS, 12, 3);
     let data = BatchBuilder::new(STATES).build(&transitions, &pairs);
-    let states: Vec<i32> = pairs.iter().map(|p| p.state as i32).collect();
-    let weights: Vec<f64> = (0..pairs.len())
+    let weights: Vec<f64> = (0..data.rows())
         .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
         .collect();
     let make = |dev: &Device| {
         (
             feature_table(&features, dev),
             PairBatch::new(&data, dev),
-            Tensor::<1, Int>::from_data(TensorData::new(states.clone(), [states.len()]), dev),
             Tensor::<1>::from_data(TensorData::new(weights.clone(), [weights.len()]), dev),
         )
     };
@@ -61,15 +58,15 @@ fn check(config: VrFunctionConfig, label: &str) {
         .map(|(i, v)| v + 0.3 * ((i as f64 * 1.3).sin()))
         .collect();
     let model = params::assign(model, &theta);
-    let (t_ad, b_ad, s_ad, w_ad) = make(&ad);
-    let (t, b, s, w) = make(&base);
+    let (t_ad, b_ad, w_ad) = make(&ad);
+    let (t, b, w) = make(&base);
     for backup in all_backups() {
         for motion in all_motions() {
-            let value = objective(&model, &t_ad, &b_ad, &s_ad, &w_ad, backup, motion);
+            let value = objective(&model, &t_ad, &b_ad, &w_ad, backup, motion);
             let analytic = params::gradient(&model, &value.backward());
             let eval = |th: &[f64]| -> f64 {
                 let m = params::assign(model.valid(), th);
-                objective(&m, &t, &b, &s, &w, backup, motion).into_scalar::<f64>()
+                objective(&m, &t, &b, &w, backup, motion).into_scalar::<f64>()
             };
             let eps = 1e-6;
             for i in 0..theta.len() {

@@ -4,8 +4,11 @@
 //! ```text
 //! cargo run --release -p fairl-trainer --example baseline_bench -- \
 //!     [--grids 5,15,25,35,45,55,65,75,85,95] [--iterations 5] [--features discrete|continuous] \
-//!     [--methods maxent,deep-maxent,bgi-gsoft,bgi-pnorm,fairl]
+//!     [--methods maxent,deep-maxent,bgi-gsoft,bgi-pnorm,fairl] [--trajectories 20] [--length 8]
 //! ```
+//!
+//! The objectworld has the SPEC's defaults (15 objects, 2 colours, wind 0.3, gamma 0.9) and
+//! `--trajectories` demonstrations of `--length` steps (MaxEnt's cost grows with the length).
 //!
 //! One iteration of a baseline is one full-data gradient step (`train_epoch`): reward on every
 //! state, the method's host-side gradient, back-propagation and the Adam step. For `fairl` the
@@ -49,6 +52,8 @@ struct Args {
     iterations: usize,
     features: FeatureKind,
     methods: Vec<String>,
+    trajectories: usize,
+    length: usize,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -59,6 +64,8 @@ fn parse_args() -> Result<Args, String> {
         methods: ["maxent", "deep-maxent", "bgi-gsoft", "bgi-pnorm", "fairl"]
             .map(String::from)
             .to_vec(),
+        trajectories: 20,
+        length: 8,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -75,6 +82,12 @@ fn parse_args() -> Result<Args, String> {
             }
             "--features" => args.features = value.parse()?,
             "--methods" => args.methods = value.split(',').map(String::from).collect(),
+            "--trajectories" => {
+                args.trajectories = value
+                    .parse()
+                    .map_err(|_| "bad --trajectories".to_string())?
+            }
+            "--length" => args.length = value.parse().map_err(|_| "bad --length".to_string())?,
             other => return Err(format!("unknown flag {other}")),
         }
     }
@@ -127,6 +140,8 @@ fn main() {
         let dataset = ObjectworldConfig {
             grid,
             features: args.features,
+            trajectories: args.trajectories,
+            length: args.length,
             ..Default::default()
         }
         .generate()

@@ -40,6 +40,9 @@ pub struct Fairl<'a> {
     seed: u64,
     /// 1 / training pairs: the per-pair share of the family's log-prior.
     prior_scale: f64,
+    /// The whole training set as one batch, built once, when a batch holds all the pairs (the
+    /// order of pairs inside a batch does not change its gradient).
+    full_batch: Option<PairBatch>,
 }
 
 impl<'a> Fairl<'a> {
@@ -52,6 +55,7 @@ impl<'a> Fairl<'a> {
             learning_rate: train.learning_rate,
             seed: train.seed,
             prior_scale: 1.0 / session.train_pairs.len() as f64,
+            full_batch: None,
             session,
         }
     }
@@ -66,9 +70,21 @@ impl Method for Fairl<'_> {
     ) -> Result<(VrFunction, f64), TrainError> {
         let s = self.session;
         let transitions = &s.dataset.mdp.transitions;
+        if self.batch_size >= s.train_pairs.len() {
+            let batch = self.full_batch.get_or_insert_with(|| {
+                PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad)
+            });
+            let loss = graph::loss(&model, &self.table_ad, batch, s.motion, self.prior_scale);
+            let value = loss.clone().into_scalar::<f64>();
+            if !value.is_finite() {
+                return Err(TrainError::Diverged { epoch, loss: value });
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            return Ok((optim.step(self.learning_rate, model, grads), value));
+        }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
-        let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size.min(s.train_pairs.len()));
+        let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size);
         for chunk in order.chunks(self.batch_size) {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));

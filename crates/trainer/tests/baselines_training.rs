@@ -174,40 +174,57 @@ fn train(config: &Path, out: &Path) -> fairl_trainer::output::Summary {
     run::train(prepared, out, false, &mut Silent).unwrap()
 }
 
-#[test]
-fn every_method_recovers_a_rightward_reward_on_a_small_gridworld() {
+/// Trains baseline `METHODS[index]` on the rightward dataset and checks the learned reward.
+fn recovers(index: usize, min_pearson: f64) {
+    let (name, method) = METHODS[index];
     let tmp = tempfile::tempdir().unwrap();
     rightward_dataset(&tmp.path().join("data"));
-    for (name, method) in METHODS {
-        let text = format!(
-            "[data]\ndir = \"data\"\n{method}\n[train]\nlearning_rate = 0.05\nepochs = 100\n\
-             ground_truth_every = 0\ncheckpoint_every = 50\n[train.early_stopping]\npatience = 0\n"
-        );
-        let config = write_config(tmp.path(), &text);
-        let out = tmp.path().join(name);
-        let t0 = std::time::Instant::now();
-        let summary = train(&config, &out);
-        eprintln!("DEBUG time {:?}", t0.elapsed());
-        let pearson = summary.pearson.unwrap();
-        eprintln!(
-            "DEBUG {name}: pearson {pearson} best {} valid {}",
-            summary.best_epoch, summary.valid_nll
-        );
-        //assert!(pearson > 0.9, "{name}: pearson {pearson}");
-        for f in [
-            "reward.csv",
-            "value.csv",
-            "q.csv",
-            "metrics.csv",
-            "model.bpk",
-        ] {
-            assert!(out.join(f).is_file(), "{name}: no {f}");
-        }
-        assert!(
-            method.contains(&format!("name = \"{}\"", summary.method)),
-            "{name}"
-        );
+    let text = format!(
+        "[data]\ndir = \"data\"\n{method}\n[train]\nlearning_rate = 0.05\nepochs = 150\n\
+         ground_truth_every = 0\ncheckpoint_every = 50\n[train.early_stopping]\npatience = 0\n"
+    );
+    let config = write_config(tmp.path(), &text);
+    let out = tmp.path().join(name);
+    let summary = train(&config, &out);
+    let pearson = summary.pearson.unwrap();
+    assert!(pearson > min_pearson, "{name}: pearson {pearson}");
+    for f in [
+        "reward.csv",
+        "value.csv",
+        "q.csv",
+        "metrics.csv",
+        "model.bpk",
+    ] {
+        assert!(out.join(f).is_file(), "{name}: no {f}");
     }
+    assert!(
+        method.contains(&format!("name = \"{}\"", summary.method)),
+        "{name}"
+    );
+    assert!(
+        summary.valid_nll < (5f64).ln(),
+        "{name}: no better than uniform"
+    );
+}
+
+#[test]
+fn maxent_recovers_a_rightward_reward_on_a_small_gridworld() {
+    recovers(0, 0.9);
+}
+
+#[test]
+fn deep_maxent_recovers_a_rightward_reward_on_a_small_gridworld() {
+    recovers(1, 0.85);
+}
+
+#[test]
+fn bgi_gsoft_recovers_a_rightward_reward_on_a_small_gridworld() {
+    recovers(2, 0.9);
+}
+
+#[test]
+fn bgi_pnorm_mlp_recovers_a_rightward_reward_on_a_small_gridworld() {
+    recovers(3, 0.85);
 }
 
 fn read(path: &Path) -> String {

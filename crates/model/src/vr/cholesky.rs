@@ -72,7 +72,7 @@ pub fn cholesky_augmented(a: Tensor<2>, floor: f64) -> AugmentedFactor {
             let row_j = full.clone().slice([j..j + 1, 0..m]);
             col - full.clone().matmul(row_j.transpose())
         };
-        let pivot = v.clone().slice([j..j + 1, 0..1]).clamp_min(-1.0).sqrt();
+        let pivot = v.clone().slice([j..j + 1, 0..1]).clamp_min(floor).sqrt();
         // The diagonal entry is the pivot itself (not v_j / pivot, which differs when clamped);
         // rows above the diagonal are exact zeros (rounding leaves tiny values there).
         let column = (v / pivot.clone()) * mask(j, false) + pivot.clone() * mask(j, true);

@@ -20,7 +20,13 @@ impl Activation {
     fn apply<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         match self {
             Activation::Relu => activation::relu(x),
-            Activation::Tanh => activation::tanh(x),
+            // tanh(x) = 2 sigmoid(2x) - 1: burn-flex evaluates tanh with scalar libm calls and its
+            // backward recomputes it, while sigmoid has a fused backward on its output. On a
+            // [9025, 64] activation this is 3x faster forward + backward
+            // (`cargo run --release -p fairl-model --example act_bench`).
+            Activation::Tanh => activation::sigmoid(x.mul_scalar(2.0))
+                .mul_scalar(2.0)
+                .sub_scalar(1.0),
             Activation::Elu => activation::elu(x, 1.0),
         }
     }

@@ -336,9 +336,11 @@ impl CopConfig {
         }
         match &g.centre {
             Centre::Named(n) if ["start", "grid", "zero"].contains(&n.as_str()) => {}
-            Centre::Named(n) => return Err(format!(
+            Centre::Named(n) => {
+                return Err(format!(
                 "grid.centre = {n:?}: expected \"start\", \"grid\", \"zero\" or [right, forward]"
-            )),
+            ))
+            }
             Centre::Fixed(c) if c.iter().any(|v| !v.is_finite()) => {
                 return Err("grid.centre must be finite".into())
             }

@@ -4,7 +4,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
-use fairl_mdp::env::pose::{line_steps, Instruction, PoseMdp};
+use fairl_mdp::env::pose::{direction_of, line_steps, Instruction, PoseMdp};
 use fairl_mdp::{Step, Trajectory};
 use serde::{Deserialize, Serialize};
 
@@ -111,7 +111,7 @@ pub fn grid_maps(config: &GridConfig, recordings: &[Recording]) -> Vec<GridMap> 
     }
 }
 
-/// One unit move on the grid: the cell it reaches, its direction, and the instruction and line
+/// One move on the grid: the cell it reaches, the COP's direction, and the instruction and line
 /// of the sample where it was observed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Move {
@@ -121,26 +121,60 @@ pub struct Move {
     pub line: usize,
 }
 
-/// The moves of a recording between successive distinct cells (a jump over several cells
-/// becomes a straight 8-connected line of unit moves), and the number of clamped samples.
-pub fn moves(rec: &Recording, map: &GridMap) -> (Vec<Move>, usize) {
+/// The positions of `rec` smoothed by a centred moving average over `window` samples (1 = none),
+/// so that measurement noise on a cell border does not make spurious moves.
+pub fn smoothed(rec: &Recording, window: usize) -> Vec<[f64; 2]> {
+    let n = rec.samples.len();
+    let half = window.max(1) / 2;
+    let mut prefix = vec![[0.0f64; 2]; n + 1];
+    for (i, s) in rec.samples.iter().enumerate() {
+        prefix[i + 1] = [prefix[i][0] + s.pos[0], prefix[i][1] + s.pos[1]];
+    }
+    (0..n)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(n));
+            let k = (hi - lo) as f64;
+            [0, 1].map(|j| (prefix[hi][j] - prefix[lo][j]) / k)
+        })
+        .collect()
+}
+
+/// The moves of a recording between successive distinct cells, and the number of samples
+/// clamped to the grid's border.
+///
+/// A move's direction is that of the COP displacement from where it entered the previous cell to
+/// where it enters the new one, not that of the cell step: a diagonal movement crosses cell
+/// borders one axis at a time, so the cell steps form a staircase of straight moves, while the
+/// displacement between entry points follows the movement. A jump over several cells becomes a
+/// straight 8-connected line of cells, all with the jump's direction.
+pub fn moves(rec: &Recording, positions: &[[f64; 2]], map: &GridMap) -> (Vec<Move>, usize) {
     let mut out = Vec::new();
     let mut clamped = 0;
-    let mut current: Option<[usize; 2]> = None;
-    for s in &rec.samples {
-        let (cell, outside) = map.cell_of(s.pos);
+    let mut current: Option<([usize; 2], [f64; 2])> = None;
+    for (s, &p) in rec.samples.iter().zip(positions) {
+        let (cell, outside) = map.cell_of(p);
         clamped += outside as usize;
-        if let Some(from) = current {
-            for (c, d) in line_steps(from, cell) {
-                out.push(Move {
-                    cell: c,
-                    dir: d,
-                    label: s.label,
-                    line: s.line,
-                });
+        match current {
+            Some((from, _)) if from == cell => continue,
+            Some((from, entry)) => {
+                // Distinct cells of a clamped point can share its position: fall back to the step.
+                let (dx, dy) = (p[0] - entry[0], p[1] - entry[1]);
+                let step = [cell[0] as f64 - from[0] as f64, cell[1] as f64 - from[1] as f64];
+                let dir = direction_of(dx / map.cell[0], dy / map.cell[1])
+                    .or_else(|| direction_of(step[0], step[1]))
+                    .expect("distinct cells");
+                for (c, _) in line_steps(from, cell) {
+                    out.push(Move {
+                        cell: c,
+                        dir,
+                        label: s.label,
+                        line: s.line,
+                    });
+                }
             }
+            None => {}
         }
-        current = Some(cell);
+        current = Some((cell, p));
     }
     (out, clamped)
 }
@@ -175,7 +209,9 @@ impl Segment {
 ///
 /// Each move m > 0 gives the pair (state after move m - 1, direction of move m), which belongs to
 /// the instruction in force when move m was observed: the response to the current instruction
-/// from where the patient was. Consecutive pairs of one instruction form a trajectory.
+/// from where the patient was. Consecutive pairs of one instruction form a trajectory. (The
+/// likelihood uses only the pairs; the recorded next cell may differ from the model's
+/// deterministic successor, e.g. a diagonal movement reaches a side neighbour first.)
 pub fn segments(rec: &Recording, moves: &[Move], pose: &PoseMdp) -> Vec<Segment> {
     struct Acc {
         trajectories: Vec<Trajectory>,
@@ -192,7 +228,6 @@ pub fn segments(rec: &Recording, moves: &[Move], pose: &PoseMdp) -> Vec<Segment>
         let (prev, next) = (&moves[m - 1], &moves[m]);
         let state = pose.index(prev.cell[0], prev.cell[1], prev.dir) as u32;
         let arrival = pose.index(next.cell[0], next.cell[1], next.dir) as u32;
-        debug_assert_eq!(pose.step(state as usize, next.dir), arrival as usize);
         let step = Step {
             state,
             action: next.dir as u32,
