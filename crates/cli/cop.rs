@@ -45,7 +45,7 @@ pub struct AnalyzeArgs {
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
-    /// Folder to write `1u.csv`, `1s.csv`, ... and `impairments.csv` into.
+    /// Folder to write `1u.csv`, `1s.csv`, ... and `impairments.toml` into.
     #[arg(long)]
     pub out: PathBuf,
     /// Number of patients (two sessions each).

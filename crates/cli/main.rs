@@ -15,6 +15,7 @@ mod cop;
 mod generate;
 mod inspect;
 mod progress;
+mod sweep;
 mod train;
 
 use std::process::ExitCode;
@@ -48,6 +49,8 @@ enum Command {
     Evaluate(train::EvaluateArgs),
     /// Measure seconds per gradient iteration vs states (every method), per FAIRL step, per extraction.
     Bench(bench::BenchArgs),
+    /// Run a grid of experiments from a sweep file: resumable, parallel (--jobs), shardable (--shard, --collect).
+    Sweep(sweep::SweepArgs),
     /// The clinical pipeline: centre-of-pressure recordings to per-instruction rewards and scores.
     #[command(subcommand)]
     Cop(cop::CopCommand),
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Resume(args) => train::resume(args),
         Command::Evaluate(args) => train::evaluate(args),
         Command::Bench(args) => bench::run(args),
+        Command::Sweep(args) => sweep::run(args),
         Command::Cop(cmd) => cop::run(cmd),
     };
     match result {

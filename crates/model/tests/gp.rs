@@ -5,7 +5,7 @@
 mod common;
 
 use burn::module::Module;
-use burn::tensor::{Device, FloatDType, Int, Tensor, TensorData};
+use burn::tensor::{Device, FloatDType, Tensor, TensorData};
 use common::*;
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::vr::cholesky::cholesky_augmented;
@@ -141,10 +141,19 @@ fn augmented_cholesky_gradient_matches_finite_differences() {
     }
 }
 
-/// A GP with `active` of `m` rows in use, on `d` features, with non-trivial parameters.
-fn gp_model(m: usize, active: usize, d: usize, dev: &Device, seed: u64) -> VrFunction {
+/// A GP with `active` of `m` rows in use, on `d` features, with non-trivial parameters, learning
+/// f_u in whitened or raw coordinates.
+fn gp_model(
+    m: usize,
+    active: usize,
+    d: usize,
+    dev: &Device,
+    seed: u64,
+    whiten: bool,
+) -> VrFunction {
     let config = GpVrConfig::new(d)
         .with_inducing(m)
+        .with_whiten(whiten)
         .with_inducing_features(
             uniform(active * d, seed)
                 .iter()
@@ -162,7 +171,7 @@ fn gp_model(m: usize, active: usize, d: usize, dev: &Device, seed: u64) -> VrFun
         });
     let model = VrFunctionConfig::Gp(config).init(dev);
     let mut theta = params::flatten(&model);
-    // f_u random, log beta 0.3, log lambda around 0 (a kernel neither flat nor spiky).
+    // f_u (or v) random, log beta 0.3, log lambda around 0 (a kernel neither flat nor spiky).
     let noise = uniform(m + 1 + d, seed + 100);
     for (i, v) in theta.iter_mut().take(m + 1 + d).enumerate() {
         *v = match i {
@@ -221,9 +230,15 @@ fn host_gp(model: &VrFunction, x: &[f64], n: usize) -> (Vec<f64>, f64) {
 
 #[test]
 fn posterior_mean_and_prior_match_the_dense_formulas() {
+    for whiten in [true, false] {
+        dense_check(whiten);
+    }
+}
+
+fn dense_check(whiten: bool) {
     let dev = f64_device();
     let (m, active, d, n) = (9, 6, 3, 11);
-    let model = gp_model(m, active, d, &dev, 7);
+    let model = gp_model(m, active, d, &dev, 7, whiten);
     let x = uniform(n * d, 8);
     let f = read(model.forward(matrix(&x, n, d, &dev)));
     let (f_ref, prior_ref) = host_gp(&model, &x, n);
@@ -250,10 +265,16 @@ fn posterior_mean_and_prior_match_the_dense_formulas() {
 }
 
 #[test]
-fn the_mean_interpolates_f_u_and_ignores_beta_and_the_prior_has_the_right_sign() {
+fn the_mean_interpolates_f_u_and_scales_with_beta_and_the_prior_has_the_right_sign() {
+    for whiten in [true, false] {
+        interpolation_check(whiten);
+    }
+}
+
+fn interpolation_check(whiten: bool) {
     let dev = f64_device();
     let (m, d) = (6, 2);
-    let model = gp_model(m, m, d, &dev, 11);
+    let model = gp_model(m, m, d, &dev, 11, whiten);
     let g = gp_of(&model);
     let u = g.inducing_features();
     let f = read(model.forward(matrix(&u, m, d, &dev)));
@@ -264,15 +285,20 @@ fn the_mean_interpolates_f_u_and_ignores_beta_and_the_prior_has_the_right_sign()
             "f(u_{i}) = {a}, f_u = {b}"
         );
     }
-    // beta cancels in K(s, S_u) K_uu^-1 (the jitter is relative to it).
+    // Raw f_u: beta cancels in K(s, S_u) K_uu^-1 (the jitter is relative to it). Whitened:
+    // f_u = sqrt(beta) L v, so f scales with sqrt(beta).
     let mut theta = params::flatten(&model);
     theta[m] += 1.7;
     let scaled = params::assign(model.clone(), &theta);
     let x = uniform(5 * d, 12);
     let a = read(model.forward(matrix(&x, 5, d, &dev)));
     let b = read(scaled.forward(matrix(&x, 5, d, &dev)));
+    let factor = if whiten { (0.85f64).exp() } else { 1.0 };
     for (p, q) in a.iter().zip(&b) {
-        assert!((p - q).abs() < 1e-12);
+        assert!(
+            (p * factor - q).abs() < 1e-12 * (1.0 + q.abs()),
+            "{p} -> {q}"
+        );
     }
     // Larger VR values at the supporting states are less probable a priori: the quadratic form
     // enters with a minus sign (the author's code had it the other way round).
@@ -294,35 +320,33 @@ fn the_mean_interpolates_f_u_and_ignores_beta_and_the_prior_has_the_right_sign()
 fn gp_objective_gradients_match_finite_differences_for_every_combination() {
     let base = f64_device();
     let ad = base.clone().autodiff();
+    for whiten in [true, false] {
+        fd_check(whiten, &base, &ad);
+    }
+}
+
+fn fd_check(whiten: bool, base: &Device, ad: &Device) {
     let (states, actions, d, m, active) = (9, 3, 3, 6, 5);
     let transitions = random_transitions(states, actions, 3, 1);
     let features = random_features(states, d, 2);
     let pairs = random_pairs(states, actions, 12, 3);
     let data = BatchBuilder::new(states).build(&transitions, &pairs);
-    let ids: Vec<i32> = pairs.iter().map(|p| p.state as i32).collect();
-    let model = gp_model(m, active, d, &ad, 21);
+    let model = gp_model(m, active, d, ad, 21, whiten);
     let theta = params::flatten(&model);
     let trainable = m + 1 + d;
-    let make = |dev: &Device| {
-        (
-            feature_table(&features, dev),
-            PairBatch::new(&data, dev),
-            Tensor::<1, Int>::from_data(TensorData::new(ids.clone(), [ids.len()]), dev),
-        )
-    };
+    let make = |dev: &Device| (feature_table(&features, dev), PairBatch::new(&data, dev));
     // The training loss (likelihood + GP prior, prior_scale 0.3) plus the batch states' rewards,
     // so the backup operator is exercised as well.
-    let objective =
-        |model: &VrFunction, t: &Tensor<2>, b: &PairBatch, _s: &Tensor<1, Int>, op, mm| {
-            let loss = graph::loss(model, t, b, mm, 0.3);
-            let r = graph::rewards(model, t, b, op, 0.9);
-            loss + r.sum().mul_scalar(0.1)
-        };
-    let (t_ad, b_ad, s_ad) = make(&ad);
-    let (t, b, s) = make(&base);
+    let objective = |model: &VrFunction, t: &Tensor<2>, b: &PairBatch, op, mm| {
+        let loss = graph::loss(model, t, b, mm, 0.3);
+        let r = graph::rewards(model, t, b, op, 0.9);
+        loss + r.sum().mul_scalar(0.1)
+    };
+    let (t_ad, b_ad) = make(ad);
+    let (t, b) = make(base);
     for backup in all_backups() {
         for motion in all_motions() {
-            let value = objective(&model, &t_ad, &b_ad, &s_ad, backup, motion);
+            let value = objective(&model, &t_ad, &b_ad, backup, motion);
             let analytic = params::gradient(&model, &value.backward());
             // The supporting inputs and the mask are frozen: no gradient at all.
             assert!(analytic[trainable..].iter().all(|&g| g == 0.0));
@@ -330,7 +354,7 @@ fn gp_objective_gradients_match_finite_differences_for_every_combination() {
             assert!(analytic[active..m].iter().all(|&g| g == 0.0));
             let eval = |th: &[f64]| {
                 let model = params::assign(model.valid(), th);
-                objective(&model, &t, &b, &s, backup, motion).into_scalar::<f64>()
+                objective(&model, &t, &b, backup, motion).into_scalar::<f64>()
             };
             let eps = 1e-6;
             for i in 0..trainable {
@@ -341,7 +365,7 @@ fn gp_objective_gradients_match_finite_differences_for_every_combination() {
                 let numeric = (eval(&plus) - eval(&minus)) / (2.0 * eps);
                 assert!(
                     (numeric - analytic[i]).abs() <= 1e-6 + 1e-5 * numeric.abs(),
-                    "{backup} {motion}: d/dtheta[{i}] analytic {} vs numeric {numeric}",
+                    "whiten {whiten}, {backup} {motion}: d/dtheta[{i}] analytic {} vs numeric {numeric}",
                     analytic[i]
                 );
             }
@@ -392,12 +416,13 @@ fn duplicate_and_near_duplicate_supporting_inputs_stay_stable() {
         // uses the ndarray backend, whose default float type is f32.
         #[allow(deprecated)]
         let ad = Device::ndarray().autodiff();
-        // A jitter below f32 rounding (1e-9) makes pivots of the f32 algebra come out negative:
-        // the pivot floor keeps them finite (without it this case gives NaN); no accuracy then.
+        // A jitter at the level of f32 rounding (1e-7) lets rounding push pivots of the f32
+        // algebra below zero: the pivot floor keeps them finite (without it this case gives NaN);
+        // no accuracy is claimed there.
         let cases = [
             (true, 1e-6, 1e-4),
             (false, 1e-6, 0.2),
-            (false, 3e-8, f64::INFINITY),
+            (false, 1e-7, f64::INFINITY),
         ];
         for (f64_algebra, jitter, tolerance) in cases {
             let (model, f, prior) = run(&ad, f64_algebra, jitter);
@@ -435,9 +460,9 @@ fn duplicate_and_near_duplicate_supporting_inputs_stay_stable() {
 fn inactive_rows_drop_out_exactly() {
     let dev = f64_device();
     let (active, d) = (5, 3);
-    let small = gp_model(active, active, d, &dev, 41);
+    let small = gp_model(active, active, d, &dev, 41, true);
     let theta_small = params::flatten(&small);
-    let padded = gp_model(active + 4, active, d, &dev, 41);
+    let padded = gp_model(active + 4, active, d, &dev, 41, true);
     // Same f_u, beta, lambda and inputs; the padded model's extra rows keep random f_u values.
     let mut theta = params::flatten(&padded);
     let m = active + 4;
@@ -461,7 +486,7 @@ fn inactive_rows_drop_out_exactly() {
 fn checkpoints_keep_the_supporting_inputs() {
     let ad = Device::flex().autodiff();
     let (m, d) = (8, 3);
-    let model = gp_model(m, 6, d, &ad, 51);
+    let model = gp_model(m, 6, d, &ad, 51, true);
     let tmp = std::env::temp_dir().join(format!("fairl-gp-{}.bpk", std::process::id()));
     model.clone().save_file(&tmp).unwrap();
     let shapes_only = VrFunctionConfig::Gp(GpVrConfig::new(d).with_inducing(m));

@@ -92,14 +92,20 @@ pub struct ModelConfig {
     pub beta_prior: KernelPrior,
     /// GP: prior on every inverse squared length scale lambda_i (same forms as `beta_prior`).
     pub lambda_prior: KernelPrior,
+    /// GP: learn f_u in whitened coordinates (same objective, far better conditioned for Adam);
+    /// false learns f_u itself, as the paper's algorithm states it.
+    pub whiten: bool,
 }
 
 impl Default for ModelConfig {
     fn default() -> Self {
         Self {
             kind: ModelKind::Mlp,
-            hidden: vec![32, 32],
-            activation: Activation::Tanh,
+            // Measured on objectworld (5 seeds x 20 and 100 trajectories, configs/objectworld.toml):
+            // relu [64, 64] (with weight decay 0.01 there) recovers rewards best of the settings
+            // tried, and relu is twice as fast as tanh on the CPU backends.
+            hidden: vec![64, 64],
+            activation: Activation::Relu,
             normalize_features: true,
             inducing: 64,
             inducing_method: InducingMethod::Random,
@@ -107,6 +113,7 @@ impl Default for ModelConfig {
             jitter: 1e-6,
             beta_prior: KernelPrior::None,
             lambda_prior: KernelPrior::None,
+            whiten: true,
         }
     }
 }
@@ -180,6 +187,9 @@ pub struct TrainConfig {
     /// Compute pearson and evd every this many epochs when the dataset has a ground truth (0:
     /// only at the end). They are reported, never used for stopping.
     pub ground_truth_every: usize,
+    /// Also compute the expected value difference with the ground truth (it solves two MDPs,
+    /// which dominates the cost on a million states); pearson is always computed.
+    pub evd: bool,
     pub seed: u64,
 }
 
@@ -197,6 +207,7 @@ impl Default for TrainConfig {
             checkpoint_every: 1,
             keep_checkpoints: 2,
             ground_truth_every: 1,
+            evd: true,
             seed: 0,
         }
     }

@@ -54,7 +54,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         .dataset
         .reward
         .as_deref()
-        .map(|t| ground_truth(&session.dataset.mdp, t, &ex.r));
+        .map(|t| ground_truth(&session.dataset.mdp, t, &ex.r, opened.config.train.evd));
     Ok(Evaluation {
         data: data_dir
             .map(|d| d.display().to_string())
@@ -65,6 +65,6 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         valid_nll: (data_dir.is_none() && !session.valid_pairs.is_empty())
             .then(|| method.nll(&model, &session.valid_pairs)),
         pearson: gt.map(|g| g.pearson),
-        evd: gt.map(|g| g.evd),
+        evd: gt.and_then(|g| g.evd),
     })
 }

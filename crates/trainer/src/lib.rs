@@ -31,6 +31,7 @@ pub mod overrides;
 pub mod plot;
 pub mod run;
 pub mod session;
+pub mod sweep;
 pub mod train;
 
 pub use config::ExperimentConfig;

@@ -29,15 +29,17 @@ pub struct EpochRecord {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GroundTruth {
     pub pearson: f64,
-    pub evd: f64,
+    /// None when not computed (`train.evd = false`).
+    pub evd: Option<f64>,
 }
 
-/// Pearson correlation and expected value difference of `learned` against `truth` on `mdp`.
-pub fn ground_truth(mdp: &Mdp, truth: &[f64], learned: &[f32]) -> GroundTruth {
+/// Pearson correlation and (when `with_evd`) expected value difference of `learned` against
+/// `truth` on `mdp`. The EVD solves two MDPs; the correlation is a single pass.
+pub fn ground_truth(mdp: &Mdp, truth: &[f64], learned: &[f32], with_evd: bool) -> GroundTruth {
     let learned: Vec<f64> = learned.iter().map(|&r| r as f64).collect();
     GroundTruth {
         pearson: metrics::pearson(truth, &learned),
-        evd: metrics::expected_value_difference(mdp, truth, &learned),
+        evd: with_evd.then(|| metrics::expected_value_difference(mdp, truth, &learned)),
     }
 }
 

@@ -142,6 +142,7 @@ fn gp_config(model: &ModelConfig, d_input: usize) -> GpVrConfig {
         .with_jitter(model.jitter)
         .with_beta_prior(model.beta_prior)
         .with_lambda_prior(model.lambda_prior)
+        .with_whiten(model.whiten)
 }
 
 /// A fresh optimiser of `[train]`.

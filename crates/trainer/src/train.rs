@@ -84,9 +84,14 @@ pub fn run(
         };
         if let Some(truth) = truth {
             if t.ground_truth_every > 0 && epoch % t.ground_truth_every == 0 {
-                let gt = ground_truth(&session.dataset.mdp, truth, &method.extract(&valid_model).r);
+                let gt = ground_truth(
+                    &session.dataset.mdp,
+                    truth,
+                    &method.extract(&valid_model).r,
+                    t.evd,
+                );
                 record.pearson = Some(gt.pearson);
-                record.evd = Some(gt.evd);
+                record.evd = gt.evd;
             }
         }
         if has_valid && valid_nll < state.best_valid_nll - t.early_stopping.min_delta {
@@ -155,12 +160,12 @@ fn finish(
         .dataset
         .reward
         .as_deref()
-        .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r));
+        .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r, config.train.evd));
     let epochs = state.epoch;
     let summary = Summary {
         method: config.method.name.as_str().into(),
         pearson: gt.map(|g| g.pearson),
-        evd: gt.map(|g| g.evd),
+        evd: gt.and_then(|g| g.evd),
         valid_nll: method.nll(&valid_model, &session.valid_pairs),
         train_nll: method.nll(&valid_model, &session.train_pairs),
         best_epoch: if restore && state.best_epoch > 0 {

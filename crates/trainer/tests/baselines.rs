@@ -117,8 +117,8 @@ fn expected_visitation_matches_the_exp_return_distribution_on_a_deterministic_md
         }
     }
     let v = forward_backward(&mdp.transitions, &reward, &Starts::new([(start, horizon)]));
-    for s in 0..states {
-        assert_close(v.counts[s], expected[s], 1e-12, 1e-9, &format!("state {s}"));
+    for (s, (&got, &want)) in v.counts.iter().zip(&expected).enumerate() {
+        assert_close(got, want, 1e-12, 1e-9, &format!("state {s}"));
     }
     assert_close(v.start_value, log_z, 1e-12, 1e-12, "log partition");
 }
@@ -172,8 +172,8 @@ fn expected_visitation_matches_path_enumeration_on_a_stochastic_mdp() {
         enumerate(&mdp, &reward, horizon - 1, s as usize, 1.0, &mut expected);
     }
     let v = forward_backward(&mdp.transitions, &reward, &Starts::new(starts));
-    for s in 0..states {
-        assert_close(v.counts[s], expected[s], 1e-12, 1e-9, &format!("state {s}"));
+    for (s, (&got, &want)) in v.counts.iter().zip(&expected).enumerate() {
+        assert_close(got, want, 1e-12, 1e-9, &format!("state {s}"));
     }
     let start_value: f64 = starts
         .iter()

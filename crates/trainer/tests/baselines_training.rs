@@ -295,8 +295,7 @@ fn copy_tree(from: &Path, to: &Path) {
 
 fn config_error(text: &str) -> String {
     ExperimentConfig::parse(text, Path::new("bad.toml"), &[])
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string()
 }
 
@@ -318,8 +317,7 @@ fn configs_that_do_not_fit_the_method_are_refused_with_the_key() {
     let tmp = tempfile::tempdir().unwrap();
     let text = format!("{GRID}[method]\nname = \"bgi\"\n[irl]\nbackup = \"pnorm\"\nk = 10.0\n");
     let prepared = run::prepare(&write_config(tmp.path(), &text), &[], None).unwrap();
-    let err = run::train(prepared, &tmp.path().join("run"), false, &mut Silent)
-        .err()
-        .expect("refused");
+    let err =
+        run::train(prepared, &tmp.path().join("run"), false, &mut Silent).expect_err("refused");
     assert!(err.to_string().contains("irl.k"), "{err}");
 }

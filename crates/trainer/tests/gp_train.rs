@@ -16,7 +16,7 @@ grid = 10
 objects = 12
 trajectories = 60
 length = 20
-seed = 7
+seed = 2
 
 [model]
 kind = "gp"

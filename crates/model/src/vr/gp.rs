@@ -12,10 +12,19 @@
 //! with the wrong sign; this is the formula of the paper.) beta and lambda are learned in log space.
 //!
 //! Everything goes through one Cholesky factor L of `exp(-D_uu) + jitter I` (see
-//! [`super::cholesky`]), never an inverse: with z = L^-1 f_u and W = K~(s, S_u) L^-T,
-//! f(s) = W z, the quadratic form is |z|^2 / beta and log|K_uu| = m log beta + 2 sum log diag L.
-//! The jitter is relative to beta, so f does not depend on beta at all (beta cancels in
-//! K(s, S_u) K_uu^-1); beta is set by the prior term alone (its optimum is |z|^2 / m).
+//! [`super::cholesky`]), never an inverse: with W = K~(s, S_u) L^-T (K~ = K / beta) and
+//! log|K_uu| = m log beta + 2 sum log diag L. The jitter is relative to beta.
+//!
+//! **Whitened coordinates** (`whiten = true`, the default). The learned vector is v with
+//! f_u = sqrt(beta) L v, so f(s) = sqrt(beta) W v and f_u' K_uu^-1 f_u = |v|^2. For a fixed kernel
+//! this is a linear change of coordinates, and jointly with beta and lambda a diffeomorphism, so
+//! the objective (the paper's L_gp as a function of f_u and theta, log|K_uu| term included) and its
+//! maxima are unchanged; only the optimiser's path differs. It matters in practice: in raw
+//! coordinates f = W L^-1 f_u passes through K_uu^-1, whose condition number (up to 1 + m / jitter)
+//! makes a plain Adam step on f_u swing f wildly (on a 10 x 10 objectworld the first epochs'
+//! training NLL rose from log 5 to 2.9, and 300 epochs reached a pearson of 0.13 against 0.5 for the
+//! MLP). `whiten = false` learns f_u itself: f = W z with z = L^-1 f_u and quadratic form
+//! |z|^2 / beta; there f does not depend on beta at all (beta cancels in K(s, S_u) K_uu^-1).
 //!
 //! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
 //! trained), together with a 0/1 `active` mask: a model always has `inducing` rows, whatever the
@@ -27,7 +36,7 @@ use burn::module::{Module, Param};
 use burn::tensor::{DType, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use super::cholesky::{cholesky_augmented, log_det};
+use super::cholesky::{cholesky_augmented, log_det, AugmentedFactor};
 
 /// Prior on a kernel parameter theta (beta, or each lambda_i), added to the log prior.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -126,13 +135,17 @@ pub struct GpVrConfig {
     /// in the model's type; only the intermediate algebra is promoted.
     #[config(default = true)]
     pub f64_algebra: bool,
+    /// Learn f_u in whitened coordinates (see the module documentation).
+    #[config(default = true)]
+    pub whiten: bool,
 }
 
 /// The sparse GP VR function; see the module documentation.
 #[derive(Module, Debug)]
 pub struct GpVr {
-    /// Learned VR values at the supporting inputs: `[m]` (inactive entries get no gradient).
-    f_u: Param<Tensor<1>>,
+    /// The learned values: v with f_u = sqrt(beta) L v when whitened, else f_u itself: `[m]`
+    /// (inactive entries get no gradient).
+    values: Param<Tensor<1>>,
     /// log beta: `[1]`.
     log_beta: Param<Tensor<1>>,
     /// log lambda: `[d]`.
@@ -149,6 +162,8 @@ pub struct GpVr {
     lambda_prior: KernelPrior,
     #[module(skip)]
     f64_algebra: bool,
+    #[module(skip)]
+    whiten: bool,
 }
 
 impl GpVrConfig {
@@ -181,7 +196,7 @@ impl GpVrConfig {
             Tensor::<1>::from_data(TensorData::new(v, [n]), device)
         };
         GpVr {
-            f_u: Param::from_tensor(Tensor::zeros([m], device)),
+            values: Param::from_tensor(Tensor::zeros([m], device)),
             log_beta: Param::from_tensor(vector(vec![self.beta_init.ln() as f32])),
             log_lambda: Param::from_tensor(vector(vec![lambda.ln() as f32; d])),
             inducing: Param::from_tensor(Tensor::from_data(
@@ -194,6 +209,7 @@ impl GpVrConfig {
             beta_prior: self.beta_prior,
             lambda_prior: self.lambda_prior,
             f64_algebra: self.f64_algebra,
+            whiten: self.whiten,
         }
     }
 }
@@ -206,23 +222,41 @@ impl GpVr {
         let out = features.dtype();
         let p = self.params();
         let cross = p.unit_cross_kernel(features.cast(p.dtype));
-        let factor = p.factor(self.jitter, Some(cross));
-        let extra = factor.extra.expect("the f_u row is always there");
-        let z = extra.clone().slice([0..1, 0..m]);
-        let w = extra.slice([1..n + 1, 0..m]);
-        w.matmul(z.transpose()).reshape([n]).cast(out)
+        let f = if self.whiten {
+            let w = p
+                .factor(self.jitter, vec![cross])
+                .extra
+                .expect("cross rows");
+            let v = p.values().reshape([m, 1]);
+            w.matmul(v).reshape([n]) * p.log_beta.clone().mul_scalar(0.5).exp()
+        } else {
+            let extra = p.factor(self.jitter, vec![p.values().reshape([1, m]), cross]);
+            let extra = extra.extra.expect("f_u and cross rows");
+            let z = extra.clone().slice([0..1, 0..m]);
+            extra
+                .slice([1..n + 1, 0..m])
+                .matmul(z.transpose())
+                .reshape([n])
+        };
+        f.cast(out)
     }
 
     /// The GP prior term plus the kernel-parameter priors (see the module documentation): `[1]`.
     pub fn log_prior(&self) -> Tensor<1> {
+        let m = self.size();
         let out = self.log_beta.val().dtype();
         let p = self.params();
-        let factor = p.factor(self.jitter, None);
-        let z = factor.extra.expect("the f_u row is always there");
         let log_beta = p.log_beta.clone();
+        let (quad, diag) = if self.whiten {
+            let factor = p.factor(self.jitter, Vec::new());
+            (p.values().square().sum(), factor.diag)
+        } else {
+            let factor = p.factor(self.jitter, vec![p.values().reshape([1, m])]);
+            let z = factor.extra.expect("the f_u row");
+            (z.square().sum() * log_beta.clone().neg().exp(), factor.diag)
+        };
         let active = p.active.clone().sum();
-        let quad = z.square().sum() * log_beta.clone().neg().exp();
-        let logdet = log_det(factor.diag) + active.clone() * log_beta.clone();
+        let logdet = log_det(diag) + active.clone() * log_beta.clone();
         let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
         let mut prior = (quad + logdet).mul_scalar(-0.5) - active.mul_scalar(half_log_2pi);
         if let Some(b) = self.beta_prior.log_density(log_beta) {
@@ -236,7 +270,7 @@ impl GpVr {
 
     /// Number m of supporting rows (active or not).
     pub fn size(&self) -> usize {
-        self.f_u.val().dims()[0]
+        self.values.val().dims()[0]
     }
 
     /// Number of active supporting rows.
@@ -249,6 +283,11 @@ impl GpVr {
             .count()
     }
 
+    /// Whether the learned vector is whitened (see the module documentation).
+    pub fn is_whitened(&self) -> bool {
+        self.whiten
+    }
+
     /// The signal variance beta.
     pub fn beta(&self) -> f64 {
         self.log_beta.val().exp().into_scalar::<f64>()
@@ -259,10 +298,19 @@ impl GpVr {
         read(self.log_lambda.val().exp())
     }
 
-    /// The learned values at the active supporting inputs: `[active]`.
+    /// The VR values f_u at the active supporting inputs: `[active]` (sqrt(beta) L v when
+    /// whitened).
     pub fn f_u(&self) -> Vec<f64> {
-        let k = self.active_count();
-        read(self.f_u.val())[..k].to_vec()
+        let (m, k) = (self.size(), self.active_count());
+        let p = self.params();
+        let f_u = if self.whiten {
+            let lower = p.factor(self.jitter, Vec::new()).lower;
+            lower.matmul(p.values().reshape([m, 1])).reshape([m])
+                * p.log_beta.clone().mul_scalar(0.5).exp()
+        } else {
+            p.values()
+        };
+        read(f_u)[..k].to_vec()
     }
 
     /// The active supporting inputs, row-major: `[active * d]`.
@@ -274,14 +322,14 @@ impl GpVr {
 
     /// The parameters in the float type of the algebra (f64 when enabled and supported).
     fn params(&self) -> Work {
-        let device = self.f_u.val().device();
+        let device = self.values.val().device();
         let dtype = if self.f64_algebra && device.supports_dtype(DType::F64) {
             DType::F64
         } else {
-            self.f_u.val().dtype()
+            self.values.val().dtype()
         };
         Work {
-            f_u: self.f_u.val().cast(dtype),
+            values: self.values.val().cast(dtype),
             log_beta: self.log_beta.val().cast(dtype),
             log_lambda: self.log_lambda.val().cast(dtype),
             inducing: self.inducing.val().cast(dtype),
@@ -294,7 +342,7 @@ impl GpVr {
 /// [`GpVr`]'s parameter values for one pass, cast to the float type of the algebra (the casts are
 /// differentiable, so gradients reach the parameters in their own type).
 struct Work {
-    f_u: Tensor<1>,
+    values: Tensor<1>,
     log_beta: Tensor<1>,
     log_lambda: Tensor<1>,
     inducing: Tensor<2>,
@@ -346,13 +394,16 @@ impl Work {
         k * outer + eye * diagonal.reshape([1, m])
     }
 
-    /// The Cholesky factor of `unit_kernel_uu`, with the forward substitutions of f_u (first extra
-    /// row) and of the rows of `cross` `[n, m]` (the next n).
-    fn factor(&self, jitter: f64, cross: Option<Tensor<2>>) -> super::cholesky::AugmentedFactor {
-        let m = self.inducing.dims()[0];
-        let f_u = (self.f_u.clone() * self.active.clone()).reshape([1, m]);
-        let mut blocks = vec![self.unit_kernel_uu(jitter), f_u];
-        blocks.extend(cross);
+    /// The learned vector with inactive entries zeroed: `[m]`.
+    fn values(&self) -> Tensor<1> {
+        self.values.clone() * self.active.clone()
+    }
+
+    /// The Cholesky factor of `unit_kernel_uu`, with the forward substitutions of `rows`
+    /// (`[r_i, m]` each) as its extra rows, in order.
+    fn factor(&self, jitter: f64, rows: Vec<Tensor<2>>) -> AugmentedFactor {
+        let mut blocks = vec![self.unit_kernel_uu(jitter)];
+        blocks.extend(rows);
         cholesky_augmented(Tensor::cat(blocks, 0), jitter)
     }
 }

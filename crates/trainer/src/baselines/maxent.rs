@@ -18,7 +18,9 @@
 //!
 //! Held-out pairs are scored with the soft policy `exp(Q - V)` of the infinite-horizon soft
 //! value iteration with the session's discount (what `extract` writes out), since pairs carry no
-//! time index.
+//! time index. So, for MaxEnt, `train_nll` in `metrics.csv` is the trajectory objective above and
+//! `valid_nll` the per-pair soft-policy NLL: both fall as the fit improves, but they are different
+//! quantities (the summary's `train_nll` and `valid_nll` are both the soft-policy NLL).
 
 use std::borrow::Cow;
 

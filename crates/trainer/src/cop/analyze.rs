@@ -85,6 +85,7 @@ pub struct Analysis {
 /// A session ready for training: its recording, grid box, centre and segments.
 struct Prepped {
     rec: Recording,
+    clamped: usize,
     map: GridMap,
     centre: [f64; 2],
     segments: Vec<Segment>,
@@ -118,7 +119,8 @@ fn prepare(
         .into_iter()
         .zip(maps)
         .map(|(rec, map)| {
-            let (moves, _) = segments::moves(&rec, &map);
+            let positions = segments::smoothed(&rec, config.grid.smoothing);
+            let (moves, clamped) = segments::moves(&rec, &positions, &map);
             if moves.is_empty() {
                 return Err(segments::no_movement(&rec, &map));
             }
@@ -135,6 +137,7 @@ fn prepare(
             let centre = segments::centre(&config.grid, &rec, &map);
             Ok(Prepped {
                 rec,
+                clamped,
                 map,
                 centre,
                 segments: segs,
@@ -160,7 +163,7 @@ pub fn analyze(
         warnings.push(m);
     };
     for p in &sessions {
-        let (_, clamped) = segments::moves(&p.rec, &p.map);
+        let clamped = p.clamped;
         if clamped > 0 {
             warn(
                 log,

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{
     BackendConfig, DataConfig, EarlyStoppingConfig, ExperimentConfig, IrlConfig, ModelConfig,
-    ModelKind, OptimizerKind, TrainConfig,
+    ModelKind, OptimizerKind,
 };
 use crate::error::TrainError;
 use crate::overrides;
@@ -153,6 +153,9 @@ pub struct GridConfig {
     pub bounds: Bounds,
     /// Share of the data range added on each side of a box taken from the data.
     pub margin: f64,
+    /// Width (in the time column's unit) of the centred moving average applied to the COP
+    /// before discretising, so that noise on a cell border makes no moves; 0 = none.
+    pub smoothing: f64,
     /// Where `origin` points to: `"start"` (each session's first sample), `"grid"` (the box's
     /// centre), `"zero"` (COP (0, 0)) or `[right, forward]` in COP units.
     pub centre: Centre,
@@ -164,6 +167,7 @@ impl Default for GridConfig {
             size: 100,
             bounds: Bounds::Named("all".into()),
             margin: 0.05,
+            smoothing: 0.05,
             centre: Centre::Named("start".into()),
         }
     }
@@ -230,7 +234,7 @@ impl Default for CopTrainConfig {
     fn default() -> Self {
         Self {
             iterations: 10_000,
-            learning_rate: 1e-3,
+            learning_rate: 1e-5,
             optimizer: OptimizerKind::Adam,
             batch_size: 0,
             weight_decay: 0.0,
@@ -331,6 +335,9 @@ impl CopConfig {
                 }
             }
         }
+        if !(g.smoothing >= 0.0 && g.smoothing.is_finite()) {
+            return Err(format!("grid.smoothing = {} must be >= 0", g.smoothing));
+        }
         if !(0.0..=1.0).contains(&g.margin) {
             return Err(format!("grid.margin = {} must lie in [0, 1]", g.margin));
         }
@@ -382,44 +389,46 @@ impl CopConfig {
         } else {
             t.batch_size
         };
-        let config = ExperimentConfig {
-            data: DataConfig {
-                dir: Some(PathBuf::from(data_dir)),
-                ..Default::default()
-            },
-            model: ModelConfig {
-                kind: self.model.kind,
-                hidden: self.model.hidden.clone(),
-                activation: self.model.activation,
-                normalize_features: self.model.normalize_features,
-                ..Default::default()
-            },
-            irl: IrlConfig {
-                gamma: Some(self.gamma()),
-                ..self.irl.clone()
-            },
-            train: TrainConfig {
-                optimizer: t.optimizer,
-                learning_rate: t.learning_rate,
-                batch_size,
-                epochs: t.iterations,
-                validation_fraction: 0.0,
-                early_stopping: EarlyStoppingConfig {
-                    patience: 0,
-                    min_delta: 0.0,
-                    restore_best: false,
-                },
-                weight_decay: t.weight_decay,
-                grad_clip: t.grad_clip,
-                // One checkpoint, at the end: the loop saves on the last epoch anyway.
-                checkpoint_every: t.iterations.max(1),
-                keep_checkpoints: 1,
-                ground_truth_every: 0,
-                seed: t.seed,
-            },
-            backend: self.backend.clone(),
-            method: Default::default(),
+        // Every section of an experiment has a serde default: starting from an empty document
+        // keeps this independent of sections and keys added to `fairl train` later.
+        let mut config: ExperimentConfig = toml::from_str("").expect("an empty experiment parses");
+        config.data = DataConfig {
+            dir: Some(PathBuf::from(data_dir)),
+            ..Default::default()
         };
+        config.model = ModelConfig {
+            kind: self.model.kind,
+            hidden: self.model.hidden.clone(),
+            activation: self.model.activation,
+            normalize_features: self.model.normalize_features,
+            ..Default::default()
+        };
+        config.irl = IrlConfig {
+            gamma: Some(self.gamma()),
+            ..self.irl.clone()
+        };
+        // Field by field, so that keys added to `[train]` later keep their defaults.
+        let train = &mut config.train;
+        train.optimizer = t.optimizer;
+        train.learning_rate = t.learning_rate;
+        train.batch_size = batch_size;
+        train.epochs = t.iterations;
+        train.validation_fraction = 0.0;
+        train.early_stopping = EarlyStoppingConfig {
+            patience: 0,
+            min_delta: 0.0,
+            restore_best: false,
+        };
+        train.weight_decay = t.weight_decay;
+        train.grad_clip = t.grad_clip;
+        // One checkpoint, at the end: the loop saves on the last epoch anyway.
+        train.checkpoint_every = t.iterations.max(1);
+        train.keep_checkpoints = 1;
+        // There is no ground truth; the scores are computed afterwards.
+        train.ground_truth_every = 0;
+        train.evd = false;
+        train.seed = t.seed;
+        config.backend = self.backend.clone();
         config.validate().map_err(|message| TrainError::Config {
             file: PathBuf::from("[train]"),
             message,

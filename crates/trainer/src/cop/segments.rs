@@ -121,11 +121,22 @@ pub struct Move {
     pub line: usize,
 }
 
-/// The positions of `rec` smoothed by a centred moving average over `window` samples (1 = none),
-/// so that measurement noise on a cell border does not make spurious moves.
-pub fn smoothed(rec: &Recording, window: usize) -> Vec<[f64; 2]> {
+/// The positions of `rec` smoothed by a centred moving average `width` wide (in time units; the
+/// number of samples comes from the median sample interval; 0 = none), so that measurement noise
+/// on a cell border does not make spurious moves.
+pub fn smoothed(rec: &Recording, width: f64) -> Vec<[f64; 2]> {
     let n = rec.samples.len();
-    let half = window.max(1) / 2;
+    let mut dts: Vec<f64> = rec
+        .samples
+        .windows(2)
+        .map(|w| w[1].time - w[0].time)
+        .filter(|&d| d > 0.0)
+        .collect();
+    dts.sort_by(f64::total_cmp);
+    let half = match dts.get(dts.len() / 2) {
+        Some(&dt) if width > 0.0 => ((width / dt / 2.0).round() as usize).min(n),
+        _ => 0,
+    };
     let mut prefix = vec![[0.0f64; 2]; n + 1];
     for (i, s) in rec.samples.iter().enumerate() {
         prefix[i + 1] = [prefix[i][0] + s.pos[0], prefix[i][1] + s.pos[1]];
@@ -159,7 +170,10 @@ pub fn moves(rec: &Recording, positions: &[[f64; 2]], map: &GridMap) -> (Vec<Mov
             Some((from, entry)) => {
                 // Distinct cells of a clamped point can share its position: fall back to the step.
                 let (dx, dy) = (p[0] - entry[0], p[1] - entry[1]);
-                let step = [cell[0] as f64 - from[0] as f64, cell[1] as f64 - from[1] as f64];
+                let step = [
+                    cell[0] as f64 - from[0] as f64,
+                    cell[1] as f64 - from[1] as f64,
+                ];
                 let dir = direction_of(dx / map.cell[0], dy / map.cell[1])
                     .or_else(|| direction_of(step[0], step[1]))
                     .expect("distinct cells");

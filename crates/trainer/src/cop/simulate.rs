@@ -53,6 +53,9 @@ pub struct SimulateConfig {
     pub stimulated: Vec<Instruction>,
 }
 
+/// The file listing the simulated impairments.
+pub const IMPAIRMENTS_FILE: &str = "impairments.toml";
+
 /// The impairment of the random default.
 pub const DEFAULT_IMPAIRMENT: f64 = 0.8;
 
@@ -67,7 +70,7 @@ impl Default for SimulateConfig {
             speed: 5.0,
             noise: 0.4,
             jitter: 0.01,
-            deviation: 60.0,
+            deviation: 90.0,
             repeats: 2,
             max_hold: 5.0,
             impairments: Vec::new(),
@@ -189,11 +192,17 @@ impl SimulateConfig {
                 }
             }
         }
-        let mut truth = String::from("session,instruction,impairment\n");
+        // TOML rather than CSV, so that `fairl cop analyze DIR/*.csv` does not pick it up.
+        let mut truth = String::from("# Impairment in [0, 1] of each direction, per session.\n");
+        let mut last: Option<&str> = None;
         for (s, i, m) in &sim.impairments {
-            let _ = writeln!(truth, "{s},{i},{m}");
+            if last != Some(s.as_str()) {
+                let _ = writeln!(truth, "[\"{s}\"]");
+                last = Some(s);
+            }
+            let _ = writeln!(truth, "{i} = {m}");
         }
-        write_atomic(&out.join("impairments.csv"), truth.as_bytes())?;
+        write_atomic(&out.join(IMPAIRMENTS_FILE), truth.as_bytes())?;
         Ok(sim)
     }
 

@@ -1,0 +1,314 @@
+//! `fairl sweep`: grids of experiments, resumable, in parallel (`--jobs`) or split across
+//! machines (`--shard`, then `--collect`).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use fairl_trainer::output::Summary;
+use fairl_trainer::sweep::{self, CellState, Planned, Shard, Sweep};
+use fairl_trainer::train::Silent;
+use indicatif::ProgressBar;
+
+use crate::progress::Progress;
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// The sweep file (TOML): `base` (a config), a [grid] of overrides, optional [variants],
+    /// [quick] and [[plot]] tables (see README, "Sweeps").
+    #[arg(long, required_unless_present = "collect")]
+    pub config: Option<PathBuf>,
+    /// Output folder: a run directory per cell under DIR/cells, results.csv, results.md and the
+    /// plots (default: runs/sweeps/<sweep name>). Rerunning into it skips finished cells and
+    /// resumes interrupted ones.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Cells run at once, each in a child process with cores / N CPU threads.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub jobs: u32,
+    /// Run only part I of N (cells whose index is I-1 modulo N), e.g. `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT` in a job array `--array=1-N`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// The sweep's small variant (its [quick] table), for smoke tests.
+    #[arg(long)]
+    pub quick: bool,
+    /// Print the cells and their state; run nothing.
+    #[arg(long)]
+    pub list: bool,
+    /// Merge the finished cells of these output folders (the shards of one sweep) into
+    /// results.csv, results.md and plots, written to --out (default: the first folder).
+    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["config", "shard", "list", "quick"])]
+    pub collect: Vec<PathBuf>,
+    /// Run only the cell with this folder name (how --jobs starts its child processes).
+    #[arg(long, hide = true, requires = "config")]
+    pub cell: Option<String>,
+}
+
+fn default_out(sweep: &Sweep) -> PathBuf {
+    let safe: String = sweep
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    PathBuf::from("runs").join("sweeps").join(safe)
+}
+
+/// The one-line result of a cell.
+fn describe(s: &Summary) -> String {
+    let mut line = String::new();
+    if let Some(p) = s.pearson {
+        line.push_str(&format!("pearson {p:.3}  "));
+    }
+    if let Some(e) = s.evd {
+        line.push_str(&format!("evd {e:.3}  "));
+    }
+    line.push_str(&format!(
+        "{} epochs  {}/epoch",
+        s.epochs,
+        fairl_trainer::bench::format_seconds(s.seconds_per_epoch)
+    ));
+    line
+}
+
+pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
+    if !args.collect.is_empty() {
+        return collect(&args.collect, args.out.as_deref());
+    }
+    let file = args.config.as_deref().expect("clap requires --config");
+    let sweep = Sweep::load(file, args.quick)?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(&sweep));
+    if let Some(slug) = &args.cell {
+        return run_one(&sweep, &out, slug);
+    }
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    let planned = sweep::plan(&sweep, &out, shard)?;
+    let count = |s: CellState| planned.iter().filter(|p| p.state == s).count();
+    let (finished, interrupted, new) = (
+        count(CellState::Finished),
+        count(CellState::Interrupted),
+        count(CellState::New),
+    );
+    let part = if shard == Shard::ALL {
+        String::new()
+    } else {
+        format!(", shard {shard}: {}", planned.len())
+    };
+    println!(
+        "sweep {}: {} cells{part}; {finished} finished, {interrupted} interrupted, {new} new; out {}",
+        sweep.name,
+        sweep.cells.len(),
+        out.display()
+    );
+    if args.list {
+        for p in &planned {
+            println!(
+                "{:>5}  {:<11}  {}",
+                p.cell.index,
+                p.state.as_str(),
+                p.cell.slug
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    sweep::init_out(&sweep, &out)?;
+    let todo: Vec<&Planned> = planned
+        .iter()
+        .filter(|p| p.state != CellState::Finished)
+        .collect();
+    let failed = if args.jobs <= 1 {
+        run_here(&sweep, &todo)
+    } else {
+        run_children(file, args.quick, &out, args.jobs as usize, &todo)?
+    };
+    let found = sweep::gather(&sweep, std::slice::from_ref(&out))?;
+    report(&sweep, &found, &out)?;
+    if failed.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        let n = failed.len();
+        let cells = if n == 1 { "cell" } else { "cells" };
+        eprintln!("fairl: {n} {cells} failed (rerun the sweep to retry):");
+        for (slug, e) in &failed {
+            eprintln!("  {slug}: {e}");
+        }
+        Ok(ExitCode::from(1))
+    }
+}
+
+/// Runs the cells one after another in this process.
+fn run_here(sweep: &Sweep, todo: &[&Planned]) -> Vec<(String, String)> {
+    let mut failed = Vec::new();
+    for (i, p) in todo.iter().enumerate() {
+        let started = Instant::now();
+        // A progress bar per cell on a terminal; nothing per epoch in logs.
+        let mut observer = if std::io::stdout().is_terminal() {
+            Progress::Bar(ProgressBar::hidden())
+        } else {
+            Progress::Quiet
+        };
+        let verb = match p.state {
+            CellState::Interrupted => "resumed",
+            _ => "trained",
+        };
+        match sweep::run_cell(sweep, p, &mut observer) {
+            Ok((_, s)) => println!(
+                "[{:>3}/{}] {verb} {}  {}  ({:.1} s)",
+                i + 1,
+                todo.len(),
+                p.cell.slug,
+                describe(&s),
+                started.elapsed().as_secs_f64()
+            ),
+            Err(e) => {
+                println!("[{:>3}/{}] FAILED {}: {e}", i + 1, todo.len(), p.cell.slug);
+                failed.push((p.cell.slug.clone(), e.to_string()));
+            }
+        }
+    }
+    failed
+}
+
+/// Runs the cells in up to `jobs` child processes of this binary at once. Child processes, not
+/// threads: burn's seeding is process-global and `[backend] threads` applies once per process,
+/// so only separate processes keep every cell's result independent of the others.
+fn run_children(
+    file: &Path,
+    quick: bool,
+    out: &Path,
+    jobs: usize,
+    todo: &[&Planned],
+) -> anyhow::Result<Vec<(String, String)>> {
+    let exe = std::env::current_exe().context("finding the fairl binary for --jobs")?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Rayon reads this when a process builds its pool (unless the config sets [backend] threads).
+    // A cell's numbers did not depend on it in our checks (1 and 2 threads gave bit-identical
+    // rewards); its timing does.
+    let threads = (cores / jobs).max(1).to_string();
+    let queue = Mutex::new(todo.iter().enumerate());
+    let failed = Mutex::new(Vec::new());
+    let total = todo.len();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(total) {
+            scope.spawn(|| loop {
+                let Some((i, p)) = queue.lock().expect("queue").next() else {
+                    break;
+                };
+                let started = Instant::now();
+                let mut cmd = Command::new(&exe);
+                cmd.arg("sweep")
+                    .arg("--config")
+                    .arg(file)
+                    .arg("--out")
+                    .arg(out)
+                    .arg("--cell")
+                    .arg(&p.cell.slug)
+                    .env("RAYON_NUM_THREADS", &threads)
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped());
+                if quick {
+                    cmd.arg("--quick");
+                }
+                let result = cmd.output();
+                let summary = Summary::read(&p.dir.join(fairl_trainer::run::SUMMARY_FILE));
+                match (result, summary) {
+                    (Ok(o), Ok(s)) if o.status.success() => println!(
+                        "[{:>3}/{total}] done {}  {}  ({:.1} s)",
+                        i + 1,
+                        p.cell.slug,
+                        describe(&s),
+                        started.elapsed().as_secs_f64()
+                    ),
+                    (result, _) => {
+                        let why = match result {
+                            Ok(o) => {
+                                let e = String::from_utf8_lossy(&o.stderr);
+                                let e = e.trim();
+                                e.strip_prefix("fairl: error: ").unwrap_or(e).to_string()
+                            }
+                            Err(e) => e.to_string(),
+                        };
+                        println!("[{:>3}/{total}] FAILED {}: {why}", i + 1, p.cell.slug);
+                        failed
+                            .lock()
+                            .expect("failed")
+                            .push((p.cell.slug.clone(), why));
+                    }
+                }
+            });
+        }
+    });
+    Ok(failed.into_inner().expect("failed"))
+}
+
+/// `--cell SLUG`: one cell in this process (a child of `--jobs`).
+fn run_one(sweep: &Sweep, out: &Path, slug: &str) -> anyhow::Result<ExitCode> {
+    let Some(cell) = sweep.cell(slug) else {
+        bail!("the sweep {} has no cell {slug}", sweep.name);
+    };
+    let planned = sweep::plan(sweep, out, Shard::ALL)?;
+    let p = planned
+        .iter()
+        .find(|p| p.cell.index == cell.index)
+        .expect("every cell is planned");
+    let (_, s) = sweep::run_cell(sweep, p, &mut Silent)?;
+    println!("{slug}  {}", describe(&s));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the results of the finished cells to `out` and prints the summary table.
+fn report(sweep: &Sweep, found: &sweep::Gathered, out: &Path) -> anyhow::Result<()> {
+    let written = sweep::write_reports(sweep, &found.results, out)?;
+    let md = sweep::results_markdown(sweep, &found.results);
+    // The first table (one row per combination); the per-plot tables are in results.md.
+    let first: String = md.split("\n## ").next().unwrap_or_default().to_string();
+    println!("\n{}", first.trim_end());
+    if !found.missing.is_empty() {
+        println!(
+            "\n{} of {} cells not finished yet.",
+            found.missing.len(),
+            sweep.cells.len()
+        );
+    }
+    if !found.foreign.is_empty() {
+        println!(
+            "{} folders under {} are not cells of this sweep (ignored).",
+            found.foreign.len(),
+            out.join(sweep::CELLS_DIR).display()
+        );
+    }
+    for (dir, e) in &found.unreadable {
+        eprintln!("fairl: warning: {} is left out: {e}", dir.display());
+    }
+    let names: Vec<String> = written
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    println!("\nwrote {}: {}", out.display(), names.join(", "));
+    Ok(())
+}
+
+/// `--collect DIR...`.
+fn collect(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<ExitCode> {
+    let (sweep, found) = sweep::collect(dirs)?;
+    let out = out.unwrap_or(&dirs[0]);
+    println!(
+        "sweep {}: {} of {} cells finished in {} folders",
+        sweep.name,
+        found.results.len(),
+        sweep.cells.len(),
+        dirs.len()
+    );
+    report(&sweep, &found, out)?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,277 @@
+//! Running the cells of a sweep: each is an ordinary run directory, trained, resumed from its
+//! checkpoints, or skipped when finished.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::spec::{absolute, Cell, Shard, Sweep};
+use crate::checkpoint::TrainState;
+use crate::config::ExperimentConfig;
+use crate::error::TrainError;
+use crate::metrics::EpochRecord;
+use crate::output::{write_atomic, Summary};
+use crate::run::{self, Resumed, CONFIG_FILE, SCALING_FILE, SUMMARY_FILE};
+use crate::train::Observer;
+
+/// The manifest of an output folder: the expanded [`Sweep`] as JSON.
+pub const MANIFEST_FILE: &str = "sweep.json";
+/// The folder of the cells' run directories inside an output folder.
+pub const CELLS_DIR: &str = "cells";
+/// A cell's identity inside its run directory (which cell of which sweep, its overrides).
+pub const CELL_FILE: &str = "cell.json";
+
+/// Where a cell stands in an output folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CellState {
+    /// No run yet (or one that never got past writing its config): train it.
+    New,
+    /// A run without `summary.json`: resume it from its newest checkpoint.
+    Interrupted,
+    /// `summary.json` exists: skip it.
+    Finished,
+}
+
+impl CellState {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            CellState::New => "new",
+            CellState::Interrupted => "interrupted",
+            CellState::Finished => "finished",
+        }
+    }
+}
+
+/// The state of the run directory `dir`.
+pub fn cell_state(dir: &Path) -> CellState {
+    if dir.join(SUMMARY_FILE).is_file() {
+        CellState::Finished
+    } else if dir.join(CONFIG_FILE).is_file() && dir.join(SCALING_FILE).is_file() {
+        CellState::Interrupted
+    } else {
+        CellState::New
+    }
+}
+
+/// The run directory of `cell` in the output folder `out`.
+pub fn cell_dir(out: &Path, cell: &Cell) -> PathBuf {
+    out.join(CELLS_DIR).join(&cell.slug)
+}
+
+/// `cell.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellRecord {
+    pub sweep: String,
+    pub index: usize,
+    pub slug: String,
+    /// (field, label) pairs.
+    pub labels: Vec<(String, String)>,
+    pub overrides: Vec<String>,
+}
+
+impl CellRecord {
+    pub fn new(sweep: &Sweep, cell: &Cell) -> Self {
+        let fields = sweep.fields();
+        Self {
+            sweep: sweep.name.clone(),
+            index: cell.index,
+            slug: cell.slug.clone(),
+            labels: fields
+                .iter()
+                .map(|(f, _)| f.to_string())
+                .zip(cell.labels.iter().cloned())
+                .collect(),
+            overrides: cell.overrides.clone(),
+        }
+    }
+
+    pub fn read(path: &Path) -> Result<Self, TrainError> {
+        let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        serde_json::from_str(&text)
+            .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
+    }
+}
+
+fn write_record(sweep: &Sweep, cell: &Cell, dir: &Path) -> Result<(), TrainError> {
+    let json = serde_json::to_string_pretty(&CellRecord::new(sweep, cell)).expect("serialises");
+    write_atomic(&dir.join(CELL_FILE), json.as_bytes())
+}
+
+/// The config a cell's `config.toml` holds once [`run::prepare`] has resolved it; computed
+/// without generating the data. (It mirrors `prepare`: a relative `[data] dir` becomes absolute,
+/// from the base config's folder.)
+pub fn expected_config(sweep: &Sweep, cell: &Cell) -> Result<ExperimentConfig, TrainError> {
+    let mut config = ExperimentConfig::load(&sweep.base, &cell.overrides)?;
+    if let Some(dir) = &config.data.dir {
+        if dir.is_relative() {
+            let folder = sweep.base.parent().unwrap_or(Path::new("."));
+            config.data.dir = Some(absolute(&folder.join(dir)));
+        }
+    }
+    Ok(config)
+}
+
+/// The first key whose value differs between two configs, for the mismatch error.
+fn first_difference(found: &ExperimentConfig, expected: &ExperimentConfig) -> String {
+    fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, String)>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    leaves(&key, v, out);
+                }
+            }
+            other => out.push((prefix.to_string(), other.to_string())),
+        }
+    }
+    let flat = |c: &ExperimentConfig| {
+        let mut out = Vec::new();
+        leaves("", &toml::Value::try_from(c).expect("serialises"), &mut out);
+        out
+    };
+    let (a, b) = (flat(found), flat(expected));
+    for (k, v) in &b {
+        match a.iter().find(|(ka, _)| ka == k) {
+            Some((_, va)) if va == v => {}
+            Some((_, va)) => return format!("{k} is {va} there but {v} in this sweep"),
+            None => return format!("{k} is unset there but {v} in this sweep"),
+        }
+    }
+    match a.iter().find(|(k, _)| !b.iter().any(|(kb, _)| kb == k)) {
+        Some((k, v)) => format!("{k} is {v} there but unset in this sweep"),
+        None => "the configs differ".into(),
+    }
+}
+
+/// A cell of the shard, with its folder and state.
+#[derive(Debug, Clone)]
+pub struct Planned<'a> {
+    pub cell: &'a Cell,
+    pub dir: PathBuf,
+    pub state: CellState,
+}
+
+/// Checks the output folder `out` for the cells of `shard`, writing nothing: a manifest of
+/// another sweep, or a cell folder whose config is not the one this sweep gives the cell, is an
+/// error.
+pub fn plan<'a>(
+    sweep: &'a Sweep,
+    out: &Path,
+    shard: Shard,
+) -> Result<Vec<Planned<'a>>, TrainError> {
+    let manifest = out.join(MANIFEST_FILE);
+    if manifest.is_file() {
+        let other = read_manifest(out)?;
+        if other.name != sweep.name {
+            return Err(TrainError::run_dir(
+                out,
+                format!(
+                    "holds the sweep `{}`, not `{}`; choose another --out",
+                    other.name, sweep.name
+                ),
+            ));
+        }
+    }
+    let mut planned = Vec::new();
+    for cell in sweep.shard(shard) {
+        let dir = cell_dir(out, cell);
+        let state = cell_state(&dir);
+        if state != CellState::New {
+            let found = ExperimentConfig::load(&dir.join(CONFIG_FILE), &[])?;
+            let expected = expected_config(sweep, cell)?;
+            if found != expected {
+                return Err(TrainError::run_dir(
+                    &dir,
+                    format!(
+                        "was run with another config than this sweep gives the cell ({}); \
+                         remove the folder to rerun it, or choose another --out",
+                        first_difference(&found, &expected)
+                    ),
+                ));
+            }
+        }
+        planned.push(Planned { cell, dir, state });
+    }
+    Ok(planned)
+}
+
+/// Creates `out` and writes the manifest (updated when the grid was extended).
+pub fn init_out(sweep: &Sweep, out: &Path) -> Result<(), TrainError> {
+    fs::create_dir_all(out.join(CELLS_DIR)).map_err(|e| TrainError::io(out, e))?;
+    let json = serde_json::to_string_pretty(sweep).expect("a sweep serialises");
+    write_atomic(&out.join(MANIFEST_FILE), json.as_bytes())
+}
+
+/// The manifest of the output folder `out`.
+pub fn read_manifest(out: &Path) -> Result<Sweep, TrainError> {
+    let path = out.join(MANIFEST_FILE);
+    if !path.is_file() {
+        return Err(TrainError::run_dir(
+            out,
+            format!("is not a sweep output folder (no {MANIFEST_FILE}); sweeps are made by `fairl sweep --config`"),
+        ));
+    }
+    let text = fs::read_to_string(&path).map_err(|e| TrainError::io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
+}
+
+/// Writes `cell.json` as soon as the run directory exists, so that an interrupted cell is
+/// identifiable too.
+struct RecordingObserver<'o> {
+    inner: &'o mut dyn Observer,
+    record: Option<(&'o Sweep, &'o Cell, PathBuf)>,
+}
+
+impl Observer for RecordingObserver<'_> {
+    fn start(&mut self, total_epochs: usize, completed: usize) {
+        if let Some((sweep, cell, dir)) = self.record.take() {
+            // Best effort: the record is written again when the cell finishes.
+            let _ = write_record(sweep, cell, &dir);
+        }
+        self.inner.start(total_epochs, completed);
+    }
+    fn epoch(&mut self, record: &EpochRecord, state: &TrainState) {
+        self.inner.epoch(record, state);
+    }
+    fn note(&mut self, message: &str) {
+        self.inner.note(message);
+    }
+    fn finish(&mut self) {
+        self.inner.finish();
+    }
+}
+
+/// Trains `planned`'s cell when new, resumes it when interrupted, or reads its summary when
+/// finished. Returns the state it was found in and its summary.
+pub fn run_cell(
+    sweep: &Sweep,
+    planned: &Planned<'_>,
+    observer: &mut dyn Observer,
+) -> Result<(CellState, Summary), TrainError> {
+    let Planned { cell, dir, .. } = planned;
+    // The state is read again: another process (a shard sharing the folder) may have moved on.
+    let state = cell_state(dir);
+    let mut recording = RecordingObserver {
+        inner: observer,
+        record: Some((sweep, cell, dir.clone())),
+    };
+    let summary = match state {
+        CellState::Finished => Summary::read(&dir.join(SUMMARY_FILE))?,
+        CellState::Interrupted => match run::resume(dir, &mut recording)? {
+            Resumed::AlreadyFinished(s) | Resumed::Finished(s) => s,
+        },
+        CellState::New => {
+            let prepared = run::prepare(&sweep.base, &cell.overrides, None)?;
+            // A folder without config and scaling holds nothing of value (at most an earlier
+            // cell.json, or a start that was killed before its first file): replace it.
+            run::train(prepared, dir, true, &mut recording)?
+        }
+    };
+    write_record(sweep, cell, dir)?;
+    Ok((state, summary))
+}

@@ -1,0 +1,214 @@
+//! `[[plot]]` tables of a sweep file: which metric against which axis, one line per combination
+//! of the series axes, each point the mean over the cells it covers (seeds and any other axis).
+
+use serde::{Deserialize, Serialize};
+
+use super::spec::{AxisKind, Sweep};
+use crate::output::Summary;
+use crate::plot::Scale;
+
+/// The metrics of a cell that results and plots can show (fields of `summary.json`).
+pub const METRICS: &[&str] = &[
+    "pearson",
+    "evd",
+    "valid_nll",
+    "train_nll",
+    "epochs",
+    "best_epoch",
+    "seconds_per_epoch",
+    "train_seconds",
+];
+
+/// Plot x values taken from a cell's summary instead of its labels.
+pub const SUMMARY_X: &[&str] = &["states", "pairs", "train_pairs"];
+
+/// The value of metric or summary field `name` of a cell (None when absent, e.g. pearson
+/// without a ground truth).
+pub fn metric(s: &Summary, name: &str) -> Option<f64> {
+    match name {
+        "pearson" => s.pearson,
+        "evd" => s.evd,
+        "valid_nll" => Some(s.valid_nll),
+        "train_nll" => Some(s.train_nll),
+        "epochs" => Some(s.epochs as f64),
+        "best_epoch" => Some(s.best_epoch as f64),
+        "seconds_per_epoch" => Some(s.seconds_per_epoch),
+        "train_seconds" => Some(s.train_seconds),
+        "states" => Some(s.states as f64),
+        "pairs" => Some((s.train_pairs + s.valid_pairs) as f64),
+        "train_pairs" => Some(s.train_pairs as f64),
+        _ => None,
+    }
+}
+
+/// Axis scaling of a plot's y axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlotScale {
+    #[default]
+    Linear,
+    Log,
+}
+
+impl From<PlotScale> for Scale {
+    fn from(s: PlotScale) -> Scale {
+        match s {
+            PlotScale::Linear => Scale::Linear,
+            PlotScale::Log => Scale::Log,
+        }
+    }
+}
+
+/// One `[[plot]]`: `y` against `x`, one line per combination of `series`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    /// A numeric grid key (e.g. `data.generate.trajectories`) or `states`, `pairs`,
+    /// `train_pairs` from the cells' summaries.
+    pub x: String,
+    /// One of [`METRICS`].
+    #[serde(default = "default_y")]
+    pub y: String,
+    /// Grid keys or axis names whose combinations are the lines. Default: every non-seed field
+    /// except those of x's axis (for a summary x: except the numeric ones).
+    #[serde(default)]
+    pub series: Option<Vec<String>>,
+    #[serde(default)]
+    pub scale: PlotScale,
+    #[serde(default)]
+    pub title: Option<String>,
+    /// SVG file name in the output folder; default `<y>-vs-<x>.svg`.
+    #[serde(default)]
+    pub file: Option<String>,
+    #[serde(default)]
+    pub x_label: Option<String>,
+    #[serde(default)]
+    pub y_label: Option<String>,
+}
+
+fn default_y() -> String {
+    "pearson".into()
+}
+
+fn last_segment(key: &str) -> &str {
+    key.rsplit('.').next().unwrap_or(key)
+}
+
+fn numeric_field(sweep: &Sweep, field: &str) -> bool {
+    sweep.axis_of(field).is_some_and(|(a, i)| {
+        a.kind != AxisKind::Variant && a.values.iter().all(|v| v.labels[i].parse::<f64>().is_ok())
+    })
+}
+
+impl PlotSpec {
+    /// Checks the names against `sweep` and fills in the defaults.
+    pub fn resolve(mut self, sweep: &Sweep) -> Result<PlotSpec, String> {
+        let fields = sweep.fields();
+        let x_axis = if SUMMARY_X.contains(&self.x.as_str()) {
+            None
+        } else {
+            let (axis, _) = sweep.axis_of(&self.x).ok_or_else(|| {
+                format!(
+                    "plot x = \"{}\" is neither a grid key nor one of {}",
+                    self.x,
+                    SUMMARY_X.join(", ")
+                )
+            })?;
+            if !numeric_field(sweep, &self.x) {
+                return Err(format!(
+                    "plot x = \"{}\" has values that are not numbers",
+                    self.x
+                ));
+            }
+            Some(axis.name.clone())
+        };
+        if !METRICS.contains(&self.y.as_str()) {
+            return Err(format!(
+                "plot y = \"{}\" is not one of {}",
+                self.y,
+                METRICS.join(", ")
+            ));
+        }
+        let series = match self.series.take() {
+            Some(names) => {
+                let mut out = Vec::new();
+                for n in names {
+                    if let Some(a) = sweep.axes.iter().find(|a| a.name == n) {
+                        out.extend(a.fields.iter().cloned());
+                    } else if fields.iter().any(|(f, _)| *f == n) {
+                        out.push(n);
+                    } else {
+                        return Err(format!("plot series `{n}` is not a grid key"));
+                    }
+                }
+                out
+            }
+            None => fields
+                .iter()
+                .filter(|(f, seed)| {
+                    let axis = sweep.axis_of(f).map(|(a, _)| a.name.clone());
+                    !seed
+                        && match &x_axis {
+                            Some(x) => axis.as_ref() != Some(x),
+                            None => !numeric_field(sweep, f),
+                        }
+                })
+                .map(|(f, _)| f.to_string())
+                .collect(),
+        };
+        if series.contains(&self.x) {
+            return Err(format!("plot x = \"{}\" is also a series", self.x));
+        }
+        self.series = Some(series);
+        let x_short = last_segment(&self.x).to_string();
+        if self.file.is_none() {
+            self.file = Some(format!("{}-vs-{x_short}.svg", self.y));
+        }
+        let file = self.file.as_deref().unwrap_or_default();
+        if !file.ends_with(".svg") || file.contains(['/', '\\']) || file.starts_with('.') {
+            return Err(format!(
+                "plot file = \"{file}\" must be a plain file name ending in .svg"
+            ));
+        }
+        if self.title.is_none() {
+            self.title = Some(format!("{}: {} vs {x_short}", sweep.name, self.y));
+        }
+        self.x_label.get_or_insert(x_short);
+        self.y_label.get_or_insert_with(|| self.y.clone());
+        Ok(self)
+    }
+
+    /// The series fields after [`PlotSpec::resolve`].
+    pub fn series_fields(&self) -> &[String] {
+        self.series.as_deref().unwrap_or_default()
+    }
+}
+
+/// Without `[[plot]]` tables: pearson, evd and seconds per epoch against the first numeric
+/// non-seed grid key, if there is one.
+pub fn default_plots(sweep: &Sweep) -> Vec<PlotSpec> {
+    let Some((x, _)) = sweep
+        .fields()
+        .into_iter()
+        .find(|(f, seed)| !seed && numeric_field(sweep, f))
+    else {
+        return Vec::new();
+    };
+    [
+        ("pearson", PlotScale::Linear),
+        ("evd", PlotScale::Linear),
+        ("seconds_per_epoch", PlotScale::Log),
+    ]
+    .into_iter()
+    .map(|(y, scale)| PlotSpec {
+        x: x.to_string(),
+        y: y.into(),
+        series: None,
+        scale,
+        title: None,
+        file: None,
+        x_label: None,
+        y_label: None,
+    })
+    .collect()
+}

@@ -1,0 +1,46 @@
+//! `--shard I/N`: a job array's part of a sweep.
+
+use std::str::FromStr;
+
+use super::spec::Cell;
+
+/// `--shard I/N`: the cells whose index is `I - 1` modulo `N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based.
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// Every cell.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    pub fn contains(&self, cell: &Cell) -> bool {
+        cell.index % self.count == self.index - 1
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    /// Parses `I/N` with `1 <= I <= N`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("`{s}` is not I/N (for example 2/8: the second of 8 parts)");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let i: usize = i.trim().parse().map_err(|_| bad())?;
+        let n: usize = n.trim().parse().map_err(|_| bad())?;
+        if n == 0 {
+            return Err(format!("shard {s}: the number of parts must be at least 1"));
+        }
+        if !(1..=n).contains(&i) {
+            return Err(format!("shard {s}: the part must lie in 1..={n}"));
+        }
+        Ok(Shard { index: i, count: n })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
