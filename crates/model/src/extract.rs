@@ -22,6 +22,10 @@ pub struct Extraction {
 /// Rows per chunk of the full-state pass: bounds the memory of one forward pass.
 pub const DEFAULT_CHUNK: usize = 65_536;
 
+/// (state, action, successor) entries per chunk of the Q pass: large enough that per-chunk
+/// overheads (index upload, read-back) vanish, small enough to bound memory (about 8 MB).
+pub const Q_CHUNK_ENTRIES: usize = 1 << 20;
+
 /// Evaluates f on every state, in chunks of `chunk` rows: `features` -> `[states]` on `device`.
 ///
 /// `model` should be the inference copy (`model.valid()`): an autodiff model would keep the graph.
@@ -61,7 +65,7 @@ pub fn extract(
     let (n, n_actions) = (transitions.states(), transitions.actions());
     let f_all = vr_values(model, features, device, chunk);
     let k = transitions.max_successors().max(1);
-    let chunk = (chunk / (n_actions * k)).max(1);
+    let chunk = (Q_CHUNK_ENTRIES / (n_actions * k)).max(1).min(chunk);
     let mut out = Extraction {
         f: Vec::with_capacity(n),
         q: Vec::with_capacity(n * n_actions),

@@ -8,7 +8,7 @@ use burn::module::Module;
 use burn::tensor::{Device, FloatDType, Tensor, TensorData};
 use common::*;
 use fairl_model::batch::{BatchBuilder, PairBatch};
-use fairl_model::vr::cholesky::cholesky_augmented;
+use fairl_model::vr::cholesky::{cholesky_augmented, solve_lower_transposed};
 use fairl_model::vr::{GpVrConfig, KernelPrior, VrFunction, VrFunctionConfig};
 use fairl_model::{graph, params};
 use rand::{RngExt, SeedableRng};
@@ -17,7 +17,14 @@ use rand_chacha::ChaCha8Rng;
 fn f64_device() -> Device {
     let mut base = Device::flex();
     // An f64 device makes the comparisons and finite differences exact enough for tight tolerances.
+    // The setting is global and fails once the device is in use, so check that it holds.
     let _ = base.configure(FloatDType::F64);
+    let probe = Tensor::<1>::zeros([1], &base);
+    assert_eq!(
+        probe.dtype(),
+        burn::tensor::DType::F64,
+        "flex was initialised in f32 first"
+    );
     base
 }
 
@@ -93,24 +100,41 @@ fn augmented_cholesky_factors_the_block_and_solves_the_extra_rows() {
             assert!((extra[i * m + k] - y[k]).abs() < 1e-12, "extra[{i}, {k}]");
         }
     }
+    // Back substitution: L' X = C, checked by multiplying back.
+    let c = uniform(m * 2, 6);
+    let x = read(solve_lower_transposed(
+        &factor.lower,
+        matrix(&c, m, 2, &dev),
+    ));
+    for i in 0..m {
+        for col in 0..2 {
+            let lx: f64 = (0..m).map(|k| l[k * m + i] * x[k * 2 + col]).sum();
+            assert!((lx - c[i * 2 + col]).abs() < 1e-12, "(L' X)[{i}, {col}]");
+        }
+    }
 }
 
 #[test]
-fn augmented_cholesky_gradient_matches_finite_differences() {
+fn cholesky_and_solve_gradients_match_finite_differences() {
     let base = f64_device();
     let ad = base.clone().autodiff();
     let (m, r) = (5, 2);
     let a = spd(m, 3);
     let b = uniform(r * m, 4);
-    let weights = uniform((m + r) * m + m, 5);
-    // A scalar that reads every output: L, its diagonal (through log, as log|A|) and B L^-T.
+    let weights = uniform((m + r) * m + m + m * r, 5);
+    // A scalar that reads every output: L, its diagonal (through log, as log|A|), B L^-T and the
+    // back substitution L^-T (L^-1 B') = A^-1 B'.
     let value = |input: Tensor<2>, dev: &Device| -> Tensor<1> {
         let f = cholesky_augmented(input, 1e-12);
-        let full = Tensor::cat(vec![f.lower, f.extra.unwrap()], 0).reshape([(m + r) * m]);
+        let extra = f.extra.unwrap();
+        let solved = solve_lower_transposed(&f.lower, extra.clone().transpose()).reshape([m * r]);
+        let full = Tensor::cat(vec![f.lower, extra], 0).reshape([(m + r) * m]);
         let w = Tensor::<1>::from_data(TensorData::new(weights.clone(), [weights.len()]), dev);
-        let w_full = w.clone().slice([0..(m + r) * m]);
-        let w_diag = w.slice([(m + r) * m..(m + r) * m + m]);
-        (full * w_full).sum() + (f.diag.log() * w_diag).sum()
+        let n_full = (m + r) * m;
+        let w_full = w.clone().narrow(0, 0, n_full);
+        let w_diag = w.clone().narrow(0, n_full, m);
+        let w_solved = w.narrow(0, n_full + m, m * r);
+        (full * w_full).sum() + (f.diag.log() * w_diag).sum() + (solved * w_solved).sum()
     };
     let x = [a.clone(), b.clone()].concat();
     let input = matrix(&x, m + r, m, &ad).require_grad();
@@ -484,7 +508,9 @@ fn inactive_rows_drop_out_exactly() {
 /// computes the same function after `try_load_file`, and the inputs stay frozen.
 #[test]
 fn checkpoints_keep_the_supporting_inputs() {
-    let ad = Device::flex().autodiff();
+    // Every flex device of this binary is f64 (the dtype is a global setting, made by the first
+    // test to touch it).
+    let ad = f64_device().autodiff();
     let (m, d) = (8, 3);
     let model = gp_model(m, 6, d, &ad, 51, true);
     let tmp = std::env::temp_dir().join(format!("fairl-gp-{}.bpk", std::process::id()));

@@ -9,7 +9,8 @@
 //!
 //! One iteration is what `fairl train` does per minibatch: build the batch (distinct
 //! successors), the loss (likelihood + the GP prior), backward, an Adam step. The first 3
-//! iterations are warm-up and not timed.
+//! iterations are warm-up and not timed; the median of the timed ones is printed (robust to other
+//! processes on a shared machine), with the mean in brackets.
 
 use std::time::Instant;
 
@@ -43,8 +44,8 @@ fn main() {
         backend.device
     );
     println!(
-        "{:>6} {:>6} {:>4} {:>10} {:>10} {:>7}",
-        "grid", "states", "d", "gp s/it", "nn s/it", "gp/nn"
+        "{:>6} {:>6} {:>4} {:>20} {:>20} {:>7}",
+        "grid", "states", "d", "gp s/it (mean)", "nn s/it (mean)", "gp/nn"
     );
     for grid in (5..=95).step_by(10) {
         let mut ds = ObjectworldConfig {
@@ -76,11 +77,9 @@ fn main() {
             let mut optim = optimizer(&TrainConfig::default());
             let mut builder = BatchBuilder::new(ds.mdp.states());
             let motion = MotionModel::BoltzmannQ { confidence: 1.0 };
-            let mut started = Instant::now();
+            let mut times = Vec::with_capacity(iterations);
             for it in 0..WARMUP + iterations {
-                if it == WARMUP {
-                    started = Instant::now();
-                }
+                let started = Instant::now();
                 let start = (it * BATCH) % pairs.len();
                 let batch_pairs: Vec<Step> = (0..BATCH)
                     .map(|i| pairs[(start + i) % pairs.len()])
@@ -90,16 +89,22 @@ fn main() {
                 assert!(loss.clone().into_scalar::<f64>().is_finite());
                 let grads = GradientsParams::from_grads(loss.backward(), &model);
                 model = optim.step(0.01, model, grads);
+                if it >= WARMUP {
+                    times.push(started.elapsed().as_secs_f64());
+                }
             }
-            seconds.push(started.elapsed().as_secs_f64() / iterations as f64);
+            let mean = times.iter().sum::<f64>() / times.len() as f64;
+            times.sort_by(f64::total_cmp);
+            seconds.push((times[times.len() / 2], mean));
         }
+        let cell = |(median, mean): (f64, f64)| format!("{median:.5} ({mean:.5})");
         println!(
-            "{grid:>6} {:>6} {:>4} {:>10.5} {:>10.5} {:>7.2}",
+            "{grid:>6} {:>6} {:>4} {:>20} {:>20} {:>7.1}",
             grid * grid,
             ds.features.dim(),
-            seconds[0],
-            seconds[1],
-            seconds[0] / seconds[1]
+            cell(seconds[0]),
+            cell(seconds[1]),
+            seconds[0].0 / seconds[1].0
         );
     }
 }

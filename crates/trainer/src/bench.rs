@@ -11,7 +11,7 @@ use fairl_mdp::env::objectworld::ObjectworldConfig;
 use fairl_mdp::Dataset;
 use serde::Serialize;
 
-use crate::config::{ExperimentConfig, GenerateConfig};
+use crate::config::{ExperimentConfig, GenerateConfig, ModelKind};
 use crate::error::TrainError;
 use crate::method::{self, MethodName};
 use crate::session::{optimizer, Session};
@@ -90,8 +90,7 @@ pub fn scaling(
         let world = scaling_world(grid, base.train.seed);
         let dataset = world.generate()?;
         for &name in methods {
-            let mut config = base.clone();
-            config.method.name = name;
+            let mut config = method_config(base, name);
             config.data.generate = Some(GenerateConfig::Objectworld(world.clone()));
             config.data.dir = None;
             config.train.batch_size = usize::MAX / 2;
@@ -103,6 +102,33 @@ pub fn scaling(
         }
     }
     Ok(rows)
+}
+
+/// `base` with the settings `name` requires: MaxEnt plans with logsumexp and scores pairs by its
+/// soft policy (linear reward; Deep MaxEnt an MLP), BGI uses gsoft (unless pnorm is set) with the
+/// Boltzmann-Q likelihood.
+pub fn method_config(base: &ExperimentConfig, name: MethodName) -> ExperimentConfig {
+    let mut config = base.clone();
+    config.method.name = name;
+    match name {
+        MethodName::Fairl => {}
+        MethodName::Maxent | MethodName::DeepMaxent => {
+            config.model.kind = if name == MethodName::Maxent {
+                ModelKind::Linear
+            } else {
+                ModelKind::Mlp
+            };
+            config.irl.backup = "logsumexp".into();
+            config.irl.motion = "maxent-reward".into();
+        }
+        MethodName::Bgi => {
+            if config.irl.backup != "pnorm" {
+                config.irl.backup = "gsoft".into();
+            }
+            config.irl.motion = "boltzmann-q".into();
+        }
+    }
+    config
 }
 
 /// The FAIRL minibatch step (forward, backward, optimiser) at `config`'s batch size on `dataset`:

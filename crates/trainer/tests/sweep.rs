@@ -405,6 +405,17 @@ fn shards_collect_to_the_results_of_one_run_and_reports_aggregate_seeds() {
     assert!(written.contains(&whole.join("evd.svg")));
     assert!(svg.starts_with("<svg") && svg.contains("max") && svg.contains("gsoft"));
 
+    // One plot per value of a split key.
+    let split = with_plot.replace(
+        "file = \"evd.svg\"",
+        "file = \"evd.svg\"\nsplit = \"irl.backup\"",
+    );
+    let s6 = Sweep::parse(&split, &path, false).unwrap();
+    sweep::write_reports(&s6, &one.results, &whole).unwrap();
+    let max = fs::read_to_string(whole.join("evd-max.svg")).unwrap();
+    assert!(max.contains("irl.backup = max") && !max.contains("gsoft"));
+    assert!(whole.join("evd-gsoft.svg").is_file());
+
     // Collecting folders of different sweeps is refused.
     let other = SWEEP.replace("[0, 1]", "[0, 1, 2]");
     let s5 = Sweep::parse(&other, &path, false).unwrap();

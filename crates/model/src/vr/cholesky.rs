@@ -13,7 +13,7 @@
 //! substitution `L^-1 B'`, for free. A GP uses that for `L^-1 f_u` and `L^-1 K(S_u, s)` without a
 //! separate triangular solve, and never forms an inverse.
 
-use burn::tensor::{Tensor, TensorData};
+use burn::tensor::Tensor;
 
 /// The Cholesky factor of the top `[m, m]` block of an augmented matrix, with the forward
 /// substitution of its extra rows.
@@ -44,23 +44,9 @@ pub fn cholesky_augmented(a: Tensor<2>, floor: f64) -> AugmentedFactor {
     );
     assert!(m > 0, "cholesky_augmented: empty matrix");
     let (device, dtype) = (a.device(), a.dtype());
-    // 0/1 masks for "row below the diagonal" and "row on the diagonal" of column j, built on the
-    // host once per column: constant tensors, so they add nothing to the graph's gradients.
-    let mask = |j: usize, on_diag: bool| {
-        let v: Vec<f32> = (0..rows)
-            .map(|i| {
-                let hit = if on_diag { i == j } else { i > j };
-                if hit {
-                    1.0
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Tensor::<2>::from_data(TensorData::new(v, [rows, 1]), &device).cast(dtype)
-    };
     // L grows in place (slice_assign), so the columns to the right of j are still zero and the
-    // products below may run over the full width instead of a growing concatenation.
+    // product below may run over the full width instead of a growing concatenation. Entries above
+    // the diagonal are never written: exact zeros, whatever rounding leaves in v there.
     let mut full = Tensor::<2>::zeros([rows, m], &device).cast(dtype);
     let mut pivots: Vec<Tensor<2>> = Vec::with_capacity(m);
     for j in 0..m {
@@ -72,11 +58,14 @@ pub fn cholesky_augmented(a: Tensor<2>, floor: f64) -> AugmentedFactor {
             let row_j = full.clone().slice([j..j + 1, 0..m]);
             col - full.clone().matmul(row_j.transpose())
         };
+        // The diagonal entry is the (floored) pivot itself, not v_j / pivot, which would differ
+        // when clamped.
         let pivot = v.clone().slice([j..j + 1, 0..1]).clamp_min(floor).sqrt();
-        // The diagonal entry is the pivot itself (not v_j / pivot, which differs when clamped);
-        // rows above the diagonal are exact zeros (rounding leaves tiny values there).
-        let column = (v / pivot.clone()) * mask(j, false) + pivot.clone() * mask(j, true);
-        full = full.slice_assign([0..rows, j..j + 1], column);
+        full = full.slice_assign([j..j + 1, j..j + 1], pivot.clone());
+        if j + 1 < rows {
+            let below = v.slice([j + 1..rows, 0..1]) / pivot.clone();
+            full = full.slice_assign([j + 1..rows, j..j + 1], below);
+        }
         pivots.push(pivot);
     }
     AugmentedFactor {
@@ -89,4 +78,25 @@ pub fn cholesky_augmented(a: Tensor<2>, floor: f64) -> AugmentedFactor {
 /// `2 sum log diag(L)` = log|A| from the factor's diagonal `[m]`: a scalar `[1]`.
 pub fn log_det(diag: Tensor<1>) -> Tensor<1> {
     diag.log().sum().mul_scalar(2.0)
+}
+
+/// Solves L' X = B by back substitution, for lower-triangular `lower` L `[m, m]` (a factor from
+/// [`cholesky_augmented`]) and `rhs` B `[m, r]`: X `[m, r]`, without forming an inverse.
+///
+/// Row i is (b_i - sum_{k>i} L_ki x_k) / L_ii, from the last row up: m small differentiable
+/// steps, like the factorisation.
+pub fn solve_lower_transposed(lower: &Tensor<2>, rhs: Tensor<2>) -> Tensor<2> {
+    let [m, r] = rhs.dims();
+    assert_eq!(lower.dims(), [m, m], "solve_lower_transposed: shapes");
+    // X fills from the bottom; rows not solved yet are zero, so the full column product below
+    // sums exactly over the solved rows k > i (and L_ki = 0 above the diagonal anyway).
+    let mut x = Tensor::<2>::zeros([m, r], &rhs.device()).cast(rhs.dtype());
+    for i in (0..m).rev() {
+        let column = lower.clone().slice([0..m, i..i + 1]);
+        let done = column.clone().transpose().matmul(x.clone());
+        let pivot = column.slice([i..i + 1, 0..1]);
+        let row = (rhs.clone().slice([i..i + 1, 0..r]) - done) / pivot;
+        x = x.slice_assign([i..i + 1, 0..r], row);
+    }
+    x
 }

@@ -12,8 +12,9 @@
 //! with the wrong sign; this is the formula of the paper.) beta and lambda are learned in log space.
 //!
 //! Everything goes through one Cholesky factor L of `exp(-D_uu) + jitter I` (see
-//! [`super::cholesky`]), never an inverse: with W = K~(s, S_u) L^-T (K~ = K / beta) and
-//! log|K_uu| = m log beta + 2 sum log diag L. The jitter is relative to beta.
+//! [`super::cholesky`]), never an inverse: W = K~(s, S_u) L^-T (K~ = K / beta) comes out of the
+//! same recurrence as L, and log|K_uu| = m log beta + 2 sum log diag L. The jitter is relative to
+//! beta.
 //!
 //! **Whitened coordinates** (`whiten = true`, the default). The learned vector is v with
 //! f_u = sqrt(beta) L v, so f(s) = sqrt(beta) W v and f_u' K_uu^-1 f_u = |v|^2. For a fixed kernel
@@ -21,9 +22,10 @@
 //! the objective (the paper's L_gp as a function of f_u and theta, log|K_uu| term included) and its
 //! maxima are unchanged; only the optimiser's path differs. It matters in practice: in raw
 //! coordinates f = W L^-1 f_u passes through K_uu^-1, whose condition number (up to 1 + m / jitter)
-//! makes a plain Adam step on f_u swing f wildly (on a 10 x 10 objectworld the first epochs'
-//! training NLL rose from log 5 to 2.9, and 300 epochs reached a pearson of 0.13 against 0.5 for the
-//! MLP). `whiten = false` learns f_u itself: f = W z with z = L^-1 f_u and quadratic form
+//! makes a plain Adam step on f_u swing f wildly: on 10 x 10 objectworlds (60 trajectories of 20
+//! steps, 48 random supporting states, 40 epochs, seeds 1..7) raw coordinates reached a mean
+//! pearson of -0.05, whitened ones 0.54 (the MLP: 0.54). `whiten = false` learns f_u itself (the
+//! paper's algorithm as written): f = W z with z = L^-1 f_u and quadratic form
 //! |z|^2 / beta; there f does not depend on beta at all (beta cancels in K(s, S_u) K_uu^-1).
 //!
 //! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
@@ -36,7 +38,7 @@ use burn::module::{Module, Param};
 use burn::tensor::{DType, Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-use super::cholesky::{cholesky_augmented, log_det, AugmentedFactor};
+use super::cholesky::{cholesky_augmented, log_det, solve_lower_transposed, AugmentedFactor};
 
 /// Prior on a kernel parameter theta (beta, or each lambda_i), added to the log prior.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -182,7 +184,7 @@ impl GpVrConfig {
         );
         let values = self.inducing_features.len();
         assert!(
-            values % d == 0 && values / d <= m,
+            values.is_multiple_of(d) && values / d <= m,
             "GpVrConfig: {values} inducing values are not at most {m} rows of {d}"
         );
         let k = values / d;
@@ -216,29 +218,26 @@ impl GpVrConfig {
 
 impl GpVr {
     /// `features`: `[n, d]` -> the posterior mean f `[n]`.
+    ///
+    /// f = K~(s, S_u) alpha with alpha = sqrt(beta) L^-T v (whitened) or L^-T L^-1 f_u (raw): the
+    /// sequential solves only touch m-vectors, and the n rows cost one kernel and one matmul.
     pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
         let n = features.dims()[0];
         let m = self.size();
         let out = features.dtype();
         let p = self.params();
         let cross = p.unit_cross_kernel(features.cast(p.dtype));
-        let f = if self.whiten {
-            let w = p
-                .factor(self.jitter, vec![cross])
-                .extra
-                .expect("cross rows");
+        let alpha = if self.whiten {
+            let lower = p.factor(self.jitter, Vec::new()).lower;
             let v = p.values().reshape([m, 1]);
-            w.matmul(v).reshape([n]) * p.log_beta.clone().mul_scalar(0.5).exp()
+            solve_lower_transposed(&lower, v)
+                * p.log_beta.clone().mul_scalar(0.5).exp().reshape([1, 1])
         } else {
-            let extra = p.factor(self.jitter, vec![p.values().reshape([1, m]), cross]);
-            let extra = extra.extra.expect("f_u and cross rows");
-            let z = extra.clone().slice([0..1, 0..m]);
-            extra
-                .slice([1..n + 1, 0..m])
-                .matmul(z.transpose())
-                .reshape([n])
+            let factor = p.factor(self.jitter, vec![p.values().reshape([1, m])]);
+            let z = factor.extra.expect("the f_u row").transpose();
+            solve_lower_transposed(&factor.lower, z)
         };
-        f.cast(out)
+        cross.matmul(alpha).reshape([n]).cast(out)
     }
 
     /// The GP prior term plus the kernel-parameter priors (see the module documentation): `[1]`.
@@ -354,22 +353,19 @@ impl Work {
     /// exp(-sum_i lambda_i (x_i - u_i)^2) of every row x of `features` `[n, d]` against every
     /// supporting input u, with inactive columns zeroed: `[n, m]`.
     ///
-    /// Squared distances by |x|^2 + |u|^2 - 2 x.u (one matmul instead of an `[n, m, d]` tensor);
-    /// their rounding only perturbs f slightly, unlike in K_uu where it could break definiteness.
+    /// Squared distances by x^2.lambda + u^2.lambda - 2 x.(lambda u) (matmuls instead of an
+    /// `[n, m, d]` tensor); their rounding only perturbs f slightly, unlike in K_uu where it could
+    /// break definiteness. The features and the inputs are constants, so lambda enters only through
+    /// matmuls against them and the backward pass has no `[n, d]`-sized elementwise work.
     fn unit_cross_kernel(&self, features: Tensor<2>) -> Tensor<2> {
         let m = self.inducing.dims()[0];
         let d = features.dims()[1];
-        let scale = self
-            .log_lambda
-            .clone()
-            .mul_scalar(0.5)
-            .exp()
-            .reshape([1, d]);
-        let x = features * scale.clone();
-        let u = self.inducing.clone() * scale;
-        let xx = x.clone().square().sum_dim(1);
-        let uu = u.clone().square().sum_dim(1).reshape([1, m]);
-        let d2 = xx + uu - x.matmul(u.transpose()).mul_scalar(2.0);
+        let lambda = self.log_lambda.clone().exp().reshape([d, 1]);
+        let u = self.inducing.clone();
+        let xx = features.clone().square().matmul(lambda.clone());
+        let uu = u.clone().square().matmul(lambda.clone()).reshape([1, m]);
+        let weighted = u * lambda.reshape([1, d]);
+        let d2 = xx + uu - features.matmul(weighted.transpose()).mul_scalar(2.0);
         d2.clamp_min(0.0).neg().exp() * self.active.clone().reshape([1, m])
     }
 
@@ -380,13 +376,13 @@ impl Work {
     fn unit_kernel_uu(&self, jitter: f64) -> Tensor<2> {
         let u = self.inducing.clone();
         let [m, d] = u.dims();
-        let lambda = self.log_lambda.clone().exp().reshape([1, 1, d]);
+        // The squared differences depend on the frozen inputs only (no graph); weighting them by
+        // lambda is one matmul, whose backward is a matmul too (a broadcast product would need a
+        // reduction over m x m x d in the backward pass).
         let diff = u.clone().unsqueeze_dim::<3>(1) - u.unsqueeze_dim::<3>(0);
-        let k = (diff.square() * lambda)
-            .sum_dim(2)
-            .reshape([m, m])
-            .neg()
-            .exp();
+        let squares = diff.square().reshape([m * m, d]);
+        let lambda = self.log_lambda.clone().exp().reshape([d, 1]);
+        let k = squares.matmul(lambda).reshape([m, m]).neg().exp();
         let active = self.active.clone();
         let outer = active.clone().reshape([m, 1]) * active.clone().reshape([1, m]);
         let diagonal = active.clone().mul_scalar(jitter) + active.neg().add_scalar(1.0);

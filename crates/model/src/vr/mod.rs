@@ -23,6 +23,9 @@ pub enum VrFunctionConfig {
 }
 
 /// A VR function of any family.
+// The GP variant is a few hundred bytes of parameter handles, moved once per optimiser step:
+// boxing it would buy nothing measurable.
+#[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum VrFunction {
     Mlp(MlpVr),

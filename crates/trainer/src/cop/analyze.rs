@@ -91,6 +91,13 @@ struct Prepped {
     segments: Vec<Segment>,
 }
 
+/// A segment's learned reward (none when it was skipped) and score (NaN when undefined).
+struct Learned {
+    instruction: Instruction,
+    reward: Option<Vec<f32>>,
+    score: f64,
+}
+
 /// A name usable as a folder name.
 fn safe_name(s: &str) -> String {
     s.chars()
@@ -184,7 +191,7 @@ pub fn analyze(
     let mut shared_data: Option<PathBuf> = None;
     let total: usize = sessions.iter().map(|p| p.segments.len()).sum();
     let mut done = 0;
-    let mut rewards: Vec<Vec<(Instruction, Option<Vec<f32>>, f64)>> = Vec::new();
+    let mut rewards: Vec<Vec<Learned>> = Vec::new();
     for p in &sessions {
         table.add_session(&p.rec.session);
         let mut session_rewards = Vec::new();
@@ -219,7 +226,11 @@ pub fn analyze(
                 );
                 table.set(&seg.session, seg.instruction, Cell::Missing);
                 reports.push(report);
-                session_rewards.push((seg.instruction, None, f64::NAN));
+                session_rewards.push(Learned {
+                    instruction: seg.instruction,
+                    reward: None,
+                    score: f64::NAN,
+                });
                 continue;
             }
             log.info(&format!(
@@ -287,7 +298,11 @@ pub fn analyze(
                 s.map(|v| format!("{v:.3}")).unwrap_or_else(|| "n/a".into()),
                 summary.train_seconds
             ));
-            session_rewards.push((seg.instruction, Some(reward), s.unwrap_or(f64::NAN)));
+            session_rewards.push(Learned {
+                instruction: seg.instruction,
+                reward: Some(reward),
+                score: s.unwrap_or(f64::NAN),
+            });
             reports.push(report);
         }
         rewards.push(session_rewards);
@@ -303,13 +318,13 @@ pub fn analyze(
             plot::trajectory(&dir.join(format!("{name}-trajectory.svg")), &p.rec, &p.map)?;
             let panels: Vec<RewardPanel> = session_rewards
                 .iter()
-                .filter_map(|(i, r, s)| {
-                    let seg = p.segments.iter().find(|g| g.instruction == *i)?;
+                .filter_map(|l| {
+                    let seg = p.segments.iter().find(|g| g.instruction == l.instruction)?;
                     Some(RewardPanel {
-                        instruction: *i,
-                        reward: r.as_deref()?,
+                        instruction: l.instruction,
+                        reward: l.reward.as_deref()?,
                         visited: &seg.visited,
-                        score: *s,
+                        score: l.score,
                     })
                 })
                 .collect();

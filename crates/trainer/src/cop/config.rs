@@ -314,7 +314,7 @@ impl CopConfig {
             }
         }
         if let Some(p) = &i.plate {
-            if !p.height.is_finite() || !(p.min_fz >= 0.0 && p.min_fz.is_finite()) {
+            if !(p.height.is_finite() && p.min_fz >= 0.0 && p.min_fz.is_finite()) {
                 return Err("input.plate: height must be finite and min_fz >= 0".into());
             }
         }

@@ -72,8 +72,8 @@ impl Labels {
         Self { aliases }
     }
 
-    /// `Ok(None)` for an empty or ignored label, `Err(())` for an unknown one.
-    pub fn resolve(&self, label: &str) -> Result<Option<Instruction>, ()> {
+    /// `Ok(None)` for an empty or ignored label, an error for an unknown one.
+    pub fn resolve(&self, label: &str) -> Result<Option<Instruction>, UnknownLabel> {
         let key = normalise(label);
         if key.is_empty() {
             return Ok(None);
@@ -81,9 +81,15 @@ impl Labels {
         if let Some(&target) = self.aliases.get(&key) {
             return Ok(target);
         }
-        Instruction::parse_label(label).map(Some).ok_or(())
+        Instruction::parse_label(label)
+            .map(Some)
+            .ok_or(UnknownLabel)
     }
 }
+
+/// A label that is neither an instruction nor an alias.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownLabel;
 
 /// Reads every file; a session id may appear in one file only.
 pub fn read_recordings(
@@ -265,9 +271,16 @@ pub fn read_file(path: &Path, input: &InputConfig) -> Result<Vec<Recording>, Tra
                 ((-p.height * fx - my) / fz, (p.height * fy + mx) / fz)
             }
         };
+        if !(x.is_finite() && y.is_finite()) {
+            // Only possible from the plate formula, with a vanishing Fz.
+            return Err(at(
+                Some(line),
+                format!("the centre of pressure ({x}, {y}) is not finite"),
+            ));
+        }
         let pos = [input.right.pick(x, y), input.forward.pick(x, y)];
         let raw_label = &record[cols.instruction];
-        let label = labels.resolve(raw_label).map_err(|()| {
+        let label = labels.resolve(raw_label).map_err(|UnknownLabel| {
             at(
                 Some(line),
                 format!(

@@ -73,6 +73,10 @@ pub struct PlotSpec {
     /// except those of x's axis (for a summary x: except the numeric ones).
     #[serde(default)]
     pub series: Option<Vec<String>>,
+    /// A grid key: one plot per value of it (file `<file>-<value>.svg`), so that many lines
+    /// stay readable.
+    #[serde(default)]
+    pub split: Option<String>,
     #[serde(default)]
     pub scale: PlotScale,
     #[serde(default)]
@@ -129,6 +133,13 @@ impl PlotSpec {
                 METRICS.join(", ")
             ));
         }
+        if let Some(split) = &self.split {
+            if !fields.iter().any(|(f, _)| f == split) || *split == self.x {
+                return Err(format!(
+                    "plot split = \"{split}\" must be a grid key other than x"
+                ));
+            }
+        }
         let series = match self.series.take() {
             Some(names) => {
                 let mut out = Vec::new();
@@ -148,6 +159,7 @@ impl PlotSpec {
                 .filter(|(f, seed)| {
                     let axis = sweep.axis_of(f).map(|(a, _)| a.name.clone());
                     !seed
+                        && Some(f.to_string()) != self.split
                         && match &x_axis {
                             Some(x) => axis.as_ref() != Some(x),
                             None => !numeric_field(sweep, f),
@@ -158,6 +170,9 @@ impl PlotSpec {
         };
         if series.contains(&self.x) {
             return Err(format!("plot x = \"{}\" is also a series", self.x));
+        }
+        if let Some(split) = self.split.as_ref().filter(|s| series.contains(s)) {
+            return Err(format!("plot split = \"{split}\" is also a series"));
         }
         self.series = Some(series);
         let x_short = last_segment(&self.x).to_string();
@@ -172,6 +187,10 @@ impl PlotSpec {
         }
         if self.title.is_none() {
             self.title = Some(format!("{}: {} vs {x_short}", sweep.name, self.y));
+        }
+        if sweep.quick {
+            // The quick variant's worlds are smaller than the titles written for the full one.
+            self.title = self.title.map(|t| format!("{t} [quick]"));
         }
         self.x_label.get_or_insert(x_short);
         self.y_label.get_or_insert_with(|| self.y.clone());
@@ -204,6 +223,7 @@ pub fn default_plots(sweep: &Sweep) -> Vec<PlotSpec> {
         x: x.to_string(),
         y: y.into(),
         series: None,
+        split: None,
         scale,
         title: None,
         file: None,

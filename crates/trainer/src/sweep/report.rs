@@ -265,10 +265,49 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
         md.push_str(&table_row(row));
     }
     for plot in &sweep.plots {
-        md.push('\n');
-        md.push_str(&pivot(sweep, plot, results));
+        for (part, cells) in split(sweep, plot, results) {
+            md.push('\n');
+            md.push_str(&pivot(sweep, &part, &cells));
+        }
     }
     md
+}
+
+/// The plots `plot` stands for: itself with every result, or one per value of its `split` key
+/// (title and file name naming the value) with that value's results.
+fn split(
+    sweep: &Sweep,
+    plot: &PlotSpec,
+    results: &[CellResult],
+) -> Vec<(PlotSpec, Vec<CellResult>)> {
+    let Some(key) = &plot.split else {
+        return vec![(plot.clone(), results.to_vec())];
+    };
+    let at = positions(sweep, std::slice::from_ref(key));
+    group_by(results, &at)
+        .into_iter()
+        .map(|(label, cells)| {
+            let label = label.join("");
+            let mut part = plot.clone();
+            part.title = Some(format!(
+                "{} ({key} = {label})",
+                plot.title.as_deref().unwrap_or_default()
+            ));
+            let file = plot.file.as_deref().unwrap_or("plot.svg");
+            let safe: String = label
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || matches!(c, '.' | '-') {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            part.file = Some(format!("{}-{safe}.svg", file.trim_end_matches(".svg")));
+            (part, cells.into_iter().cloned().collect())
+        })
+        .collect()
 }
 
 /// Positions of `names` among the sweep's fields.
@@ -406,7 +445,9 @@ pub fn write_reports(
     write_atomic(&md, results_markdown(sweep, results).as_bytes())?;
     let mut written = vec![csv, md];
     for plot in &sweep.plots {
-        written.push(write_plot(sweep, plot, results, out)?);
+        for (part, cells) in split(sweep, plot, results) {
+            written.push(write_plot(sweep, &part, &cells, out)?);
+        }
     }
     Ok(written)
 }
