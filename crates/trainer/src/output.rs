@@ -42,7 +42,10 @@ pub struct Summary {
     pub pearson: Option<f64>,
     #[serde(default)]
     pub evd: Option<f64>,
+    /// NaN (written as `null` in JSON) without a validation set.
+    #[serde(deserialize_with = "nan_if_null")]
     pub valid_nll: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub train_nll: f64,
     pub best_epoch: usize,
     /// Epochs run.
@@ -69,4 +72,9 @@ impl Summary {
         let json = serde_json::to_string_pretty(self).expect("summary serialises");
         write_atomic(path, json.as_bytes())
     }
+}
+
+/// JSON has no NaN: serde_json writes it as `null`, so read `null` back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }

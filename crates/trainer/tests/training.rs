@@ -259,9 +259,7 @@ fn an_existing_run_directory_is_never_clobbered() {
     fs::create_dir_all(&out).unwrap();
     fs::write(out.join("precious.txt"), "keep me").unwrap();
     let prepared = run::prepare(&config, &[], None).unwrap();
-    let err = run::train(prepared, &out, false, &mut Silent)
-        .err()
-        .expect("refused");
+    let err = run::train(prepared, &out, false, &mut Silent).expect_err("refused");
     assert!(err.to_string().contains("--force"), "{err}");
     assert_eq!(read(&out.join("precious.txt")), "keep me");
     assert!(!out.join("config.toml").exists());
@@ -277,5 +275,22 @@ fn copy_dir(from: &Path, to: &Path) {
         } else {
             fs::copy(entry.path(), &target).unwrap();
         }
+    }
+}
+
+#[test]
+fn a_finished_run_without_validation_set_reads_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let out = tmp.path().join("run");
+    let s = train(
+        &config,
+        &out,
+        &["train.epochs=2", "train.validation_fraction=0"],
+    );
+    assert!(s.valid_nll.is_nan());
+    match run::resume(&out, &mut Silent).unwrap() {
+        Resumed::AlreadyFinished(read) => assert!(read.valid_nll.is_nan()),
+        Resumed::Finished(_) => panic!("the run had finished"),
     }
 }
