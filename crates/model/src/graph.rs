@@ -55,10 +55,22 @@ pub fn loss(
     motion: MotionModel,
     prior_scale: f64,
 ) -> Tensor<1> {
+    loss_and_nll(model, features, batch, motion, prior_scale).0
+}
+
+/// [`loss`] and, separately, the mean NLL of the batch's pairs alone (what a user compares across
+/// function families; the GP's prior term would otherwise make it negative): two scalars `[1]`.
+pub fn loss_and_nll(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+    motion: MotionModel,
+    prior_scale: f64,
+) -> (Tensor<1>, Tensor<1>) {
     let nll = log_likelihood(model, features, batch, motion).mean().neg();
     match model.log_prior() {
-        Some(prior) => nll - prior.mul_scalar(prior_scale),
-        None => nll,
+        Some(prior) => (nll.clone() - prior.mul_scalar(prior_scale), nll),
+        None => (nll.clone(), nll),
     }
 }
 

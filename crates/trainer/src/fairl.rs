@@ -74,13 +74,14 @@ impl Method for Fairl<'_> {
             let batch = self.full_batch.get_or_insert_with(|| {
                 PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad)
             });
-            let loss = graph::loss(&model, &self.table_ad, batch, s.motion, self.prior_scale);
-            let value = loss.clone().into_scalar::<f64>();
+            let (loss, nll) =
+                graph::loss_and_nll(&model, &self.table_ad, batch, s.motion, self.prior_scale);
+            let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
             if !value.is_finite() {
                 return Err(TrainError::Diverged { epoch, loss: value });
             }
             let grads = GradientsParams::from_grads(loss.backward(), &model);
-            return Ok((optim.step(self.learning_rate, model, grads), value));
+            return Ok((optim.step(self.learning_rate, model, grads), nll));
         }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
@@ -89,12 +90,14 @@ impl Method for Fairl<'_> {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));
             let batch = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
-            let loss = graph::loss(&model, &self.table_ad, &batch, s.motion, self.prior_scale);
-            let value = loss.clone().into_scalar::<f64>();
+            let (loss, nll) =
+                graph::loss_and_nll(&model, &self.table_ad, &batch, s.motion, self.prior_scale);
+            let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
             if !value.is_finite() {
                 return Err(TrainError::Diverged { epoch, loss: value });
             }
-            total += value * pairs.len() as f64;
+            // Report the likelihood alone; the prior is in the gradient, not in the figure.
+            total += nll * pairs.len() as f64;
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(self.learning_rate, model, grads);
         }

@@ -5,13 +5,17 @@
 //! Cholesky-Banachiewicz recurrence): m small steps for an `[m, m]` matrix, each a slice, a
 //! matrix-vector product and a division. Every step is an ordinary differentiable op, so the
 //! gradient with respect to the matrix (and hence the kernel parameters) is exact up to rounding,
-//! with no hand-written backward to get wrong. For the m = 64 of a sparse GP that is a few hundred
-//! small ops per pass.
+//! with no hand-written backward to get wrong.
 //!
 //! The factorisation is *augmented*: the matrix `a` may carry extra rows `B` below the
 //! symmetric block, and the same recurrence then also yields `B L^-T`, i.e. the forward
-//! substitution `L^-1 B'`, for free. A GP uses that for `L^-1 f_u` and `L^-1 K(S_u, s)` without a
-//! separate triangular solve, and never forms an inverse.
+//! substitution `L^-1 B'`, for free (the GP uses it for `z = L^-1 f_u`);
+//! [`solve_lower_transposed`] is the back substitution `L^-T z`. No inverse is ever formed.
+//!
+//! Cost: the loops only ever touch `[m + r, m]` and `[m, r]` tensors, and the GP keeps r = 1, so a
+//! step of the GP costs three loops of m tiny ops (factor and back substitution for f, factor for
+//! the prior) whatever the batch: about 10 ms per FAIRL iteration at m = 64 on two CPU cores, where
+//! op overhead, not arithmetic, dominates.
 
 use burn::tensor::Tensor;
 

@@ -28,6 +28,15 @@
 //! paper's algorithm as written): f = W z with z = L^-1 f_u and quadratic form
 //! |z|^2 / beta; there f does not depend on beta at all (beta cancels in K(s, S_u) K_uu^-1).
 //!
+//! **The objective is unbounded above with flat kernel priors**: at f_u -> 0 the term
+//! -m log(beta) / 2 grows without limit as beta -> 0, and lambda -> 0 makes K_uu nearly rank one,
+//! which gains up to (m - 1) log(1 / jitter) / 2 (about 435 nats at m = 64). With many
+//! demonstrations the likelihood reaches a good local optimum first; with few (128 pairs on a
+//! 10 x 10 objectworld) the prior wins and f drifts to a constant. The training loss, which
+//! includes `-log_prior / N`, then keeps falling below zero while the validation NLL rises to
+//! log |A|: early stopping on the validation NLL picks the epoch before. Proper priors on beta and
+//! lambda bound the objective.
+//!
 //! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
 //! trained), together with a 0/1 `active` mask: a model always has `inducing` rows, whatever the
 //! data offered, and inactive rows drop out exactly (identity row in K_uu, zero column in

@@ -260,7 +260,7 @@ impl Default for PlotConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            max_cells: 50,
+            max_cells: 40,
         }
     }
 }
