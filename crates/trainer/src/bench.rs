@@ -40,20 +40,27 @@ pub struct BenchRow {
     pub min_seconds: f64,
 }
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
+impl BenchRow {
+    /// The row of `times` (seconds of each timed run): their median and minimum.
+    fn from_times(method: &str, states: usize, pairs: usize, mut times: Vec<f64>) -> Self {
+        times.sort_by(f64::total_cmp);
+        Self {
+            method: method.into(),
+            states,
+            pairs,
+            min_seconds: times.first().copied().unwrap_or(f64::NAN),
+            seconds: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),
+        }
+    }
 }
 
-/// Times `repeats` epochs of `config`'s method on `dataset` (after one warm-up epoch): with the batch
-/// size set to all pairs, one epoch is one full-data gradient iteration.
-pub fn time_iterations(
+/// Seconds of each of `repeats` epochs of `config`'s method on `session`, after one warm-up epoch.
+fn time_epochs(
+    session: &Session,
     config: &ExperimentConfig,
-    dataset: Dataset,
     repeats: usize,
-) -> Result<BenchRow, TrainError> {
-    let session = Session::new(config, dataset, None)?;
-    let mut method = method::build(&session, config)?;
+) -> Result<Vec<f64>, TrainError> {
+    let mut method = method::build(session, config)?;
     session.ad.seed(config.train.seed);
     let mut model = session.vr_config.init(&session.ad);
     let mut optim = optimizer(&config.train);
@@ -68,13 +75,24 @@ pub fn time_iterations(
             times.push(started.elapsed().as_secs_f64());
         }
     }
-    Ok(BenchRow {
-        method: config.method.name.as_str().into(),
-        states: session.states(),
-        pairs: session.train_pairs.len(),
-        min_seconds: times.iter().copied().fold(f64::INFINITY, f64::min),
-        seconds: median(times),
-    })
+    Ok(times)
+}
+
+/// Times `repeats` epochs of `config`'s method on `dataset` (after one warm-up epoch): with the batch
+/// size set to all pairs, one epoch is one full-data gradient iteration.
+pub fn time_iterations(
+    config: &ExperimentConfig,
+    dataset: Dataset,
+    repeats: usize,
+) -> Result<BenchRow, TrainError> {
+    let session = Session::new(config, dataset, None)?;
+    let times = time_epochs(&session, config, repeats)?;
+    Ok(BenchRow::from_times(
+        config.method.name.as_str(),
+        session.states(),
+        session.train_pairs.len(),
+        times,
+    ))
 }
 
 /// The scalability experiment: for every grid and method, seconds per full-data gradient iteration.
@@ -132,19 +150,25 @@ pub fn method_config(base: &ExperimentConfig, name: MethodName) -> ExperimentCon
 }
 
 /// The FAIRL minibatch step (forward, backward, optimiser) at `config`'s batch size on `dataset`:
-/// median seconds per step over one epoch of steps (after a warm-up epoch).
+/// seconds per step, from the median epoch of `epochs` (after a warm-up epoch).
 pub fn minibatch_step(
     config: &ExperimentConfig,
     dataset: Dataset,
     epochs: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let steps_per_epoch = session.train_pairs.len().div_ceil(config.train.batch_size);
-    let mut row = time_iterations(config, session.dataset.clone(), epochs)?;
-    row.seconds /= steps_per_epoch as f64;
-    row.min_seconds /= steps_per_epoch as f64;
-    row.pairs = config.train.batch_size.min(session.train_pairs.len());
-    Ok(row)
+    let steps = session.train_pairs.len().div_ceil(config.train.batch_size) as f64;
+    let times = time_epochs(&session, config, epochs)?
+        .into_iter()
+        .map(|t| t / steps)
+        .collect();
+    let pairs = config.train.batch_size.min(session.train_pairs.len());
+    Ok(BenchRow::from_times(
+        config.method.name.as_str(),
+        session.states(),
+        pairs,
+        times,
+    ))
 }
 
 /// The full-state pass (f, Q, V, R on every state) of `config`'s model on `dataset`.
@@ -161,18 +185,12 @@ pub fn extraction(
     for i in 0..=repeats {
         let started = Instant::now();
         let ex = method.extract(&model);
-        assert_eq!(ex.r.len(), session.states());
+        debug_assert_eq!(ex.r.len(), session.states());
         if i > 0 {
             times.push(started.elapsed().as_secs_f64());
         }
     }
-    Ok(BenchRow {
-        method: "extract".into(),
-        states: session.states(),
-        pairs: 0,
-        min_seconds: times.iter().copied().fold(f64::INFINITY, f64::min),
-        seconds: median(times),
-    })
+    Ok(BenchRow::from_times("extract", session.states(), 0, times))
 }
 
 /// Markdown table of rows: one line per state count, one column per method.
