@@ -1,37 +1,9 @@
 //! `fairl cop simulate` then `fairl cop analyze` through the binary, as the README shows them.
 
+mod common;
+use common::{fails, ok, s};
+
 use std::fs;
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn fairl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fairl"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("runs the binary")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = fairl(args);
-    assert!(
-        out.status.success(),
-        "fairl {args:?} failed:\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = fairl(args);
-    assert!(!out.status.success(), "fairl {args:?} should have failed");
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn simulate_then_analyze() {

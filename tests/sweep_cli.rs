@@ -2,9 +2,12 @@
 //! interrupted and resumed, split into shards and collected, run with --jobs, and refused
 //! when its input is bad.
 
+mod common;
+use common::{fails, fairl, ok, s};
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 const BASE: &str = r#"
 [data.generate]
@@ -41,38 +44,6 @@ name = "tiny"
 "data.generate.trajectories" = [4]
 "train.seed" = [0]
 "#;
-
-fn fairl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fairl"))
-        .args(args)
-        .output()
-        .expect("runs the binary")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = fairl(args);
-    assert!(
-        out.status.success(),
-        "fairl {args:?} failed:\n{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = fairl(args);
-    assert!(
-        !out.status.success(),
-        "fairl {args:?} should have failed:\n{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn setup(sweep: &str) -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
