@@ -61,8 +61,7 @@ fn time_epochs(
     repeats: usize,
 ) -> Result<Vec<f64>, TrainError> {
     let mut method = method::build(session, config)?;
-    session.ad.seed(config.train.seed);
-    let mut model = session.vr_config.init(&session.ad);
+    let mut model = session.init_model(&session.ad, config.train.seed);
     let mut optim = optimizer(&config.train);
     let mut times = Vec::with_capacity(repeats);
     for epoch in 0..=repeats {
@@ -179,8 +178,9 @@ pub fn extraction(
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
     let mut method = method::build(&session, config)?;
-    session.device.seed(config.train.seed);
-    let model = session.vr_config.init(&session.device).valid();
+    let model = session
+        .init_model(&session.device, config.train.seed)
+        .valid();
     let mut times = Vec::new();
     for i in 0..=repeats {
         let started = Instant::now();

@@ -81,6 +81,22 @@ impl Session {
         self.dataset.mdp.states()
     }
 
+    /// Fresh parameters on `device`, a function of `seed` alone.
+    ///
+    /// burn draws initial parameters from a device RNG that `Device::seed` sets for the whole
+    /// process, so two trainings starting at once in one process (tests, a library user's
+    /// threads) could interleave their draws; seeding and drawing under one lock keeps every run
+    /// reproducible.
+    pub fn init_model(&self, device: &Device, seed: u64) -> fairl_model::VrFunction {
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        device.seed(seed);
+        let model = self.vr_config.init(device);
+        // Parameters initialise lazily: materialise them while the lock is held.
+        let _ = fairl_model::params::flatten(&model);
+        model
+    }
+
     /// The feature table on `device`.
     pub fn table(&self, device: &Device) -> Tensor<2> {
         data::feature_tensor(&self.dataset.features, device)

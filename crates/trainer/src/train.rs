@@ -41,14 +41,11 @@ pub fn run(
     let (mut model, mut optim, mut state) =
         match ck.load_latest(&session.vr_config, optimizer(t), &session.ad)? {
             Some(loaded) => loaded,
-            None => {
-                session.ad.seed(t.seed);
-                (
-                    session.vr_config.init(&session.ad),
-                    optimizer(t),
-                    TrainState::new(),
-                )
-            }
+            None => (
+                session.init_model(&session.ad, t.seed),
+                optimizer(t),
+                TrainState::new(),
+            ),
         };
     let truth = session.dataset.reward.as_deref();
     let mut method = method::build(session, config)?;
