@@ -19,7 +19,8 @@ pub enum Scale {
     Log,
 }
 
-const PALETTE: [RGBColor; 8] = [
+/// The "tab10" qualitative palette, shared by every plot of the project.
+pub const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -28,6 +29,8 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 /// Writes a line plot of `series` to `path` (SVG, 800 x 500).

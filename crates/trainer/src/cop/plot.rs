@@ -9,24 +9,19 @@ use plotters::prelude::*;
 use super::read::Recording;
 use super::segments::GridMap;
 use crate::error::TrainError;
+use crate::plot::PALETTE;
 
-/// A colour per instruction (Table I order), and grey for samples without one.
-const COLOURS: [RGBColor; 9] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
+/// Grey for samples without an instruction; instructions take the shared palette in Table I
+/// order, skipping its grey.
+const INSTRUCTION_COLOURS: [RGBColor; 9] = [
+    PALETTE[0], PALETTE[1], PALETTE[2], PALETTE[3], PALETTE[4], PALETTE[5], PALETTE[6], PALETTE[8],
+    PALETTE[9],
 ];
 const NO_INSTRUCTION: RGBColor = RGBColor(170, 170, 170);
 
 fn colour(label: Option<Instruction>) -> RGBColor {
     match label {
-        Some(i) => COLOURS[Instruction::ALL.iter().position(|&j| j == i).unwrap_or(0)],
+        Some(i) => INSTRUCTION_COLOURS[Instruction::ALL.iter().position(|&j| j == i).unwrap_or(0)],
         None => NO_INSTRUCTION,
     }
 }
