@@ -305,9 +305,10 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 180, 12),
+        ("accuracy", 210, 14),
         ("scalability", 50, 10),
         ("extension", 96, 24),
+        ("defaults", 240, 6),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));
         let out = tmp.path().join(name);

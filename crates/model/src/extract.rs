@@ -2,6 +2,7 @@
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Backup, Features, Transitions};
+use rayon::prelude::*;
 
 use crate::backup::backup;
 use crate::vr::VrFunction;
@@ -19,8 +20,10 @@ pub struct Extraction {
     pub r: Vec<f32>,
 }
 
-/// Rows per chunk of the full-state pass: bounds the memory of one forward pass.
-pub const DEFAULT_CHUNK: usize = 65_536;
+/// Rows per forward pass of the full-state pass. Small enough that a layer's activations stay in
+/// cache (8,192 x 100 floats = 3 MB) and that there are chunks for every core: the CPU backends run
+/// elementwise ops such as tanh on one thread, so the chunks are evaluated in parallel.
+pub const DEFAULT_CHUNK: usize = 8_192;
 
 /// (state, action, successor) entries per chunk of the Q pass: large enough that per-chunk
 /// overheads (index upload, read-back) vanish, small enough to bound memory (about 8 MB).
@@ -37,8 +40,9 @@ pub fn vr_values(
 ) -> Tensor<1> {
     let (n, d) = (features.states(), features.dim());
     let chunk = chunk.max(1);
-    let parts: Vec<Tensor<1>> = (0..n)
-        .step_by(chunk)
+    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+    let parts: Vec<Tensor<1>> = starts
+        .into_par_iter()
         .map(|start| {
             let end = (start + chunk).min(n);
             let rows = features.data()[start * d..end * d].to_vec();

@@ -101,9 +101,10 @@ impl Default for ModelConfig {
     fn default() -> Self {
         Self {
             kind: ModelKind::Mlp,
-            // Measured on objectworld (5 seeds x 20 and 100 trajectories, configs/objectworld.toml):
-            // relu [64, 64] (with weight decay 0.01 there) recovers rewards best of the settings
-            // tried, and relu is twice as fast as tanh on the CPU backends.
+            // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
+            // 2 to 4 deep). relu is the library default because it is twice as fast as tanh on
+            // the CPU backends; configs/objectworld.toml picks tanh, which recovers objectworld
+            // rewards slightly better there (configs/sweeps/defaults.toml).
             hidden: vec![64, 64],
             activation: Activation::Relu,
             normalize_features: true,

@@ -98,7 +98,11 @@ fn cells_are_the_product_in_the_written_order() {
     let q = Sweep::load(&path, true).unwrap();
     assert_eq!(q.name, "tiny-quick");
     assert_eq!(slugs(&q), ["seed=0,backup=max", "seed=1,backup=max"]);
-    assert_eq!(q.cells[1].overrides[1], "train.epochs=2");
+    // The [quick] table's `set` comes last, so it wins over the grid's variants.
+    assert_eq!(
+        q.cells[1].overrides.last().map(String::as_str),
+        Some("train.epochs=2")
+    );
 }
 
 #[test]

@@ -80,7 +80,8 @@ pub struct Cell {
     pub slug: String,
     /// One label per field of [`Sweep::fields`].
     pub labels: Vec<String>,
-    /// The overrides of the base config: the sweep's `set` first, then each axis in order.
+    /// The overrides of the base config: the sweep's `set` first, then each axis in order, then
+    /// the `[quick]` table's `set` in a quick sweep.
     pub overrides: Vec<String>,
 }
 
@@ -130,7 +131,7 @@ impl Sweep {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "sweep".into());
         let mut name = file.name.clone().unwrap_or(stem);
-        let mut set = file.set.clone();
+        let set = file.set.clone();
 
         // Grid keys in the order they are written: toml's tables are sorted by key, so the
         // order comes from the keys' positions in the text.
@@ -144,6 +145,9 @@ impl Sweep {
                     .into(),
             ));
         }
+        // The [quick] table's `set` goes after the grid's overrides, so that it wins over
+        // variants (a variant's `train.epochs` must not undo a quick run's).
+        let mut quick_set = Vec::new();
         if quick {
             let mut q = file
                 .quick
@@ -153,7 +157,7 @@ impl Sweep {
                 let extra: Vec<String> = extra
                     .try_into()
                     .map_err(|e| err(format!("quick.set: {e}")))?;
-                set.extend(extra);
+                quick_set = extra;
             }
             let mut replace = Vec::new();
             flatten("", &q, &mut replace);
@@ -176,12 +180,14 @@ impl Sweep {
         }
 
         check_keys(&base_table, &set).map_err(|e| err(format!("set: {e}")))?;
+        check_keys(&base_table, &quick_set).map_err(|e| err(format!("quick.set: {e}")))?;
         let mut axes = Vec::new();
         for (key, values) in &grid {
             let axis = build_axis(key, values, &file.variants).map_err(&err)?;
             for v in &axis.values {
                 let mut all = set.clone();
                 all.extend(v.overrides.iter().cloned());
+                all.extend(quick_set.iter().cloned());
                 check_keys(&base_table, &all)
                     .map_err(|e| err(format!("grid `{key}` = {}: {e}", v.labels.join(", "))))?;
             }
@@ -190,7 +196,10 @@ impl Sweep {
         check_conflicts(&axes).map_err(&err)?;
         mark_seeds(&mut axes, file.seeds.as_deref()).map_err(&err)?;
 
-        let cells = expand(&axes, &set).map_err(&err)?;
+        let mut cells = expand(&axes, &set).map_err(&err)?;
+        for cell in &mut cells {
+            cell.overrides.extend(quick_set.iter().cloned());
+        }
         for cell in &cells {
             ExperimentConfig::parse(&base_text, &base, &cell.overrides)
                 .map_err(|e| err(format!("cell {}: {e}", cell.slug)))?;
