@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the paper's three simulated experiments (SPEC section 5) with one sweep each:
 # accuracy vs demonstrations, scalability (seconds per iteration vs states) and the 80 x 80
-# extension (every backup x motion model). Every sweep is resumable: run this again after an
+# extension (every backup x motion model), and the default config against MaxEnt (defaults).
+# The results measured on this project's machine are in scripts/results/. Every sweep is resumable: run this again after an
 # interruption and finished cells are skipped, interrupted ones resumed from their checkpoints.
 #
 #   scripts/reproduce.sh                     # everything, into runs/reproduce/<sweep>
@@ -26,14 +27,14 @@ while [ $# -gt 0 ]; do
     --quick) quick="--quick" ;;
     --jobs) jobs="$2"; shift ;;
     --out) out="$2"; shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     -*) echo "reproduce.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) sweeps+=("$1") ;;
   esac
   shift
 done
 if [ ${#sweeps[@]} -eq 0 ]; then
-  sweeps=(accuracy scalability extension)
+  sweeps=(accuracy scalability extension defaults)
 fi
 
 for name in "${sweeps[@]}"; do

@@ -187,3 +187,18 @@ fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
     let again = ok(&["resume", s(&cut)]);
     assert!(again.contains("already finished"), "{again}");
 }
+
+#[test]
+fn write_q_false_skips_the_q_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("exp.toml");
+    fs::write(
+        &config,
+        "[data.generate]\nenv = \"gridworld\"\ngrid = 5\n\n[train]\nepochs = 2\nwrite_q = false\n",
+    )
+    .unwrap();
+    let run = tmp.path().join("run");
+    ok(&["train", "--config", s(&config), "--out", s(&run), "--quiet"]);
+    assert!(run.join("reward.csv").is_file() && run.join("value.csv").is_file());
+    assert!(!run.join("q.csv").exists());
+}

@@ -80,8 +80,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
+    // What the backend uses: `backend.threads` of the machine's cores (0 = all of them).
+    let cores = match base.backend.threads {
+        0 => format!("{cores} cores"),
+        t => format!("{t} of {cores} cores"),
+    };
     println!(
-        "fairl bench {:?} on {cores} cores, device {}",
+        "fairl bench {:?} on {cores}, device {}",
         args.kind, base.backend.device
     );
     let print = |r: &BenchRow| {
@@ -133,7 +138,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         }
         std::fs::write(out.join("bench.csv"), csv)?;
         let md = format!(
-            "Measured on {cores} cores, device {}.\n\n{}",
+            "Measured on {cores}, device {}.\n\n{}",
             base.backend.device,
             bench::markdown(&rows)
         );
@@ -148,7 +153,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
                 }),
             }
         }
-        let title = format!("seconds per iteration ({cores} cores)");
+        let title = format!("seconds per iteration ({cores})");
         line_plot(
             &out.join("bench.svg"),
             &title,

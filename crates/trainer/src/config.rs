@@ -191,6 +191,9 @@ pub struct TrainConfig {
     /// Also compute the expected value difference with the ground truth (it solves two MDPs,
     /// which dominates the cost on a million states); pearson is always computed.
     pub evd: bool,
+    /// Write `q.csv` (one row per state and action) besides `reward.csv` and `value.csv`; a
+    /// pose MDP's is 640,000 rows.
+    pub write_q: bool,
     pub seed: u64,
 }
 
@@ -209,6 +212,7 @@ impl Default for TrainConfig {
             keep_checkpoints: 2,
             ground_truth_every: 1,
             evd: true,
+            write_q: true,
             seed: 0,
         }
     }

@@ -14,8 +14,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
     Ok(fairl_mdp::io::write_atomic(path, bytes)?)
 }
 
-/// `reward.csv`, `value.csv` and `q.csv` of an extraction.
-pub fn write_extraction(dir: &Path, ex: &Extraction, actions: usize) -> Result<(), TrainError> {
+/// `reward.csv`, `value.csv` and (when `with_q`) `q.csv` of an extraction.
+pub fn write_extraction(
+    dir: &Path,
+    ex: &Extraction,
+    actions: usize,
+    with_q: bool,
+) -> Result<(), TrainError> {
     let column = |name: &str, values: &[f32]| {
         let mut s = String::with_capacity(values.len() * 12);
         let _ = writeln!(s, "state,{name}");
@@ -26,6 +31,9 @@ pub fn write_extraction(dir: &Path, ex: &Extraction, actions: usize) -> Result<(
     };
     write_atomic(&dir.join("reward.csv"), column("reward", &ex.r).as_bytes())?;
     write_atomic(&dir.join("value.csv"), column("value", &ex.v).as_bytes())?;
+    if !with_q {
+        return Ok(());
+    }
     let mut q = String::with_capacity(ex.q.len() * 14);
     q.push_str("state,action,q\n");
     for (i, v) in ex.q.iter().enumerate() {

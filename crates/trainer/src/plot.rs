@@ -74,6 +74,8 @@ pub fn line_plot(
                 .configure_mesh()
                 .x_desc(x_label)
                 .y_desc(y_label)
+                .x_label_formatter(&|x| tick(*x))
+                .y_label_formatter(&|y| tick(*y))
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
             for (i, s) in series.iter().enumerate() {
@@ -127,4 +129,36 @@ pub fn line_plot(
     }
     root.present().map_err(|e| err(e.to_string()))?;
     Ok(())
+}
+
+/// A tick label: at most 4 significant digits, no trailing zeros (`10`, not `10.0`; `0.0025`).
+fn tick(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    let text = format!("{v:.digits$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn ticks_are_short() {
+        let cases = [
+            (10.0, "10"),
+            (0.58, "0.58"),
+            (6400.0, "6400"),
+            (0.0025, "0.0025"),
+            (0.0, "0"),
+            (-1.5, "-1.5"),
+        ];
+        for (v, text) in cases {
+            assert_eq!(super::tick(v), text);
+        }
+    }
 }

@@ -145,7 +145,12 @@ fn finish(
     };
     let valid_model = model.valid();
     let ex = method.extract(&valid_model);
-    write_extraction(run_dir, &ex, session.dataset.mdp.actions())?;
+    write_extraction(
+        run_dir,
+        &ex,
+        session.dataset.mdp.actions(),
+        config.train.write_q,
+    )?;
     let model_path = run_dir.join("model.bpk");
     let tmp = run_dir.join(".model.bpk.tmp");
     valid_model

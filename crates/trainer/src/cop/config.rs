@@ -427,6 +427,8 @@ impl CopConfig {
         // There is no ground truth; the scores are computed afterwards.
         train.ground_truth_every = 0;
         train.evd = false;
+        // The scores read reward.csv; Q of 80,000 states x 8 actions would be 13 MB per segment.
+        train.write_q = false;
         train.seed = t.seed;
         config.backend = self.backend.clone();
         config.validate().map_err(|message| TrainError::Config {
