@@ -1,8 +1,9 @@
 //! The baselines in the harness: parameter gradients, held-out likelihoods, reward recovery,
 //! run directories, resume and config checks.
 
-use std::fs;
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 
 use fairl_mdp::env::gridworld::grid_transitions;
 use fairl_mdp::planning::{boltzmann_policy, greedy_policy_from_values, q_values, value_iteration};
@@ -15,6 +16,8 @@ use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::session::Session;
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
+
+use common::{crashed_copy, read, train, write_config};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -163,17 +166,6 @@ fn rightward_dataset(dir: &Path) {
         .unwrap();
 }
 
-fn write_config(dir: &Path, text: &str) -> PathBuf {
-    let path = dir.join("exp.toml");
-    fs::write(&path, text).unwrap();
-    path
-}
-
-fn train(config: &Path, out: &Path) -> fairl_trainer::output::Summary {
-    let prepared = run::prepare(config, &[], None).unwrap();
-    run::train(prepared, out, false, &mut Silent).unwrap()
-}
-
 /// Trains baseline `METHODS[index]` on the rightward dataset and checks the learned reward.
 fn recovers(index: usize, min_pearson: f64) {
     let (name, method) = METHODS[index];
@@ -185,7 +177,7 @@ fn recovers(index: usize, min_pearson: f64) {
     );
     let config = write_config(tmp.path(), &text);
     let out = tmp.path().join(name);
-    let summary = train(&config, &out);
+    let summary = train(&config, &out, &[]);
     let pearson = summary.pearson.unwrap();
     assert!(pearson > min_pearson, "{name}: pearson {pearson}");
     for f in [
@@ -227,10 +219,6 @@ fn bgi_pnorm_mlp_recovers_a_rightward_reward_on_a_small_gridworld() {
     recovers(3, 0.85);
 }
 
-fn read(path: &Path) -> String {
-    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
 #[test]
 fn a_resumed_baseline_run_equals_the_uninterrupted_one_bit_for_bit() {
     let tmp = tempfile::tempdir().unwrap();
@@ -242,8 +230,8 @@ fn a_resumed_baseline_run_equals_the_uninterrupted_one_bit_for_bit() {
         let config = write_config(tmp.path(), &text);
         let full = tmp.path().join(format!("{name}-full"));
         let again = tmp.path().join(format!("{name}-again"));
-        train(&config, &full);
-        train(&config, &again);
+        train(&config, &full, &[]);
+        train(&config, &again, &[]);
         let files = ["reward.csv", "value.csv", "q.csv"];
         for f in files {
             assert_eq!(
@@ -254,19 +242,7 @@ fn a_resumed_baseline_run_equals_the_uninterrupted_one_bit_for_bit() {
         }
         // Emulate a crash after epoch 3: later checkpoints and every output gone.
         let cut = tmp.path().join(format!("{name}-cut"));
-        copy_tree(&full, &cut);
-        for e in 4..=6 {
-            fs::remove_dir_all(cut.join(format!("checkpoints/epoch-{e:06}"))).unwrap();
-        }
-        for f in [
-            "summary.json",
-            "reward.csv",
-            "value.csv",
-            "q.csv",
-            "model.bpk",
-        ] {
-            fs::remove_file(cut.join(f)).unwrap();
-        }
+        crashed_copy(&full, &cut, 3, 6);
         match run::resume(&cut, &mut Silent).unwrap() {
             Resumed::Finished(s) => assert_eq!(s.epochs, 6),
             Resumed::AlreadyFinished(_) => panic!("{name}: the cut run was not finished"),
@@ -278,18 +254,6 @@ fn a_resumed_baseline_run_equals_the_uninterrupted_one_bit_for_bit() {
                 "{name}: resumed {f} differs"
             );
         }
-    }
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    if from.is_dir() {
-        fs::create_dir_all(to).unwrap();
-        for entry in fs::read_dir(from).unwrap() {
-            let entry = entry.unwrap();
-            copy_tree(&entry.path(), &to.join(entry.file_name()));
-        }
-    } else {
-        fs::copy(from, to).unwrap();
     }
 }
 

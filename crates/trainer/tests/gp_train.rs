@@ -1,12 +1,15 @@
 //! FAIRL with the sparse GP VR function through the trainer: reward recovery on a small
 //! objectworld, bit-for-bit resume, evaluation on another MDP, and the `[model]` GP keys.
 
-use std::fs;
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
+
+use common::{crashed_copy, read, train, write_config};
 
 /// A 10 x 10 objectworld with 60 trajectories of 20 steps and a GP on 48 random supporting states.
 const GP: &str = r#"
@@ -31,22 +34,6 @@ seed = 1
 [train.early_stopping]
 patience = 0
 "#;
-
-fn write_config(dir: &Path, text: &str) -> PathBuf {
-    let path = dir.join("gp.toml");
-    fs::write(&path, text).unwrap();
-    path
-}
-
-fn train(config: &Path, out: &Path, overrides: &[&str]) -> fairl_trainer::output::Summary {
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let prepared = run::prepare(config, &overrides, None).unwrap();
-    run::train(prepared, out, false, &mut Silent).unwrap()
-}
-
-fn read(path: &Path) -> String {
-    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 #[test]
 fn the_gp_recovers_the_objectworld_reward() {
@@ -90,19 +77,7 @@ fn every_inducing_method_trains_and_resume_is_bit_for_bit() {
     let reference = read(&full.join("reward.csv"));
     // Emulate a crash after epoch 2: later checkpoints and the outputs are gone.
     let cut = tmp.path().join("cut");
-    copy_dir(&full, &cut);
-    for e in 3..=4 {
-        let _ = fs::remove_dir_all(cut.join(format!("checkpoints/epoch-{e:06}")));
-    }
-    for f in [
-        "summary.json",
-        "reward.csv",
-        "value.csv",
-        "q.csv",
-        "model.bpk",
-    ] {
-        fs::remove_file(cut.join(f)).unwrap();
-    }
+    crashed_copy(&full, &cut, 2, 4);
     match run::resume(&cut, &mut Silent).unwrap() {
         Resumed::Finished(s) => assert_eq!(s.epochs, 4),
         Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
@@ -184,17 +159,4 @@ fn the_gp_keys_are_checked_and_round_trip() {
             std: 2.0
         }
     );
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    fs::create_dir_all(to).unwrap();
-    for entry in fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.file_type().unwrap().is_dir() {
-            copy_dir(&entry.path(), &target);
-        } else {
-            fs::copy(entry.path(), &target).unwrap();
-        }
-    }
 }

@@ -1,11 +1,14 @@
 //! The training loop through the library: determinism, resume, early stopping, config errors.
 
+mod common;
+
 use std::fs;
-use std::path::{Path, PathBuf};
 
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
+
+use common::{crashed_copy, read, train, write_config};
 
 const BASE: &str = r#"
 [data.generate]
@@ -29,22 +32,6 @@ seed = 5
 [train.early_stopping]
 patience = 0
 "#;
-
-fn write_config(dir: &Path, text: &str) -> PathBuf {
-    let path = dir.join("exp.toml");
-    fs::write(&path, text).unwrap();
-    path
-}
-
-fn train(config: &Path, out: &Path, overrides: &[&str]) -> fairl_trainer::output::Summary {
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let prepared = run::prepare(config, &overrides, None).unwrap();
-    run::train(prepared, out, false, &mut Silent).unwrap()
-}
-
-fn read(path: &Path) -> String {
-    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 #[test]
 fn same_config_and_seed_give_the_same_run() {
@@ -78,19 +65,7 @@ fn resuming_from_any_checkpoint_reproduces_the_uninterrupted_run_bit_for_bit() {
         // Emulate a crash after epoch `keep_until`: later checkpoints, outputs and summary gone,
         // plus a half-written checkpoint folder and one without its state file.
         let run = tmp.path().join(format!("cut{keep_until}"));
-        copy_dir(&full, &run);
-        for e in keep_until + 1..=12 {
-            let _ = fs::remove_dir_all(run.join(format!("checkpoints/epoch-{e:06}")));
-        }
-        for f in [
-            "summary.json",
-            "reward.csv",
-            "value.csv",
-            "q.csv",
-            "model.bpk",
-        ] {
-            fs::remove_file(run.join(f)).unwrap();
-        }
+        crashed_copy(&full, &run, keep_until, 12);
         fs::create_dir_all(run.join("checkpoints/.epoch-000012.tmp")).unwrap();
         fs::write(
             run.join("checkpoints/.epoch-000012.tmp/model.bpk"),
@@ -263,19 +238,6 @@ fn an_existing_run_directory_is_never_clobbered() {
     assert!(err.to_string().contains("--force"), "{err}");
     assert_eq!(read(&out.join("precious.txt")), "keep me");
     assert!(!out.join("config.toml").exists());
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    fs::create_dir_all(to).unwrap();
-    for entry in fs::read_dir(from).unwrap() {
-        let entry = entry.unwrap();
-        let target = to.join(entry.file_name());
-        if entry.file_type().unwrap().is_dir() {
-            copy_dir(&entry.path(), &target);
-        } else {
-            fs::copy(entry.path(), &target).unwrap();
-        }
-    }
 }
 
 #[test]

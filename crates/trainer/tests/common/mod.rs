@@ -1,0 +1,61 @@
+//! Helpers of the trainer's integration tests: configs on disk, training through the library,
+//! and emulated crashes of a run directory.
+#![allow(dead_code)]
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use fairl_trainer::output::Summary;
+use fairl_trainer::run;
+use fairl_trainer::train::Silent;
+
+/// Writes `text` to `dir/exp.toml` and returns its path.
+pub fn write_config(dir: &Path, text: &str) -> PathBuf {
+    let path = dir.join("exp.toml");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+/// Trains `config` with `overrides` into `out`, silently.
+pub fn train(config: &Path, out: &Path, overrides: &[&str]) -> Summary {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let prepared = run::prepare(config, &overrides, None).unwrap();
+    run::train(prepared, out, false, &mut Silent).unwrap()
+}
+
+/// The text of `path`, naming it when it cannot be read.
+pub fn read(path: &Path) -> String {
+    fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Copies the tree at `from` to `to`.
+pub fn copy_dir(from: &Path, to: &Path) {
+    fs::create_dir_all(to).unwrap();
+    for entry in fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            fs::copy(entry.path(), &target).unwrap();
+        }
+    }
+}
+
+/// A copy of the finished run `full` at `cut` as a crash after epoch `keep_until` leaves it: the
+/// checkpoints of later epochs (up to `epochs`) and every output of the finished run are gone.
+pub fn crashed_copy(full: &Path, cut: &Path, keep_until: usize, epochs: usize) {
+    copy_dir(full, cut);
+    for e in keep_until + 1..=epochs {
+        fs::remove_dir_all(cut.join(format!("checkpoints/epoch-{e:06}"))).unwrap();
+    }
+    for f in [
+        "summary.json",
+        "reward.csv",
+        "value.csv",
+        "q.csv",
+        "model.bpk",
+    ] {
+        fs::remove_file(cut.join(f)).unwrap();
+    }
+}
