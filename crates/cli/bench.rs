@@ -53,7 +53,7 @@ pub struct BenchArgs {
 fn base_config(args: &BenchArgs) -> anyhow::Result<ExperimentConfig> {
     let text = match &args.config {
         Some(path) => std::fs::read_to_string(path).with_context(|| path.display().to_string())?,
-        None => "[data.generate]\nenv = \"objectworld\"\n".to_string(),
+        None => bench::BUILTIN_CONFIG.to_string(),
     };
     let origin = args
         .config

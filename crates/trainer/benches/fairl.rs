@@ -22,7 +22,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fairl_mdp::env::pose::PoseMdp;
 use fairl_mdp::{Demonstrations, Step, Trajectory};
 use fairl_model::vr::Activation;
-use fairl_trainer::bench::scaling_world;
+use fairl_trainer::bench::{scaling_world, BUILTIN_CONFIG};
 use fairl_trainer::config::GenerateConfig;
 use fairl_trainer::method;
 use fairl_trainer::session::{optimizer, Session};
@@ -34,8 +34,8 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 /// The built-in defaults (those of `fairl bench`).
 fn base() -> ExperimentConfig {
-    let text = "[data.generate]\nenv = \"objectworld\"\n";
-    ExperimentConfig::parse(text, std::path::Path::new("(bench)"), &[]).unwrap()
+    let origin = std::path::Path::new("(built-in bench config)");
+    ExperimentConfig::parse(BUILTIN_CONFIG, origin, &[]).unwrap()
 }
 
 /// Times `iters` epochs of `config` on its objectworld `grid`, divided into per-step time.

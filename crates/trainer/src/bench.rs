@@ -16,6 +16,10 @@ use crate::error::TrainError;
 use crate::method::{self, MethodName};
 use crate::session::{optimizer, Session};
 
+/// The config of `fairl bench` without `--config` (and of the criterion benches): the built-in
+/// defaults; every benchmark replaces its `[data]`.
+pub const BUILTIN_CONFIG: &str = "[data.generate]\nenv = \"objectworld\"\n";
+
 /// The objectworld of the scalability experiment at `grid`: demonstrations grow with the grid
 /// (one trajectory of 10 steps per 5 states), so a full-data iteration has about 2 pairs per state.
 pub fn scaling_world(grid: usize, seed: u64) -> ObjectworldConfig {
