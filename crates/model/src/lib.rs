@@ -29,6 +29,7 @@
 //! [`graph`] (Q and the likelihood), [`backup`] and [`motion`] (the operators), [`extract`] (the
 //! full-state pass).
 
+pub mod activation;
 pub mod backup;
 pub mod batch;
 pub mod extract;

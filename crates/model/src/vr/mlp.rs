@@ -20,8 +20,8 @@ impl Activation {
     fn apply<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         match self {
             Activation::Relu => activation::relu(x),
-            // Not reached from `MlpVr::forward`, which evaluates tanh layers through sigmoids.
-            Activation::Tanh => activation::tanh(x),
+            // Fused and vectorised on flex; see `crate::activation`.
+            Activation::Tanh => crate::activation::tanh(x),
             Activation::Elu => activation::elu(x, 1.0),
         }
     }
@@ -88,58 +88,12 @@ impl MlpVrConfig {
 impl MlpVr {
     /// `features`: `[n, d_input]` -> VR values `[n]`.
     pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
-        if self.activation == Activation::Tanh {
-            return self.forward_tanh(features);
-        }
         let mut x = features;
         for layer in &self.layers {
             x = self.activation.apply(layer.forward(x));
         }
         self.output.forward(x).squeeze_dim::<1>(1)
     }
-
-    /// The tanh network through sigmoids: with tanh(z) = 2 sigmoid(2z) - 1, each hidden layer keeps
-    /// s = sigmoid(2z) and the next layer reads h = 2s - 1 as s (2W) + (b - 1 W). The factors
-    /// land on the weights (`[d_in, d_out]`, small) instead of the activations (`[n, d_out]`), so
-    /// an activation costs one sigmoid pass forward and one backward: burn-flex evaluates tanh
-    /// with scalar libm calls and recomputes it in the backward pass, while sigmoid has a fused
-    /// backward on its output. Same function and parameters as `Activation::Tanh` layer by layer.
-    fn forward_tanh(&self, features: Tensor<2>) -> Tensor<1> {
-        let mut s: Option<Tensor<2>> = None;
-        for layer in &self.layers {
-            let pre = match s {
-                None => scaled_linear(layer, features.clone(), 2.0),
-                Some(s) => linear_of_tanh(layer, s, 2.0),
-            };
-            s = Some(activation::sigmoid(pre));
-        }
-        let out = match s {
-            None => self.output.forward(features),
-            Some(s) => linear_of_tanh(&self.output, s, 1.0),
-        };
-        out.squeeze_dim::<1>(1)
-    }
-}
-
-/// `scale (x W + b)` for `x` `[n, d_in]` -> `[n, d_out]`.
-fn scaled_linear(layer: &Linear, x: Tensor<2>, scale: f64) -> Tensor<2> {
-    let y = x.matmul(layer.weight.val().mul_scalar(scale));
-    match &layer.bias {
-        Some(b) => y + b.val().mul_scalar(scale).unsqueeze_dim(0),
-        None => y,
-    }
-}
-
-/// `scale (h W + b)` with `h = 2 s - 1`, from `s` `[n, d_in]`: `s (2 scale W) + scale (b - 1 W)`
-/// -> `[n, d_out]`.
-fn linear_of_tanh(layer: &Linear, s: Tensor<2>, scale: f64) -> Tensor<2> {
-    let w = layer.weight.val();
-    let shift = w.clone().sum_dim(0).squeeze_dim::<1>(0).neg();
-    let bias = match &layer.bias {
-        Some(b) => b.val() + shift,
-        None => shift,
-    };
-    s.matmul(w.mul_scalar(2.0 * scale)) + bias.mul_scalar(scale).unsqueeze_dim(0)
 }
 
 #[cfg(test)]
@@ -147,9 +101,9 @@ mod tests {
     use super::*;
     use burn::tensor::TensorData;
 
-    /// The sigmoid form of the tanh network equals the network with tanh layers.
+    /// The tanh network equals the network with burn's own tanh layers.
     #[test]
-    fn tanh_through_sigmoids_is_tanh() {
+    fn tanh_network_is_burns_tanh_network() {
         let device = Device::flex();
         for hidden in [vec![], vec![7], vec![16, 8, 5]] {
             device.seed(3);

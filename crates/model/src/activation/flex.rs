@@ -1,0 +1,108 @@
+//! tanh on burn-flex: a rational approximation in one pass the compiler vectorises.
+//!
+//! tanh(x) = x p(x^2) / q(x^2) with the degree 13/6 minimax coefficients of Eigen's
+//! `ptanh_float` (also XLA's and onnxruntime's), on x clamped to +-7.9053, beyond which tanh
+//! rounds to +-1 in f32. The measured error is under 3e-7 absolute (4 ulp of 1) (tests in `super`), and the
+//! odd form keeps the relative precision near 0. Branch-free, so on x86-64 with AVX2 the loop
+//! runs eight lanes at a time (the CPU is checked at run time; the portable build is SSE2).
+
+use burn::backend::flex::FlexTensor;
+use burn::backend::ops::FloatTensorOps;
+use burn::backend::tensor::FloatTensor;
+use burn::backend::Flex;
+use burn::tensor::{DType, TensorData};
+
+use super::TanhOps;
+
+impl TanhOps for Flex {
+    fn fused_tanh(mut x: FloatTensor<Self>) -> FloatTensor<Self> {
+        if x.dtype() != DType::F32 {
+            return Flex::float_tanh(x);
+        }
+        if x.is_unique() {
+            if let Some((start, end)) = x.layout().contiguous_offsets() {
+                tanh_in_place(&mut x.storage_mut::<f32>()[start..end]);
+                return x;
+            }
+        }
+        let x = x.to_contiguous();
+        let src = x.as_slice::<f32>().expect("a contiguous f32 tensor");
+        let mut out = src.to_vec();
+        tanh_in_place(&mut out);
+        FlexTensor::from_data(TensorData::new(out, x.layout().shape().clone()))
+    }
+
+    fn fused_tanh_backward(y: FloatTensor<Self>, grad: FloatTensor<Self>) -> FloatTensor<Self> {
+        if y.dtype() != DType::F32 || grad.dtype() != DType::F32 {
+            return super::tanh_backward_by_ops::<Flex>(y, grad);
+        }
+        let y = y.to_contiguous();
+        let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
+        let mut grad = match grad.layout().contiguous_offsets() {
+            Some(_) => grad,
+            None => grad.to_contiguous(),
+        };
+        let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
+        // Copy-on-write: in place when the gradient is not shared, which is the usual case.
+        slope_in_place(&mut grad.storage_mut::<f32>()[start..end], y);
+        grad
+    }
+}
+
+/// `tanh(x)` within 3e-7, branch-free.
+#[inline(always)]
+fn tanh(x: f32) -> f32 {
+    const A: [f32; 7] = [
+        -2.760_768_5e-16,
+        2.000_188e-13,
+        -8.604_672e-11,
+        5.122_297e-8,
+        1.485_722_4e-5,
+        6.372_619_3e-4,
+        4.893_524_6e-3,
+    ];
+    const B: [f32; 4] = [1.198_258_4e-6, 1.185_347_1e-4, 2.268_434_7e-3, 4.893_525e-3];
+    const LIMIT: f32 = 7.905_311;
+    let x = x.clamp(-LIMIT, LIMIT);
+    let x2 = x * x;
+    let p = A[1..].iter().fold(A[0], |p, a| p * x2 + a);
+    let q = B[1..].iter().fold(B[0], |q, b| q * x2 + b);
+    x * p / q
+}
+
+/// `grads[i] *= 1 - y[i]^2`.
+fn slope_in_place(grads: &mut [f32], y: &[f32]) {
+    assert_eq!(
+        grads.len(),
+        y.len(),
+        "tanh backward: gradient and output differ in size"
+    );
+    dispatch(grads, |grads| {
+        for (g, y) in grads.iter_mut().zip(y) {
+            *g *= 1.0 - y * y;
+        }
+    });
+}
+
+/// `xs[i] = tanh(xs[i])`.
+fn tanh_in_place(xs: &mut [f32]) {
+    dispatch(xs, |xs| xs.iter_mut().for_each(|x| *x = tanh(*x)));
+}
+
+/// Runs `body` compiled for AVX2 + FMA when the CPU has them, and for the baseline otherwise.
+#[inline(always)]
+fn dispatch(xs: &mut [f32], body: impl Fn(&mut [f32])) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2(xs: &mut [f32], body: &impl Fn(&mut [f32])) {
+            body(xs)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports the features `avx2` was compiled for.
+            return unsafe { avx2(xs, &body) };
+        }
+    }
+    body(xs)
+}
