@@ -12,7 +12,8 @@
 //! - `extract/pose-80000`: f, Q, V and R of every state of the 80,000-state pose MDP with the
 //!   clinical network [100, 50, 25].
 //!
-//! The backend uses every core (the default `backend.threads`). `--profile release` reuses the
+//! The backend uses every core (the default `backend.threads`), in the session's pool as `fairl`
+//! does. `--profile release` reuses the
 //! build of `cargo build --release`; the default bench profile compiles burn once more.
 
 use std::time::{Duration, Instant};
@@ -52,15 +53,18 @@ fn epochs(config: &ExperimentConfig, grid: usize, c: &mut Criterion, name: &str)
     let mut epoch = 0;
     c.bench_function(name, |b| {
         b.iter_custom(|iters| {
-            let started = Instant::now();
-            for _ in 0..iters {
-                epoch += 1;
-                let (m, _) = method
-                    .train_epoch(model.take().unwrap(), &mut optim, epoch)
-                    .unwrap();
-                model = Some(m);
-            }
-            started.elapsed() / steps
+            // In the session's pool, as `fairl train` trains.
+            session.in_pool(|| {
+                let started = Instant::now();
+                for _ in 0..iters {
+                    epoch += 1;
+                    let (m, _) = method
+                        .train_epoch(model.take().unwrap(), &mut optim, epoch)
+                        .unwrap();
+                    model = Some(m);
+                }
+                started.elapsed() / steps
+            })
         })
     });
 }
@@ -102,7 +106,7 @@ fn extract(c: &mut Criterion) {
     let mut method = method::build(&session, &config).unwrap();
     let model = session.init_model(&session.device, 0).valid();
     c.bench_function("extract/pose-80000", |b| {
-        b.iter(|| std::hint::black_box(method.extract(&model)))
+        b.iter(|| session.in_pool(|| std::hint::black_box(method.extract(&model))))
     });
 }
 

@@ -31,8 +31,17 @@ pub fn check_device_name(name: &str) -> Result<(), String> {
     ))
 }
 
+/// The thread pool of `[backend] threads` (0: one thread per core) that a session runs in.
+pub fn pool(config: &BackendConfig) -> Result<rayon::ThreadPool, TrainError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(config.threads)
+        .thread_name(|i| format!("fairl-{i}"))
+        .build()
+        .map_err(|e| TrainError::Invalid(format!("[backend] threads: cannot start threads: {e}")))
+}
+
 /// The inference device of `[backend]` (call `.autodiff()` on it for training), with the CPU
-/// thread count applied once per process.
+/// thread count applied once per process to the global pool, for work outside a session's pool.
 pub fn device(config: &BackendConfig) -> Result<Device, TrainError> {
     check_device_name(&config.device).map_err(TrainError::Invalid)?;
     if config.threads > 0 {

@@ -65,20 +65,23 @@ fn time_epochs(
     repeats: usize,
 ) -> Result<Vec<f64>, TrainError> {
     let mut method = method::build(session, config)?;
-    let mut model = session.init_model(&session.ad, config.train.seed);
-    let mut optim = optimizer(&config.train);
-    let mut times = Vec::with_capacity(repeats);
-    for epoch in 0..=repeats {
-        let started = Instant::now();
-        let (m, _) = method.train_epoch(model, &mut optim, epoch + 1)?;
-        model = m;
-        // Make sure queued device work is counted (a no-op on the CPU backends).
-        let _ = session.ad.sync();
-        if epoch > 0 {
-            times.push(started.elapsed().as_secs_f64());
+    // In the session's pool, as `train::run` trains.
+    session.in_pool(|| {
+        let mut model = session.init_model(&session.ad, config.train.seed);
+        let mut optim = optimizer(&config.train);
+        let mut times = Vec::with_capacity(repeats);
+        for epoch in 0..=repeats {
+            let started = Instant::now();
+            let (m, _) = method.train_epoch(model, &mut optim, epoch + 1)?;
+            model = m;
+            // Make sure queued device work is counted (a no-op on the CPU backends).
+            let _ = session.ad.sync();
+            if epoch > 0 {
+                times.push(started.elapsed().as_secs_f64());
+            }
         }
-    }
-    Ok(times)
+        Ok(times)
+    })
 }
 
 /// Times `repeats` epochs of `config`'s method on `dataset` (after one warm-up epoch): with the batch
@@ -185,15 +188,18 @@ pub fn extraction(
     let model = session
         .init_model(&session.device, config.train.seed)
         .valid();
-    let mut times = Vec::new();
-    for i in 0..=repeats {
-        let started = Instant::now();
-        let ex = method.extract(&model);
-        debug_assert_eq!(ex.r.len(), session.states());
-        if i > 0 {
-            times.push(started.elapsed().as_secs_f64());
+    let times = session.in_pool(|| {
+        let mut times = Vec::new();
+        for i in 0..=repeats {
+            let started = Instant::now();
+            let ex = method.extract(&model);
+            debug_assert_eq!(ex.r.len(), session.states());
+            if i > 0 {
+                times.push(started.elapsed().as_secs_f64());
+            }
         }
-    }
+        times
+    });
     Ok(BenchRow::from_times("extract", session.states(), 0, times))
 }
 

@@ -102,9 +102,10 @@ impl Default for ModelConfig {
         Self {
             kind: ModelKind::Mlp,
             // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
-            // 2 to 4 deep). relu is the library default because it is twice as fast as tanh on
-            // the CPU backends; configs/objectworld.toml picks tanh, which recovers objectworld
-            // rewards slightly better there (configs/sweeps/defaults.toml).
+            // 2 to 4 deep). relu is the library default (it was twice as fast as tanh before
+            // fairl_model::activation fused tanh; the two now step equally fast);
+            // configs/objectworld.toml picks tanh, which recovers objectworld rewards better
+            // there (configs/sweeps/defaults.toml).
             hidden: vec![64, 64],
             activation: Activation::Relu,
             normalize_features: true,

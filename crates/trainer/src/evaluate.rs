@@ -49,7 +49,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
     let mut method = crate::method::build(&session, &opened.config)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
-    let ex = method.extract(&model);
+    let ex = session.in_pool(|| method.extract(&model));
     let gt = session
         .dataset
         .reward

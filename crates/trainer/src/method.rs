@@ -41,7 +41,7 @@ impl MethodName {
 }
 
 /// One IRL method, trained by [`crate::train::run`].
-pub trait Method {
+pub trait Method: Send {
     /// Runs the optimisation of one epoch (`epoch` is 1-based). Returns the updated module and
     /// the mean training NLL seen during the epoch; a non-finite loss is
     /// [`TrainError::Diverged`].

@@ -16,7 +16,7 @@ use crate::output::{write_extraction, Summary};
 use crate::session::{optimizer, Session};
 
 /// Receives progress; the command line draws a progress bar with it.
-pub trait Observer {
+pub trait Observer: Send {
     /// Called once before the first epoch that runs, with the epoch to start from (0-based).
     fn start(&mut self, _total_epochs: usize, _completed: usize) {}
     fn epoch(&mut self, _record: &EpochRecord, _state: &TrainState) {}
@@ -31,6 +31,16 @@ impl Observer for Silent {}
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
 /// the outputs of the run. Continues from the newest checkpoint when there is one.
 pub fn run(
+    session: &Session,
+    config: &ExperimentConfig,
+    run_dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<Summary, TrainError> {
+    session.in_pool(|| train_in_pool(session, config, run_dir, observer))
+}
+
+/// [`run`], on a thread of the session's pool.
+fn train_in_pool(
     session: &Session,
     config: &ExperimentConfig,
     run_dir: &Path,

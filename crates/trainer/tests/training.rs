@@ -256,3 +256,18 @@ fn a_finished_run_without_validation_set_reads_back() {
         Resumed::Finished(_) => panic!("the run had finished"),
     }
 }
+
+#[test]
+fn a_session_works_on_a_pool_of_backend_threads() {
+    for threads in [1, 3] {
+        let text = format!("{BASE}\n[backend]\nthreads = {threads}\n");
+        let config = ExperimentConfig::parse(&text, std::path::Path::new("t.toml"), &[]).unwrap();
+        let data =
+            fairl_trainer::data::load(&config.data, std::path::Path::new("."), None).unwrap();
+        let session = fairl_trainer::session::Session::new(&config, data, None).unwrap();
+        let in_pool =
+            session.in_pool(|| (rayon::current_num_threads(), rayon::current_thread_index()));
+        assert_eq!(in_pool.0, threads, "[backend] threads = {threads}");
+        assert!(in_pool.1.is_some(), "in_pool runs on a thread of the pool");
+    }
+}

@@ -47,7 +47,7 @@ pub const VALUE_TOLERANCE: f64 = 1e-10;
 pub const MAX_SWEEPS: usize = 100_000;
 
 /// The host side of a baseline: its objective as a function of the per-state rewards.
-pub trait RewardObjective {
+pub trait RewardObjective: Send {
     /// The mean NLL per training pair at `reward` `[states]` and its gradient `[states]` with
     /// respect to every `r(s)`; an error when a fixed point does not converge.
     fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String>;
