@@ -13,8 +13,8 @@
 //!   clinical network [100, 50, 25].
 //!
 //! The backend uses every core (the default `backend.threads`), in the session's pool as `fairl`
-//! does. `--profile release` reuses the
-//! build of `cargo build --release`; the default bench profile compiles burn once more.
+//! does. `--profile release` reuses the build of `cargo build --release`; the default bench
+//! profile compiles burn once more.
 
 use std::time::{Duration, Instant};
 
