@@ -2,9 +2,10 @@
 //!
 //! tanh(x) = x p(x^2) / q(x^2) with the degree 13/6 minimax coefficients of Eigen's
 //! `ptanh_float` (also XLA's and onnxruntime's), on x clamped to +-7.9053, beyond which tanh
-//! rounds to +-1 in f32. The measured error is under 3e-7 absolute (4 ulp of 1) (tests in `super`), and the
-//! odd form keeps the relative precision near 0. Branch-free, so on x86-64 with AVX2 the loop
-//! runs eight lanes at a time (the CPU is checked at run time; the portable build is SSE2).
+//! rounds to +-1 in f32. The error is under 4e-7 absolute (3.5e-7 at worst, near x = 6; tests
+//! in `super`), and the odd form keeps the relative precision near 0. Branch-free, so on x86-64
+//! with AVX2 the loop runs eight lanes at a time (the CPU is checked at run time; the portable
+//! build is SSE2).
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::ops::FloatTensorOps;
@@ -49,20 +50,27 @@ impl TanhOps for Flex {
     }
 }
 
-/// `tanh(x)` within 3e-7, branch-free.
+/// `tanh(x)` within 4e-7, branch-free.
 #[inline(always)]
+// The coefficients as published (Eigen's `ptanh_float`); f32 rounds them.
+#[allow(clippy::excessive_precision)]
 fn tanh(x: f32) -> f32 {
     const A: [f32; 7] = [
-        -2.760_768_5e-16,
-        2.000_188e-13,
-        -8.604_672e-11,
-        5.122_297e-8,
-        1.485_722_4e-5,
-        6.372_619_3e-4,
-        4.893_524_6e-3,
+        -2.76076847742355e-16,
+        2.00018790482477e-13,
+        -8.60467152213735e-11,
+        5.12229709037114e-08,
+        1.48572235717979e-05,
+        6.37261928875436e-04,
+        4.89352455891786e-03,
     ];
-    const B: [f32; 4] = [1.198_258_4e-6, 1.185_347_1e-4, 2.268_434_7e-3, 4.893_525e-3];
-    const LIMIT: f32 = 7.905_311;
+    const B: [f32; 4] = [
+        1.19825839466702e-06,
+        1.18534705686654e-04,
+        2.26843463243900e-03,
+        4.89352518554385e-03,
+    ];
+    const LIMIT: f32 = 7.90531110763549805;
     let x = x.clamp(-LIMIT, LIMIT);
     let x2 = x * x;
     let p = A[1..].iter().fold(A[0], |p, a| p * x2 + a);

@@ -14,7 +14,7 @@
 //! keep their own tanh and get the same backward from the default bodies below, so every device
 //! runs the same graph.
 
-// NdArray is deprecated in burn but still selectable with `[backend] kind = "ndarray"`.
+// NdArray is deprecated in burn but still selectable with `[backend] device = "ndarray"`.
 #![allow(deprecated)]
 
 mod autodiff;
@@ -66,7 +66,7 @@ mod tests {
     use burn::tensor::{Device, TensorData};
 
     fn inputs() -> Vec<f32> {
-        let mut xs: Vec<f32> = (-2000..=2000).map(|i| i as f32 / 100.0).collect();
+        let mut xs: Vec<f32> = (-200_000..=200_000).map(|i| i as f32 / 10_000.0).collect();
         xs.extend([
             0.0,
             -0.0,
@@ -88,7 +88,8 @@ mod tests {
         tanh(x).into_data().to_vec::<f32>().unwrap()
     }
 
-    /// Within 3e-7 of tanh everywhere (4 ulp below 1) and within 1e-6 relative near 0, on both CPU backends.
+    /// Within 4e-7 of tanh on a 1e-4 grid over [-20, 20] (the worst, 3.5e-7, is near 6) and
+    /// within 1e-6 relative near 0, on both CPU backends.
     #[test]
     fn tanh_matches_libm() {
         let xs = inputs();
@@ -96,7 +97,7 @@ mod tests {
             for (x, y) in xs.iter().zip(eval(&device, &xs)) {
                 let exact = (*x as f64).tanh();
                 let err = (y as f64 - exact).abs();
-                assert!(err <= 3e-7, "{device:?}: tanh({x}) = {y}, expected {exact}");
+                assert!(err <= 4e-7, "{device:?}: tanh({x}) = {y}, expected {exact}");
                 if x.abs() < 1e-3 && *x != 0.0 {
                     assert!(err / exact.abs() < 1e-6, "tanh({x}) = {y} loses precision");
                 }
