@@ -13,11 +13,10 @@ use fairl_model::params;
 use fairl_trainer::baselines::Baseline;
 use fairl_trainer::method::Method;
 use fairl_trainer::run::{self, Resumed};
-use fairl_trainer::session::Session;
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
 
-use common::{crashed_copy, read, train, write_config};
+use common::{config, crashed_copy, read, session, train, write_config};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -53,15 +52,6 @@ const METHODS: [(&str, &str); 4] = [
          [irl]\nbackup = \"pnorm\"\nk = 40.0\n",
     ),
 ];
-
-fn config(text: &str) -> ExperimentConfig {
-    ExperimentConfig::parse(text, Path::new("test.toml"), &[]).unwrap()
-}
-
-fn session(config: &ExperimentConfig) -> Session {
-    let data = fairl_trainer::data::load(&config.data, Path::new("."), None).unwrap();
-    Session::new(config, data, None).unwrap()
-}
 
 fn random_params(n: usize, seed: u64) -> Vec<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -39,9 +39,10 @@ impl TanhOps for Flex {
         }
         let y = y.to_contiguous();
         let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
-        let mut grad = match grad.layout().contiguous_offsets() {
-            Some(_) => grad,
-            None => grad.to_contiguous(),
+        let mut grad = if grad.is_contiguous() {
+            grad
+        } else {
+            grad.to_contiguous()
         };
         let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
         // Copy-on-write: in place when the gradient is not shared, which is the usual case.

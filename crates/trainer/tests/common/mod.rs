@@ -7,13 +7,26 @@ use std::path::{Path, PathBuf};
 
 use fairl_trainer::output::Summary;
 use fairl_trainer::run;
+use fairl_trainer::session::Session;
 use fairl_trainer::train::Silent;
+use fairl_trainer::ExperimentConfig;
 
 /// Writes `text` to `dir/exp.toml` and returns its path.
 pub fn write_config(dir: &Path, text: &str) -> PathBuf {
     let path = dir.join("exp.toml");
     fs::write(&path, text).unwrap();
     path
+}
+
+/// The config of `text`, which must be valid.
+pub fn config(text: &str) -> ExperimentConfig {
+    ExperimentConfig::parse(text, Path::new("test.toml"), &[]).unwrap()
+}
+
+/// A session on the data of `config`.
+pub fn session(config: &ExperimentConfig) -> Session {
+    let data = fairl_trainer::data::load(&config.data, Path::new("."), None).unwrap();
+    Session::new(config, data, None).unwrap()
 }
 
 /// Trains `config` with `overrides` into `out`, silently.
