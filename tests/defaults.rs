@@ -1,5 +1,8 @@
 //! The shipped default config against MaxEnt's on the same objectworlds: FAIRL must recover the
-//! reward at least as well (configs/sweeps/defaults.toml measures the same over 20 seeds).
+//! reward at least as well. A statistical benchmark, so it is not part of the default `cargo test`:
+//! `cargo test --release --test defaults -- --ignored` (about a minute).
+//! configs/sweeps/defaults.toml measures the same over 20 seeds and five world families; this test
+//! runs on tuning seeds (1000-1004), which no reported table uses.
 
 mod common;
 
@@ -7,9 +10,9 @@ use common::{ok, s};
 use std::fs;
 use std::path::Path;
 
-/// Mean pearson of `config` over data/training seeds 0..5 at `trajectories`.
+/// Mean pearson of `config` over data/training seeds 1000..1005 at `trajectories`.
 fn mean_pearson(config: &str, trajectories: u32, tmp: &Path) -> f64 {
-    let seeds = 0..5;
+    let seeds = 1000..1005;
     let mut sum = 0.0;
     for seed in seeds.clone() {
         let run = tmp.join(format!(
@@ -45,12 +48,12 @@ fn mean_pearson(config: &str, trajectories: u32, tmp: &Path) -> f64 {
 }
 
 #[test]
+#[ignore = "statistical benchmark: cargo test --release --test defaults -- --ignored"]
 fn default_config_recovers_objectworld_rewards_at_least_as_well_as_maxent() {
     let tmp = tempfile::tempdir().unwrap();
     for trajectories in [20, 100] {
         let fairl = mean_pearson("configs/objectworld.toml", trajectories, tmp.path());
         let maxent = mean_pearson("configs/maxent.toml", trajectories, tmp.path());
-        // Measured here: 0.616 against 0.528 (20 trajectories), 0.671 against 0.603 (100).
         assert!(
             fairl >= maxent,
             "{trajectories} trajectories: FAIRL {fairl:.3} < MaxEnt {maxent:.3}"

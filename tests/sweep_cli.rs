@@ -305,10 +305,12 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 210, 14),
+        ("accuracy", 240, 16),
         ("scalability", 50, 10),
         ("extension", 96, 24),
-        ("defaults", 240, 6),
+        ("defaults", 500, 5),
+        ("tuning", 3200, 4),
+        ("second-family", 100, 5),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));
         let out = tmp.path().join(name);
@@ -332,4 +334,20 @@ fn the_repository_sweeps_expand() {
         );
         assert!(!out.exists(), "--list writes nothing");
     }
+}
+
+/// configs/second-family.toml is configs/objectworld.toml on other data (a sweep cannot remove the
+/// base's `[data.generate]`, so it is a copy): everything but `[data]` must stay equal.
+#[test]
+fn the_second_family_base_is_the_default_config_on_other_data() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let load = |name: &str| {
+        fairl_trainer::ExperimentConfig::load(&root.join("configs").join(name), &[]).unwrap()
+    };
+    let (default, second) = (load("objectworld.toml"), load("second-family.toml"));
+    assert_eq!(second.model, default.model, "[model]");
+    assert_eq!(second.irl, default.irl, "[irl]");
+    assert_eq!(second.train, default.train, "[train]");
+    assert_eq!(second.method, default.method, "[method]");
+    assert_eq!(second.backend, default.backend, "[backend]");
 }

@@ -60,7 +60,37 @@ pub fn value_iteration(
     tolerance: f64,
     max_iterations: usize,
 ) -> ValueIteration {
-    solve(mdp, reward, Rule::Backup(backup), tolerance, max_iterations)
+    solve(
+        mdp,
+        reward,
+        None,
+        Rule::Backup(backup),
+        tolerance,
+        max_iterations,
+    )
+}
+
+/// [`value_iteration`] started from `initial` `[states]` instead of V = 0: a warm start from the
+/// values of a nearby reward (an optimiser's previous step) needs a few sweeps instead of the
+/// `log(tolerance) / log(gamma)` from scratch. The fixed point is the same.
+///
+/// # Panics
+/// If `reward` or `initial` is not one value per state.
+pub fn value_iteration_from(
+    mdp: &Mdp,
+    reward: &[f64],
+    initial: &[f64],
+    backup: Backup,
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    assert_eq!(
+        initial.len(),
+        mdp.states(),
+        "initial needs one value per state"
+    );
+    let rule = Rule::Backup(backup);
+    solve(mdp, reward, Some(initial), rule, tolerance, max_iterations)
 }
 
 /// Evaluates a fixed policy under `reward`:
@@ -97,12 +127,20 @@ pub fn policy_evaluation(
             )
         }
     }
-    solve(mdp, reward, Rule::Policy(policy), tolerance, max_iterations)
+    solve(
+        mdp,
+        reward,
+        None,
+        Rule::Policy(policy),
+        tolerance,
+        max_iterations,
+    )
 }
 
 fn solve(
     mdp: &Mdp,
     reward: &[f64],
+    initial: Option<&[f64]>,
     rule: Rule,
     tolerance: f64,
     max_iterations: usize,
@@ -111,10 +149,14 @@ fn solve(
     let (states, actions, gamma) = (t.states(), t.actions(), mdp.gamma);
     assert_eq!(reward.len(), states, "reward needs one value per state");
     let (offsets, next, probs) = (t.offsets(), t.next_states(), t.probs());
-    let mut values = vec![0.0; states];
+    let mut values = initial.map_or_else(|| vec![0.0; states], <[f64]>::to_vec);
     // target[s] = r(s) + gamma V(s): what arriving in s is worth, kept in step with `values` so
     // that the inner loop reads one array.
-    let mut target = reward.to_vec();
+    let mut target: Vec<f64> = reward
+        .iter()
+        .zip(&values)
+        .map(|(&r, &v)| r + gamma * v)
+        .collect();
     let mut q = vec![0.0; actions];
     let expect = |row: usize, target: &[f64]| -> f64 {
         let r = offsets[row]..offsets[row + 1];

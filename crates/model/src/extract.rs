@@ -16,7 +16,8 @@ pub struct Extraction {
     pub q: Vec<f32>,
     /// V(s) = backup_a Q(s, a): `[states]`.
     pub v: Vec<f32>,
-    /// R(s) = f(s) - gamma V(s): `[states]`.
+    /// The reward: R(s) = f(s) - gamma V(s) `[states]`, or, for a split VR function, its reward
+    /// head r(s).
     pub r: Vec<f32>,
 }
 
@@ -38,6 +39,34 @@ pub fn vr_values(
     device: &Device,
     chunk: usize,
 ) -> Tensor<1> {
+    per_state(features, device, chunk, |x| model.forward(x))
+}
+
+/// The reward head of a split VR function on every state, as [`vr_values`]: `[states]`, or `None`
+/// for a family without one.
+pub fn reward_head_values(
+    model: &VrFunction,
+    features: &Features,
+    device: &Device,
+    chunk: usize,
+) -> Option<Tensor<1>> {
+    let VrFunction::Split(_) = model else {
+        return None;
+    };
+    Some(per_state(features, device, chunk, |x| {
+        model
+            .reward_head(x)
+            .expect("a split VR function has a reward head")
+    }))
+}
+
+/// `head` on every state's features, in parallel chunks of `chunk` rows: `[states]`.
+fn per_state(
+    features: &Features,
+    device: &Device,
+    chunk: usize,
+    head: impl Fn(Tensor<2>) -> Tensor<1> + Sync,
+) -> Tensor<1> {
     let (n, d) = (features.states(), features.dim());
     let chunk = chunk.max(1);
     let starts: Vec<usize> = (0..n).step_by(chunk).collect();
@@ -46,7 +75,7 @@ pub fn vr_values(
         .map(|start| {
             let end = (start + chunk).min(n);
             let rows = features.data()[start * d..end * d].to_vec();
-            model.forward(Tensor::from_data(
+            head(Tensor::from_data(
                 TensorData::new(rows, [end - start, d]),
                 device,
             ))
@@ -56,7 +85,7 @@ pub fn vr_values(
 }
 
 /// The full-state pass: f, Q, V and R for every state, computed as tensors in chunks of `chunk`
-/// states on `device` and read back once per chunk.
+/// states on `device` and read back once per chunk. For a split VR function R is its reward head.
 pub fn extract(
     model: &VrFunction,
     features: &Features,
@@ -68,6 +97,7 @@ pub fn extract(
 ) -> Extraction {
     let (n, n_actions) = (transitions.states(), transitions.actions());
     let f_all = vr_values(model, features, device, chunk);
+    let r_head = reward_head_values(model, features, device, chunk);
     let k = transitions.max_successors().max(1);
     let chunk = (Q_CHUNK_ENTRIES / (n_actions * k)).max(1).min(chunk);
     let mut out = Extraction {
@@ -86,7 +116,10 @@ pub fn extract(
         let q = (succ * probs).sum_dim(2).squeeze_dim::<2>(2);
         let v = backup(q.clone(), op);
         let f = f_all.clone().narrow(0, start, rows);
-        let r = f.clone() - v.clone().mul_scalar(gamma);
+        let r = match &r_head {
+            Some(head) => head.clone().narrow(0, start, rows),
+            None => f.clone() - v.clone().mul_scalar(gamma),
+        };
         out.f.extend(to_vec(f));
         out.q.extend(
             q.into_data()

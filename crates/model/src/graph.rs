@@ -88,3 +88,35 @@ pub fn rewards(
     let v = backup(q_values(model, features, batch), op);
     f - v.mul_scalar(gamma)
 }
+
+/// The Bellman-consistency penalty of a split VR function ([`crate::vr::SplitVr`]): the mean over
+/// the distinct states of `batch` of `(V_head(s) - backup_a Q(s, a))^2`, with
+/// `Q(s, a) = sum_s' P(s'|s,a) f(s')`: a scalar `[1]`, or `None` for a family without a value head.
+///
+/// At zero penalty the heads satisfy `r(s') = f(s') - gamma V(s')` with `V = backup Q`: the reward
+/// head is then exactly the reward whose Bellman equation f solves. Only the states of `batch`
+/// matter (its actions do not), so a batch built from one pair per sampled state serves.
+pub fn consistency_penalty(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+    op: Backup,
+) -> Option<Tensor<1>> {
+    let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
+    let v = backup(q_values(model, features, batch), op);
+    let gap = v_head - v;
+    Some((gap.clone() * gap).mean())
+}
+
+/// The mean square of a split VR function's reward head over the distinct states of `batch`: a
+/// scalar `[1]`, or `None` for a family without a reward head. Weighted by `irl.reward_l2`, it is a
+/// zero-mean Gaussian prior on the reward of every state (Ramachandran & Amir 2007): where no
+/// demonstration constrains r, it stays near 0 instead of wherever the network extrapolates.
+pub fn reward_square(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+) -> Option<Tensor<1>> {
+    let r = model.reward_head(features.clone().select(0, batch.states.clone()))?;
+    Some((r.clone() * r).mean())
+}

@@ -68,8 +68,8 @@ fn main() {
             ..Default::default()
         };
         let configs = [
-            vr_config_for(&gp, &ds, &pairs, 0).expect("inducing"),
-            vr_config(&ModelConfig::default(), ds.features.dim()),
+            vr_config_for(&gp, &ds, &pairs, 0, ds.mdp.gamma).expect("inducing"),
+            vr_config(&ModelConfig::default(), ds.features.dim(), ds.mdp.gamma),
         ];
         let mut seconds = Vec::new();
         for config in configs {

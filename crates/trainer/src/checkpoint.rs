@@ -30,6 +30,9 @@ pub struct TrainState {
     pub stopped: bool,
     pub train_seconds: f64,
     pub history: Vec<EpochRecord>,
+    /// The method's [`crate::method::Method::warm_start`] after the last epoch.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warm_start: Vec<f64>,
 }
 
 impl TrainState {
@@ -42,6 +45,7 @@ impl TrainState {
             stopped: false,
             train_seconds: 0.0,
             history: Vec::new(),
+            warm_start: Vec::new(),
         }
     }
 }

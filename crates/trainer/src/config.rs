@@ -68,11 +68,44 @@ pub enum ModelKind {
     Gp,
 }
 
+impl ModelKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            ModelKind::Mlp => "mlp",
+            ModelKind::Linear => "linear",
+            ModelKind::Gp => "gp",
+        }
+    }
+}
+
+/// `model.heads`: how an MLP VR function is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VrHeads {
+    /// One network for f, the reward R = f - gamma V (the paper).
+    #[default]
+    Joint,
+    /// A reward head r and a value head V, f = r + gamma V, the reward R = r; the heads are tied
+    /// by `irl.consistency` (a departure from the paper: see `fairl_model::vr::SplitVr`).
+    Split,
+}
+
+impl VrHeads {
+    pub fn name(&self) -> &'static str {
+        match self {
+            VrHeads::Joint => "joint",
+            VrHeads::Split => "split",
+        }
+    }
+}
+
 /// `[model]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
     pub kind: ModelKind,
+    /// MLP: one network for f (`joint`, the paper) or a reward and a value head (`split`).
+    pub heads: VrHeads,
     /// Hidden layer sizes of the MLP.
     pub hidden: Vec<usize>,
     pub activation: Activation,
@@ -101,6 +134,7 @@ impl Default for ModelConfig {
     fn default() -> Self {
         Self {
             kind: ModelKind::Mlp,
+            heads: VrHeads::Joint,
             // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
             // 2 to 4 deep). relu is the library default (it was twice as fast as tanh before
             // fairl_model::activation fused tanh; the two now step equally fast);
@@ -132,9 +166,22 @@ pub struct IrlConfig {
     pub motion: String,
     /// Confidence b of boltzmann-q.
     pub confidence: f64,
-    /// Discount; the dataset's when absent.
+    /// The discount of the reward, the dataset's (`mdp.toml` `gamma`, the paper's R) when absent.
+    /// For FAIRL with one network (`model.heads = "joint"`) it does not change training at all:
+    /// the likelihood depends on f alone and the discount enters only R = f - gamma V. It is not
+    /// identifiable from behaviour (every discount gives a reward that explains the same Q), so
+    /// another value is a choice of which reward to report, not a fit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gamma: Option<f64>,
+    /// Weight of the Bellman-consistency penalty of split heads (`model.heads = "split"`):
+    /// `consistency * mean_s (V_head(s) - backup_a Q(s, a))^2` is added to the per-pair NLL.
+    pub consistency: f64,
+    /// Weight of a zero-mean Gaussian prior on the reward head of split heads:
+    /// `reward_l2 * mean_s r(s)^2` over the same states as the consistency penalty.
+    pub reward_l2: f64,
+    /// States the penalty averages over at each gradient step: every state when the MDP has at
+    /// most this many, otherwise this many drawn uniformly (seeded by train.seed and the step).
+    pub consistency_states: usize,
 }
 
 impl Default for IrlConfig {
@@ -145,6 +192,9 @@ impl Default for IrlConfig {
             motion: "boltzmann-q".into(),
             confidence: 1.0,
             gamma: None,
+            consistency: 0.0,
+            reward_l2: 0.0,
+            consistency_states: 1024,
         }
     }
 }
@@ -322,6 +372,7 @@ impl ExperimentConfig {
                 return Err(format!("irl.gamma = {g} must lie in [0, 1)"));
             }
         }
+        self.validate_heads()?;
         let t = &self.train;
         positive("train.learning_rate", t.learning_rate)?;
         if t.batch_size == 0 {
@@ -359,6 +410,52 @@ impl ExperimentConfig {
     /// The resolved configuration as TOML (every default written out).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("an ExperimentConfig always serialises")
+    }
+}
+
+impl ExperimentConfig {
+    /// The checks of `model.heads` and the consistency penalty; the message names the key.
+    fn validate_heads(&self) -> Result<(), String> {
+        let (model, irl) = (&self.model, &self.irl);
+        if model.heads == VrHeads::Split {
+            if model.kind != ModelKind::Mlp {
+                return Err(format!(
+                    "model.heads = \"split\" needs model.kind = \"mlp\" (got \"{}\")",
+                    model.kind.name()
+                ));
+            }
+            if self.method.name != MethodName::Fairl {
+                return Err(format!(
+                    "model.heads = \"split\" is a FAIRL VR function; method.name = \"{}\" learns a reward directly: remove model.heads",
+                    self.method.name.as_str()
+                ));
+            }
+        }
+        if !(irl.consistency >= 0.0 && irl.consistency.is_finite()) {
+            return Err(format!(
+                "irl.consistency = {} must be >= 0",
+                irl.consistency
+            ));
+        }
+        if irl.consistency > 0.0 && model.heads != VrHeads::Split {
+            return Err(format!(
+                "irl.consistency = {} needs model.heads = \"split\" (it ties a value head to the backup of Q)",
+                irl.consistency
+            ));
+        }
+        if !(irl.reward_l2 >= 0.0 && irl.reward_l2.is_finite()) {
+            return Err(format!("irl.reward_l2 = {} must be >= 0", irl.reward_l2));
+        }
+        if irl.reward_l2 > 0.0 && model.heads != VrHeads::Split {
+            return Err(format!(
+                "irl.reward_l2 = {} needs model.heads = \"split\" (it is a prior on the reward head)",
+                irl.reward_l2
+            ));
+        }
+        if irl.consistency_states == 0 {
+            return Err("irl.consistency_states must be at least 1".into());
+        }
+        Ok(())
     }
 }
 

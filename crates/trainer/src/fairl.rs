@@ -3,14 +3,14 @@
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::Tensor;
-use fairl_mdp::Step;
+use fairl_mdp::{Backup, Step};
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::{graph, Extraction, VrFunction};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::TrainConfig;
+use crate::config::{ExperimentConfig, VrHeads};
 use crate::error::TrainError;
 use crate::method::Method;
 use crate::session::Session;
@@ -28,6 +28,18 @@ pub fn epoch_order(pairs: usize, seed: u64, epoch: usize) -> Vec<usize> {
     order
 }
 
+/// The Bellman-consistency term of split heads (`irl.consistency`), added to every step's loss.
+struct Consistency {
+    weight: f64,
+    /// Weight of the reward head's mean square over the same states (`irl.reward_l2`).
+    reward_l2: f64,
+    backup: Backup,
+    /// States per step; every state when the MDP has no more.
+    states: usize,
+    /// The batch of every state, built once, when the MDP has at most `states` states.
+    all: Option<PairBatch>,
+}
+
 /// FAIRL over a [`Session`].
 pub struct Fairl<'a> {
     session: &'a Session,
@@ -43,10 +55,21 @@ pub struct Fairl<'a> {
     /// The whole training set as one batch, built once, when a batch holds all the pairs (the
     /// order of pairs inside a batch does not change its gradient).
     full_batch: Option<PairBatch>,
+    consistency: Option<Consistency>,
 }
 
 impl<'a> Fairl<'a> {
-    pub fn new(session: &'a Session, train: &TrainConfig) -> Self {
+    pub fn new(session: &'a Session, config: &ExperimentConfig) -> Self {
+        let (train, irl) = (&config.train, &config.irl);
+        let split = config.model.heads == VrHeads::Split;
+        let penalised = irl.consistency > 0.0 || irl.reward_l2 > 0.0;
+        let consistency = (split && penalised).then(|| Consistency {
+            weight: irl.consistency,
+            reward_l2: irl.reward_l2,
+            backup: session.backup,
+            states: irl.consistency_states,
+            all: None,
+        });
         Self {
             table_ad: session.table(&session.ad),
             table: session.table(&session.device),
@@ -56,8 +79,76 @@ impl<'a> Fairl<'a> {
             seed: train.seed,
             prior_scale: 1.0 / session.train_pairs.len() as f64,
             full_batch: None,
+            consistency,
             session,
         }
+    }
+
+    /// The weighted consistency penalty (and reward prior) for gradient step `step` of `epoch`
+    /// (`None` without one): over every state, or over `states` states drawn by a function of (seed, epoch, step)
+    /// alone, so a resumed run draws what an uninterrupted one does.
+    fn consistency_penalty(
+        &mut self,
+        model: &VrFunction,
+        epoch: usize,
+        step: usize,
+    ) -> Option<Tensor<1>> {
+        let c = self.consistency.as_mut()?;
+        let s = self.session;
+        let n = s.states();
+        let transitions = &s.dataset.mdp.transitions;
+        let one_pair = |state: usize| Step {
+            state: state as u32,
+            action: 0,
+        };
+        let drawn;
+        let batch = if n <= c.states {
+            let builder = &mut self.builder;
+            c.all.get_or_insert_with(|| {
+                let pairs: Vec<Step> = (0..n).map(one_pair).collect();
+                PairBatch::new(&builder.build(transitions, &pairs), &s.ad)
+            })
+        } else {
+            let stream = self.seed.wrapping_mul(0xA076_1D64_78BD_642F)
+                ^ (epoch as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
+                ^ (step as u64).wrapping_mul(0x8EBC_6AF0_9C88_C6E3);
+            let mut rng = ChaCha8Rng::seed_from_u64(stream);
+            let pairs: Vec<Step> = rand::seq::index::sample(&mut rng, n, c.states)
+                .into_iter()
+                .map(one_pair)
+                .collect();
+            drawn = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
+            &drawn
+        };
+        let mut penalty = graph::consistency_penalty(model, &self.table_ad, batch, c.backup)?
+            .mul_scalar(c.weight);
+        if c.reward_l2 > 0.0 {
+            let square = graph::reward_square(model, &self.table_ad, batch)?;
+            penalty = penalty + square.mul_scalar(c.reward_l2);
+        }
+        Some(penalty)
+    }
+
+    /// The loss of `batch` (the NLL, the family's prior share and the consistency penalty) and
+    /// the batch's mean NLL alone, as host numbers; an error when the loss is not finite.
+    fn step_loss(
+        &mut self,
+        model: &VrFunction,
+        batch: &PairBatch,
+        epoch: usize,
+        step: usize,
+    ) -> Result<(Tensor<1>, f64), TrainError> {
+        let s = self.session;
+        let (mut loss, nll) =
+            graph::loss_and_nll(model, &self.table_ad, batch, s.motion, self.prior_scale);
+        if let Some(penalty) = self.consistency_penalty(model, epoch, step) {
+            loss = loss + penalty;
+        }
+        let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
+        if !value.is_finite() {
+            return Err(TrainError::Diverged { epoch, loss: value });
+        }
+        Ok((loss, nll))
     }
 }
 
@@ -71,32 +162,26 @@ impl Method for Fairl<'_> {
         let s = self.session;
         let transitions = &s.dataset.mdp.transitions;
         if self.batch_size >= s.train_pairs.len() {
-            let batch = self.full_batch.get_or_insert_with(|| {
-                PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad)
-            });
-            let (loss, nll) =
-                graph::loss_and_nll(&model, &self.table_ad, batch, s.motion, self.prior_scale);
-            let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
-            if !value.is_finite() {
-                return Err(TrainError::Diverged { epoch, loss: value });
-            }
+            let batch = match self.full_batch.take() {
+                Some(batch) => batch,
+                None => PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad),
+            };
+            let result = self.step_loss(&model, &batch, epoch, 0);
+            self.full_batch = Some(batch);
+            let (loss, nll) = result?;
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             return Ok((optim.step(self.learning_rate, model, grads), nll));
         }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
         let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size);
-        for chunk in order.chunks(self.batch_size) {
+        for (step, chunk) in order.chunks(self.batch_size).enumerate() {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));
             let batch = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
-            let (loss, nll) =
-                graph::loss_and_nll(&model, &self.table_ad, &batch, s.motion, self.prior_scale);
-            let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
-            if !value.is_finite() {
-                return Err(TrainError::Diverged { epoch, loss: value });
-            }
-            // Report the likelihood alone; the prior is in the gradient, not in the figure.
+            let (loss, nll) = self.step_loss(&model, &batch, epoch, step)?;
+            // Report the likelihood alone; the prior and the penalty are in the gradient, not in
+            // the figure.
             total += nll * pairs.len() as f64;
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(self.learning_rate, model, grads);
@@ -117,6 +202,11 @@ impl Method for Fairl<'_> {
             total -= ll.into_scalar::<f64>();
         }
         total / pairs.len() as f64
+    }
+
+    fn selection_nll(&mut self, model: &VrFunction) -> f64 {
+        let valid = &self.session.valid_pairs;
+        self.nll(model, valid)
     }
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {

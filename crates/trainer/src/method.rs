@@ -55,8 +55,24 @@ pub trait Method: Send {
     /// Mean negative log-likelihood of `pairs` under the inference module `model` (NaN if empty).
     fn nll(&mut self, model: &VrFunction, pairs: &[Step]) -> f64;
 
+    /// The held-out objective that early stopping and `restore_best` minimise: the method's own
+    /// training objective on the validation demonstrations (NaN without any). For FAIRL and BGI
+    /// that is [`Method::nll`] of the validation pairs; MaxEnt scores whole held-out trajectories
+    /// under the time-indexed model it trains.
+    fn selection_nll(&mut self, model: &VrFunction) -> f64;
+
     /// f, Q, V and R on every state for the inference module `model`.
     fn extract(&mut self, model: &VrFunction) -> Extraction;
+
+    /// State the next epoch starts from besides the parameters (BGI's warm-started fixed points),
+    /// saved with each checkpoint so that a resumed run takes the steps of an uninterrupted one;
+    /// empty for methods without any.
+    fn warm_start(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// Restores [`Method::warm_start`] from a checkpoint.
+    fn set_warm_start(&mut self, _state: &[f64]) {}
 }
 
 /// The method `config` names, over `session`.
@@ -65,7 +81,7 @@ pub fn build<'a>(
     config: &ExperimentConfig,
 ) -> Result<Box<dyn Method + 'a>, TrainError> {
     match config.method.name {
-        MethodName::Fairl => Ok(Box::new(Fairl::new(session, &config.train))),
+        MethodName::Fairl => Ok(Box::new(Fairl::new(session, config))),
         MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => {
             crate::baselines::build(session, config)
         }

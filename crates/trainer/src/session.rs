@@ -5,10 +5,12 @@ use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
 use burn::tensor::{Device, Tensor};
 use fairl_mdp::{Backup, Dataset, MotionModel, Step};
-use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig};
+use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig, SplitVrConfig};
 use fairl_model::VrFunctionConfig;
 
-use crate::config::{ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig};
+use crate::config::{
+    ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig, VrHeads,
+};
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 
@@ -53,23 +55,25 @@ impl Session {
                 "the training split has no (state, action) pairs".into(),
             ));
         }
+        let backup = config.irl.backup().map_err(TrainError::Invalid)?;
+        check_backup_contracts(backup, gamma_of(config, &dataset), dataset.mdp.actions())?;
         let device = crate::backend::device(&config.backend)?;
         let pool = crate::backend::pool(&config.backend)?;
-        let vr_config =
-            match vr_config_for(&config.model, &dataset, &train_pairs, config.train.seed) {
-                Ok(c) => c,
-                // An existing run (resume, evaluate) loads its supporting inputs from the checkpoint,
-                // so a choice that fails on other data (an explicit state out of range) only needs the
-                // shapes; on the run's own data the choice succeeded when the run was created.
-                Err(_) if scaling_given => vr_config(&config.model, dataset.features.dim()),
-                Err(e) => return Err(TrainError::Invalid(e)),
-            };
-        let gamma = config.irl.gamma.unwrap_or(dataset.mdp.gamma);
+        let gamma = gamma_of(config, &dataset);
+        let seed = config.train.seed;
+        let vr_config = match vr_config_for(&config.model, &dataset, &train_pairs, seed, gamma) {
+            Ok(c) => c,
+            // An existing run (resume, evaluate) loads its supporting inputs from the checkpoint,
+            // so a choice that fails on other data (an explicit state out of range) only needs the
+            // shapes; on the run's own data the choice succeeded when the run was created.
+            Err(_) if scaling_given => vr_config(&config.model, dataset.features.dim(), gamma),
+            Err(e) => return Err(TrainError::Invalid(e)),
+        };
         Ok(Self {
             scaling,
             train_pairs,
             valid_pairs: data::pairs(&valid),
-            backup: config.irl.backup().map_err(TrainError::Invalid)?,
+            backup,
             motion: config.irl.motion().map_err(TrainError::Invalid)?,
             gamma,
             vr_config,
@@ -119,12 +123,47 @@ impl Session {
     }
 }
 
-/// The VR function config of `[model]` for `d_input` features.
+/// The discount of the reward: `irl.gamma`, or the dataset's.
+fn gamma_of(config: &ExperimentConfig, dataset: &Dataset) -> f64 {
+    config.irl.gamma.unwrap_or(dataset.mdp.gamma)
+}
+
+/// Refuses a p-norm backup whose Bellman equation does not contract: the p-norm exceeds the max by
+/// up to `actions^(1/k)`, so value iteration on the extracted reward (and BGI's) converges only
+/// when `gamma actions^(1/k) < 1`.
+pub fn check_backup_contracts(
+    backup: Backup,
+    gamma: f64,
+    actions: usize,
+) -> Result<(), TrainError> {
+    let Backup::PNorm { k } = backup else {
+        return Ok(());
+    };
+    let growth = gamma * (actions as f64).powf(1.0 / k);
+    if growth < 1.0 {
+        return Ok(());
+    }
+    let k_min = (actions as f64).ln() / -gamma.ln();
+    Err(TrainError::Invalid(format!(
+        "irl.backup = \"pnorm\" with irl.k = {k} on {actions} actions and irl.gamma = {gamma} has \
+         no contracting Bellman equation (gamma * actions^(1/k) = {growth:.4} >= 1), so the \
+         extracted reward has no value function: set irl.k above {k_min:.1} or lower irl.gamma"
+    )))
+}
+
+/// The VR function config of `[model]` for `d_input` features; `gamma` joins the heads of a
+/// split VR function (`model.heads = "split"`).
 ///
 /// For the GP this has the right shapes for loading a checkpoint (which restores the supporting
 /// inputs) but no supporting inputs: a fresh model needs [`vr_config_for`].
-pub fn vr_config(model: &ModelConfig, d_input: usize) -> VrFunctionConfig {
+pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionConfig {
     match model.kind {
+        ModelKind::Mlp if model.heads == VrHeads::Split => VrFunctionConfig::Split(
+            SplitVrConfig::new(d_input)
+                .with_hidden(model.hidden.clone())
+                .with_activation(model.activation)
+                .with_gamma(gamma),
+        ),
         ModelKind::Mlp => VrFunctionConfig::Mlp(
             MlpVrConfig::new(d_input)
                 .with_hidden(model.hidden.clone())
@@ -143,10 +182,11 @@ pub fn vr_config_for(
     dataset: &Dataset,
     train_pairs: &[Step],
     seed: u64,
+    gamma: f64,
 ) -> Result<VrFunctionConfig, String> {
     let d_input = dataset.features.dim();
     if model.kind != ModelKind::Gp {
-        return Ok(vr_config(model, d_input));
+        return Ok(vr_config(model, d_input, gamma));
     }
     let chosen = crate::inducing::select(
         model.inducing_method,

@@ -59,6 +59,7 @@ fn train_in_pool(
         };
     let truth = session.dataset.reward.as_deref();
     let mut method = method::build(session, config)?;
+    method.set_warm_start(&state.warm_start);
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
         t.early_stopping.patience
@@ -74,7 +75,7 @@ fn train_in_pool(
         model = trained;
         let seconds = started.elapsed().as_secs_f64();
         let valid_model = model.valid();
-        let valid_nll = method.nll(&valid_model, &session.valid_pairs);
+        let valid_nll = method.selection_nll(&valid_model);
         if has_valid && !valid_nll.is_finite() {
             return Err(TrainError::Diverged {
                 epoch,
@@ -121,6 +122,7 @@ fn train_in_pool(
                 &state.history,
                 truth.is_some(),
             )?;
+            state.warm_start = method.warm_start();
             ck.save(&model, &optim, &state, t.keep_checkpoints)?;
         }
         observer.epoch(state.history.last().expect("just pushed"), &state);

@@ -5,10 +5,12 @@ pub mod cholesky;
 mod gp;
 mod linear;
 mod mlp;
+mod split;
 
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
 pub use mlp::{Activation, MlpVr, MlpVrConfig};
+pub use split::{SplitVr, SplitVrConfig};
 
 use burn::config::Config;
 use burn::module::Module;
@@ -20,6 +22,8 @@ pub enum VrFunctionConfig {
     Mlp(MlpVrConfig),
     Linear(LinearVrConfig),
     Gp(GpVrConfig),
+    /// An MLP reward head and an MLP value head (`model.heads = "split"`).
+    Split(SplitVrConfig),
 }
 
 /// A VR function of any family.
@@ -31,6 +35,7 @@ pub enum VrFunction {
     Mlp(MlpVr),
     Linear(LinearVr),
     Gp(GpVr),
+    Split(SplitVr),
 }
 
 impl VrFunctionConfig {
@@ -40,6 +45,7 @@ impl VrFunctionConfig {
             VrFunctionConfig::Mlp(c) => VrFunction::Mlp(c.init(device)),
             VrFunctionConfig::Linear(c) => VrFunction::Linear(c.init(device)),
             VrFunctionConfig::Gp(c) => VrFunction::Gp(c.init(device)),
+            VrFunctionConfig::Split(c) => VrFunction::Split(c.init(device)),
         }
     }
     /// Number of input features.
@@ -48,6 +54,7 @@ impl VrFunctionConfig {
             VrFunctionConfig::Mlp(c) => c.d_input,
             VrFunctionConfig::Linear(c) => c.d_input,
             VrFunctionConfig::Gp(c) => c.d_input,
+            VrFunctionConfig::Split(c) => c.d_input,
         }
     }
 }
@@ -59,6 +66,25 @@ impl VrFunction {
             VrFunction::Mlp(m) => m.forward(features),
             VrFunction::Linear(m) => m.forward(features),
             VrFunction::Gp(m) => m.forward(features),
+            VrFunction::Split(m) => m.forward(features),
+        }
+    }
+
+    /// The reward head r `[n]` of a split VR function at `features` `[n, d_input]`; `None` for
+    /// the families that learn f alone (their reward is R = f - gamma V).
+    pub fn reward_head(&self, features: Tensor<2>) -> Option<Tensor<1>> {
+        match self {
+            VrFunction::Split(m) => Some(m.reward(features)),
+            _ => None,
+        }
+    }
+
+    /// The value head V `[n]` of a split VR function at `features` `[n, d_input]`; `None` for
+    /// the other families.
+    pub fn value_head(&self, features: Tensor<2>) -> Option<Tensor<1>> {
+        match self {
+            VrFunction::Split(m) => Some(m.value(features)),
+            _ => None,
         }
     }
 
@@ -66,7 +92,7 @@ impl VrFunction {
     /// Gaussian-process family); `None` for families without one.
     pub fn log_prior(&self) -> Option<Tensor<1>> {
         match self {
-            VrFunction::Mlp(_) | VrFunction::Linear(_) => None,
+            VrFunction::Mlp(_) | VrFunction::Linear(_) | VrFunction::Split(_) => None,
             VrFunction::Gp(m) => Some(m.log_prior()),
         }
     }

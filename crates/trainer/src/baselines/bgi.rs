@@ -33,7 +33,17 @@ use std::collections::BTreeMap;
 use fairl_mdp::operators::log_sum_exp;
 use fairl_mdp::{Backup, Mdp, Step};
 
-use super::{solve_values, RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
+use fairl_mdp::planning::value_iteration_from;
+
+use super::{RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
+
+/// Relative tolerance of the value and adjoint iterations while training (see
+/// [`Bgi::with_tolerance`]). The gradient then carries a relative error of about
+/// `1e-6 / (1 - gamma)`, 1e-5 at gamma 0.9: below the f32 rounding of the parameters it is
+/// applied to (6e-8 relative per value, accumulated over a parameter's sum of state gradients) and
+/// far below the step-to-step noise of Adam, while each iteration needs a handful of sweeps from
+/// its warm start instead of hundreds from scratch.
+pub const TRAINING_TOLERANCE: f64 = 1e-6;
 
 /// The BGI objective of a set of training pairs.
 pub struct Bgi<'a> {
@@ -46,6 +56,11 @@ pub struct Bgi<'a> {
     demo_counts: Vec<f64>,
     /// Number of training pairs N.
     pairs: f64,
+    /// Relative convergence tolerance of both fixed points.
+    tolerance: f64,
+    /// V and the adjoint u of the last call: the next call starts from them.
+    warm_values: Option<Vec<f64>>,
+    warm_adjoint: Option<Vec<f64>>,
 }
 
 /// `M(s, .) = sum_a w(s, a) P(. | s, a)`, one merged sparse row per state.
@@ -95,7 +110,47 @@ impl<'a> Bgi<'a> {
             demo_states,
             demo_counts,
             pairs: pairs.len() as f64,
+            tolerance: VALUE_TOLERANCE,
+            warm_values: None,
+            warm_adjoint: None,
         })
+    }
+
+    /// Iterates both fixed points to `tolerance` (relative: times `1 + max |r|` for V, times
+    /// `max |P' lambda|` for the adjoint) instead of [`VALUE_TOLERANCE`], which is tight enough
+    /// for finite-difference checks; training uses [`TRAINING_TOLERANCE`].
+    pub fn with_tolerance(mut self, tolerance: f64) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+
+    /// V to the tolerance, from the last call's values when there are any.
+    fn values(&self, reward: &[f64]) -> Result<Vec<f64>, String> {
+        let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        let zeros;
+        let initial = match &self.warm_values {
+            Some(v) => v.as_slice(),
+            None => {
+                zeros = vec![0.0; reward.len()];
+                &zeros
+            }
+        };
+        let vi = value_iteration_from(
+            &self.mdp,
+            reward,
+            initial,
+            self.backup,
+            self.tolerance * scale,
+            MAX_SWEEPS,
+        );
+        if vi.converged {
+            Ok(vi.values)
+        } else {
+            Err(format!(
+                "value iteration with {} did not converge ({} sweeps, residual {:e})",
+                self.backup, vi.iterations, vi.residual
+            ))
+        }
     }
 
     fn target(&self, reward: &[f64], values: &[f64]) -> Vec<f64> {
@@ -182,11 +237,14 @@ impl<'a> Bgi<'a> {
         out
     }
 
-    /// Solves `u = b + gamma M' u` by Jacobi iteration from `u = b`.
+    /// Solves `u = b + gamma M' u` by Jacobi iteration from the last call's `u`, or from `u = b`.
     fn adjoint(&self, mixed: &Mixed, b: Vec<f64>) -> Result<Vec<f64>, String> {
         let gamma = self.mdp.gamma;
-        let tolerance = VALUE_TOLERANCE * b.iter().fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
-        let mut u = b.clone();
+        let tolerance = self.tolerance * b.iter().fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
+        let mut u = match &self.warm_adjoint {
+            Some(u) => u.clone(),
+            None => b.clone(),
+        };
         let mut next = vec![0.0; u.len()];
         for _ in 0..MAX_SWEEPS {
             next.copy_from_slice(&b);
@@ -273,12 +331,29 @@ impl<'a> Bgi<'a> {
 
 impl RewardObjective for Bgi<'_> {
     fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
-        let values = solve_values(&self.mdp, reward, self.backup)?;
+        let values = self.values(reward)?;
         let target = self.target(reward, &values);
         let (nll, lambda) = self.likelihood(&target);
         let b = self.pull_back(&lambda);
         let grad = self.adjoint(&self.mixed(&target), b)?;
+        self.warm_values = Some(values);
+        self.warm_adjoint = Some(grad.clone());
         Ok((nll, grad))
+    }
+
+    fn warm_start(&self) -> Vec<f64> {
+        match (&self.warm_values, &self.warm_adjoint) {
+            (Some(v), Some(u)) => v.iter().chain(u).copied().collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    fn set_warm_start(&mut self, state: &[f64]) {
+        let n = self.mdp.states();
+        if state.len() == 2 * n {
+            self.warm_values = Some(state[..n].to_vec());
+            self.warm_adjoint = Some(state[n..].to_vec());
+        }
     }
 
     fn mdp(&self) -> &Mdp {

@@ -16,11 +16,14 @@
 //! features enter through the back-propagation) and is exact for this objective, because the
 //! forward pass uses the time-indexed policy of the same backward recursion.
 //!
-//! Held-out pairs are scored with the soft policy `exp(Q - V)` of the infinite-horizon soft
-//! value iteration with the session's discount (what `extract` writes out), since pairs carry no
-//! time index. So, for MaxEnt, `train_nll` in `metrics.csv` is the trajectory objective above and
-//! `valid_nll` the per-pair soft-policy NLL: both fall as the fit improves, but they are different
-//! quantities (the summary's `train_nll` and `valid_nll` are both the soft-policy NLL).
+//! Model selection (early stopping, `restore_best`) uses the same objective on the held-out
+//! trajectories ([`crate::method::Method::selection_nll`]), so MaxEnt is judged by the model it
+//! trains and by nothing of another model. Pairs alone carry no time index, so `fairl evaluate`
+//! and the summary's `train_nll` and `valid_nll` score pairs with the soft policy `exp(Q - V)` of
+//! the infinite-horizon soft value iteration with the session's discount (what `extract` writes
+//! out), a per-pair NLL comparable across methods. So, for MaxEnt, the `train_nll` and `valid_nll`
+//! columns of `metrics.csv` are the trajectory objective above and the summary's are the
+//! soft-policy NLL: both fall as the fit improves, but they are different quantities.
 
 use std::borrow::Cow;
 

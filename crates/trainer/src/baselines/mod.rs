@@ -61,6 +61,15 @@ pub trait RewardObjective: Send {
     /// Confidence `b` of the likelihood of held-out pairs, `b Q(s,a) - log sum exp(b Q(s, .))`
     /// (1 for MaxEnt, where this is the soft policy `exp(Q - V)`).
     fn confidence(&self) -> f64;
+
+    /// What the next [`RewardObjective::value_and_gradient`] starts its fixed points from (BGI's
+    /// warm start), for a checkpoint; empty when it starts from scratch.
+    fn warm_start(&self) -> Vec<f64> {
+        Vec::new()
+    }
+
+    /// Restores [`RewardObjective::warm_start`] from a checkpoint (ignored when it does not fit).
+    fn set_warm_start(&mut self, _state: &[f64]) {}
 }
 
 /// `mdp` with discount `gamma`: borrowed when it already has it.
@@ -135,16 +144,20 @@ pub struct Baseline<'a> {
     prior_scale: f64,
     /// The last rewards and their values: `nll` and `extract` of one epoch plan once.
     cache: Option<(Vec<f64>, Vec<f64>)>,
+    /// MaxEnt's objective on the validation trajectories (`selection_nll`); `None` for BGI, or
+    /// without validation trajectories.
+    held_out: Option<MaxEnt<'a>>,
 }
 
 impl<'a> Baseline<'a> {
     /// The baseline `config` names (`maxent`, `deep-maxent` or `bgi`) over `session`.
     pub fn new(session: &'a Session, config: &ExperimentConfig) -> Result<Self, TrainError> {
         let mdp = with_gamma(&session.dataset.mdp, session.gamma);
+        let mut held_out = None;
         let objective: Box<dyn RewardObjective + 'a> = match config.method.name {
             MethodName::Maxent | MethodName::DeepMaxent => {
                 // The split of `Session::new`, again: MaxEnt needs whole trajectories.
-                let (train, _) = session
+                let (train, valid) = session
                     .dataset
                     .demos
                     .split(config.train.validation_fraction, config.train.seed);
@@ -152,6 +165,9 @@ impl<'a> Baseline<'a> {
                     return Err(TrainError::Invalid(
                         "maxent: the training trajectories do not match the session's pairs".into(),
                     ));
+                }
+                if !valid.trajectories.is_empty() {
+                    held_out = Some(MaxEnt::new(mdp.clone(), &valid.trajectories));
                 }
                 Box::new(MaxEnt::new(mdp, &train.trajectories))
             }
@@ -166,7 +182,8 @@ impl<'a> Baseline<'a> {
                 };
                 Box::new(
                     Bgi::new(mdp, session.backup, confidence, &session.train_pairs)
-                        .map_err(TrainError::Invalid)?,
+                        .map_err(TrainError::Invalid)?
+                        .with_tolerance(bgi::TRAINING_TOLERANCE),
                 )
             }
             MethodName::Fairl => {
@@ -182,6 +199,7 @@ impl<'a> Baseline<'a> {
             objective,
             session,
             cache: None,
+            held_out,
         })
     }
 
@@ -263,6 +281,33 @@ impl Method for Baseline<'_> {
             ),
             Err(_) => f64::NAN,
         }
+    }
+
+    fn warm_start(&self) -> Vec<f64> {
+        self.objective.warm_start()
+    }
+
+    fn set_warm_start(&mut self, state: &[f64]) {
+        self.objective.set_warm_start(state);
+    }
+
+    fn selection_nll(&mut self, model: &VrFunction) -> f64 {
+        let s = self.session;
+        if s.valid_pairs.is_empty() {
+            return f64::NAN;
+        }
+        let Some(held_out) = self.held_out.as_mut() else {
+            return self.nll(model, &s.valid_pairs);
+        };
+        let reward = host(vr_values(
+            model,
+            &s.dataset.features,
+            &s.device,
+            DEFAULT_CHUNK,
+        ));
+        held_out
+            .value_and_gradient(&reward)
+            .map_or(f64::NAN, |(value, _)| value)
     }
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {

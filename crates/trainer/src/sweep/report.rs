@@ -226,7 +226,7 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
     let fields = sweep.fields();
     let seeds: Vec<&str> = fields.iter().filter(|f| f.1).map(|f| f.0).collect();
     let keep: Vec<usize> = (0..fields.len()).filter(|&i| !fields[i].1).collect();
-    let mut md = format!("# Sweep `{}`\n\n", sweep.name);
+    let mut md = format!("# Sweep `{}`\n\n{}\n\n", sweep.name, provenance(sweep));
     md.push_str(&format!(
         "{} of {} cells finished.",
         results.len(),
@@ -271,6 +271,45 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
         }
     }
     md
+}
+
+/// The command that reproduces the sweep and the commit of the sweep file's checkout, e.g.
+/// ``Command: `fairl sweep --config configs/sweeps/defaults.toml` at commit 1a2b3c4d5e6f.``
+/// (with `+ uncommitted changes` when the checkout differs from its commit), so that every table
+/// names what produced it.
+fn provenance(sweep: &Sweep) -> String {
+    let dir = sweep.file.parent().unwrap_or(Path::new("."));
+    let git = |args: &[&str]| -> Option<String> {
+        let out = std::process::Command::new("git")
+            .arg("-C")
+            .arg(dir)
+            .args(args)
+            .output()
+            .ok()?;
+        out.status
+            .success()
+            .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+    };
+    let file = git(&["rev-parse", "--show-toplevel"])
+        .and_then(|top| sweep.file.strip_prefix(top).ok().map(Path::to_path_buf))
+        .unwrap_or_else(|| sweep.file.clone());
+    let quick = if sweep.quick { " --quick" } else { "" };
+    let commit = match git(&["rev-parse", "--short=12", "HEAD"]) {
+        Some(hash) => {
+            let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|changes| !changes.is_empty());
+            format!(
+                "at commit {hash}{}",
+                if dirty { " + uncommitted changes" } else { "" }
+            )
+        }
+        None => "outside a git checkout".to_string(),
+    };
+    format!(
+        "Command: `fairl sweep --config {}{quick}` {commit} (fairl {}).",
+        file.display(),
+        env!("CARGO_PKG_VERSION")
+    )
 }
 
 /// The plots `plot` stands for: itself with every result, or one per value of its `split` key

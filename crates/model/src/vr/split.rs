@@ -1,0 +1,75 @@
+//! A VR function split into a reward head and a value head: f(s) = r(s) + gamma V(s).
+//!
+//! A departure from the paper, behind `model.heads = "split"`. With one network for f, the
+//! network's smoothness acts on f, and the reward R = f - gamma backup(P f) is a difference of two
+//! large, nearly equal quantities wherever the demonstrations leave f loosely pinned: every error of
+//! f reaches R amplified. With two heads the smoothness acts on r and V separately, and r is the
+//! reward that is reported. The likelihood depends on f alone, so on its own it does not say how f
+//! divides into r and V; [`crate::graph::consistency_penalty`] ties V to the backup of Q, which
+//! makes r the reward whose Bellman equation the heads satisfy.
+
+use burn::config::Config;
+use burn::module::Module;
+use burn::tensor::{Device, Tensor};
+
+use super::mlp::{Activation, MlpVr, MlpVrConfig};
+
+/// Configuration of [`SplitVr`]: two MLPs of the same shape (`hidden`, `activation`) on
+/// `d_input` features, joined by the discount `gamma`.
+#[derive(Config, Debug)]
+pub struct SplitVrConfig {
+    pub d_input: usize,
+    #[config(default = "vec![32, 32]")]
+    pub hidden: Vec<usize>,
+    #[config(default = "Activation::Tanh")]
+    pub activation: Activation,
+    /// The discount that joins the heads: f = r + gamma V.
+    #[config(default = 0.9)]
+    pub gamma: f64,
+}
+
+/// f(s) = r(s) + gamma V(s) with an MLP for each of r and V.
+#[derive(Module, Debug)]
+pub struct SplitVr {
+    reward: MlpVr,
+    value: MlpVr,
+    #[module(skip)]
+    gamma: f64,
+}
+
+impl SplitVrConfig {
+    /// Initialises the reward head, then the value head (a fixed order, so a seed fixes both).
+    pub fn init(&self, device: &Device) -> SplitVr {
+        let head = MlpVrConfig::new(self.d_input)
+            .with_hidden(self.hidden.clone())
+            .with_activation(self.activation);
+        SplitVr {
+            reward: head.init(device),
+            value: head.init(device),
+            gamma: self.gamma,
+        }
+    }
+}
+
+impl SplitVr {
+    /// `features`: `[n, d_input]` -> f = r + gamma V `[n]`.
+    pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
+        let r = self.reward.forward(features.clone());
+        r + self.value.forward(features).mul_scalar(self.gamma)
+    }
+
+    /// The reward head: `[n, d_input]` -> r `[n]`.
+    pub fn reward(&self, features: Tensor<2>) -> Tensor<1> {
+        self.reward.forward(features)
+    }
+
+    /// The value head: `[n, d_input]` -> V `[n]`.
+    pub fn value(&self, features: Tensor<2>) -> Tensor<1> {
+        self.value.forward(features)
+    }
+
+    /// The discount that joins the heads.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+}

@@ -1,0 +1,146 @@
+//! Split heads (`model.heads = "split"`) through the public training interface: reproducible and
+//! resumable with the sampled consistency penalty, and refused where they do not apply; and the
+//! p-norm backup refused where its Bellman equation does not contract.
+
+mod common;
+
+use fairl_trainer::run::{self, Resumed};
+use fairl_trainer::train::Silent;
+
+use common::{crashed_copy, read, train, write_config};
+
+/// 64 states, minibatches of 32 pairs, the penalty over 20 states drawn per step.
+const SPLIT: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 8
+objects = 10
+trajectories = 24
+length = 10
+seed = 3
+
+[model]
+heads = "split"
+hidden = [8, 8]
+activation = "tanh"
+
+[irl]
+backup = "logsumexp"
+consistency = 0.1
+consistency_states = 20
+
+[train]
+batch_size = 32
+epochs = 8
+keep_checkpoints = 100
+seed = 5
+
+[train.early_stopping]
+patience = 0
+"#;
+
+#[test]
+fn a_split_head_run_is_reproducible_and_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), SPLIT);
+    let full = tmp.path().join("full");
+    train(&config, &full, &[]);
+    let again = tmp.path().join("again");
+    train(&config, &again, &[]);
+    let reference = read(&full.join("reward.csv"));
+    assert_eq!(read(&again.join("reward.csv")), reference);
+    let cut = tmp.path().join("cut");
+    crashed_copy(&full, &cut, 3, 8);
+    match run::resume(&cut, &mut Silent).unwrap() {
+        Resumed::Finished(s) => assert_eq!(s.epochs, 8),
+        Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+    }
+    assert_eq!(read(&cut.join("reward.csv")), reference);
+    // The resolved config names the heads and the penalty, and no discount besides the data's.
+    let resolved = read(&full.join("config.toml"));
+    assert!(resolved.contains("heads = \"split\""), "{resolved}");
+    assert!(!resolved.contains("gamma = 0.5"), "{resolved}");
+}
+
+#[test]
+fn the_consistency_penalty_changes_the_learned_reward() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), SPLIT);
+    let with = tmp.path().join("with");
+    let without = tmp.path().join("without");
+    let a = train(&config, &with, &[]);
+    let b = train(&config, &without, &["irl.consistency=0.0"]);
+    assert_ne!(
+        read(&with.join("reward.csv")),
+        read(&without.join("reward.csv"))
+    );
+    // The likelihood alone is reported: both are finite per-pair NLLs of the same pairs.
+    assert!(a.valid_nll.is_finite() && b.valid_nll.is_finite());
+}
+
+fn config_error(text: &str, overrides: &[&str]) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), text);
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match run::prepare(&config, &overrides, None) {
+        Ok(_) => panic!("expected an error for {overrides:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn split_heads_and_the_penalty_are_refused_where_they_do_not_apply() {
+    let e = config_error(SPLIT, &["model.kind=linear"]);
+    assert!(e.contains("model.heads") && e.contains("model.kind"), "{e}");
+    let e = config_error(
+        SPLIT,
+        &["method.name=deep-maxent", "irl.motion=maxent-reward"],
+    );
+    assert!(
+        e.contains("model.heads") && e.contains("deep-maxent"),
+        "{e}"
+    );
+    let e = config_error(SPLIT, &["model.heads=joint"]);
+    assert!(e.contains("irl.consistency") && e.contains("split"), "{e}");
+    let e = config_error(SPLIT, &["irl.consistency=-1.0"]);
+    assert!(e.contains("irl.consistency"), "{e}");
+    let e = config_error(SPLIT, &["irl.consistency_states=0"]);
+    assert!(e.contains("irl.consistency_states"), "{e}");
+}
+
+/// The error of training `text` with `overrides`; no run directory is left behind.
+fn train_error(text: &str, overrides: &[&str]) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), text);
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let prepared = run::prepare(&config, &overrides, None).unwrap();
+    let out = tmp.path().join("run");
+    let e = match run::train(prepared, &out, false, &mut Silent) {
+        Ok(_) => panic!("expected an error for {overrides:?}"),
+        Err(e) => e.to_string(),
+    };
+    assert!(!out.exists(), "a refused run left {}", out.display());
+    e
+}
+
+#[test]
+fn a_pnorm_backup_that_does_not_contract_is_refused_naming_k_and_gamma() {
+    // 5 actions and the data's discount 0.9: gamma * 5^(1/10) = 1.05 >= 1.
+    let joint = SPLIT.replace("heads = \"split\"", "heads = \"joint\"");
+    let joint = joint.replace("consistency = 0.1\n", "");
+    let e = train_error(&joint, &["irl.backup=pnorm", "irl.k=10.0"]);
+    assert!(
+        e.contains("irl.k") && e.contains("irl.gamma") && e.contains("15.3"),
+        "{e}"
+    );
+    // k = 20 contracts (0.9 * 5^(1/20) = 0.98), and so does a shorter discount with k = 10.
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), &joint);
+    train(
+        &config,
+        &tmp.path().join("k20"),
+        &["irl.backup=pnorm", "irl.k=20.0"],
+    );
+    let shorter = ["irl.backup=pnorm", "irl.k=10.0", "irl.gamma=0.8"];
+    train(&config, &tmp.path().join("short"), &shorter);
+}
