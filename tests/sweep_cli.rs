@@ -309,7 +309,7 @@ fn the_repository_sweeps_expand() {
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 500, 5),
-        ("tuning", 3200, 4),
+        ("tuning", 4000, 4),
         ("second-family", 100, 5),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

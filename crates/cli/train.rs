@@ -66,10 +66,15 @@ fn print_summary(dir: &std::path::Path, s: &Summary) {
         line.push_str(&format!("  evd {e:.4}"));
     }
     line.push_str(&format!(
-        "  valid nll {:.4}  {:.3} s/epoch",
-        s.valid_nll, s.seconds_per_epoch
+        "  valid nll {:.4}  {}/epoch",
+        s.valid_nll,
+        fairl_trainer::bench::format_seconds(s.seconds_per_epoch)
     ));
     println!("{line}");
+    println!(
+        "  {}: reward.csv (the learned reward of every state), metrics.csv (one row per epoch), summary.json",
+        dir.display()
+    );
 }
 
 pub fn train(args: TrainArgs) -> anyhow::Result<ExitCode> {

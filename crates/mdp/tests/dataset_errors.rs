@@ -354,3 +354,19 @@ fn garbage_never_panics() {
         fs::write(dir.join(name), &originals[round % originals.len()].1).unwrap();
     }
 }
+
+#[test]
+fn a_missing_dataset_directory_is_named_as_such() {
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("other-ow");
+    let e = Dataset::read(&missing).unwrap_err().to_string();
+    assert!(
+        e.contains("other-ow") && e.contains("no such directory"),
+        "{e}"
+    );
+    assert!(!e.contains("mdp.toml"), "{e}");
+    let file = tmp.path().join("a-file");
+    fs::write(&file, "x").unwrap();
+    let e = Dataset::read(&file).unwrap_err().to_string();
+    assert!(e.contains("not a directory"), "{e}");
+}

@@ -23,6 +23,14 @@ impl Dataset {
     /// (state, action) pair, too few feature rows or an empty `demos.csv`) and the problem.
     /// Files are streamed record by record; `transitions.csv` may list its rows in any order.
     pub fn read(dir: &Path) -> Result<Dataset, MdpError> {
+        if !dir.is_dir() {
+            let why = if dir.exists() {
+                "not a directory: a dataset is a directory (see `fairl generate`)"
+            } else {
+                "no such directory (make one with `fairl generate`)"
+            };
+            return Err(MdpError::dataset(dir.to_path_buf(), None, why));
+        }
         for name in [MDP_FILE, FEATURES_FILE, TRANSITIONS_FILE, DEMOS_FILE] {
             let path = dir.join(name);
             if !path.is_file() {
