@@ -9,7 +9,7 @@ use crate::error::MdpError;
 
 /// Writes `path` through a temporary file in the same folder that `fill` writes, which is then
 /// synced and renamed over `path`. On any error the temporary file is removed and `path` is
-/// untouched.
+/// untouched. The file gets the mode the process's umask gives (0644 under umask 022).
 pub fn write_atomic_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<&mut File>) -> io::Result<()>,
@@ -19,10 +19,16 @@ pub fn write_atomic_with(
         _ => Path::new("."),
     };
     let result = (|| {
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".fairl-")
-            .suffix(".tmp")
-            .tempfile_in(dir)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".fairl-").suffix(".tmp");
+        // A temporary file is created 0600; the file it becomes gets the mode any other file of
+        // the process gets (0666 less the umask), so that a shared folder stays readable.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let mut tmp = builder.tempfile_in(dir)?;
         {
             let mut w = BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
             fill(&mut w)?;

@@ -370,3 +370,22 @@ fn a_missing_dataset_directory_is_named_as_such() {
     let e = Dataset::read(&file).unwrap_err().to_string();
     assert!(e.contains("not a directory"), "{e}");
 }
+
+/// Written files get the mode the umask gives, like any file the process creates, not the 0600
+/// of the temporary file they are written through.
+#[cfg(unix)]
+#[test]
+fn written_files_get_the_mode_of_the_umask() {
+    use std::os::unix::fs::PermissionsExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = tmp.path().join("plain");
+    fs::write(&plain, "x").unwrap();
+    let atomic = tmp.path().join("atomic");
+    fairl_mdp::io::write_atomic(&atomic, b"x").unwrap();
+    let mode = |p: &std::path::Path| fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(
+        mode(&atomic),
+        mode(&plain),
+        "write_atomic against fs::write"
+    );
+}

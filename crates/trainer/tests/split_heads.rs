@@ -7,7 +7,7 @@ mod common;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
-use common::{crashed_copy, read, train, write_config};
+use common::{config_error, crashed_copy, read, train, write_config};
 
 /// 64 states, minibatches of 32 pairs, the penalty over 20 states drawn per step.
 const SPLIT: &str = r#"
@@ -76,16 +76,6 @@ fn the_consistency_penalty_changes_the_learned_reward() {
     );
     // The likelihood alone is reported: both are finite per-pair NLLs of the same pairs.
     assert!(a.valid_nll.is_finite() && b.valid_nll.is_finite());
-}
-
-fn config_error(text: &str, overrides: &[&str]) -> String {
-    let tmp = tempfile::tempdir().unwrap();
-    let config = write_config(tmp.path(), text);
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    match run::prepare(&config, &overrides, None) {
-        Ok(_) => panic!("expected an error for {overrides:?}"),
-        Err(e) => e.to_string(),
-    }
 }
 
 #[test]

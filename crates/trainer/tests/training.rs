@@ -8,7 +8,7 @@ use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
 
-use common::{crashed_copy, read, train, write_config};
+use common::{config_error, crashed_copy, read, train, write_config};
 
 const BASE: &str = r#"
 [data.generate]
@@ -187,16 +187,6 @@ fn overrides_change_the_resolved_config() {
     assert_eq!(s.epochs, 2);
     let resolved = ExperimentConfig::load(&out.join("config.toml"), &[]).unwrap();
     assert_eq!(resolved, c, "config.toml holds the resolved config");
-}
-
-fn config_error(text: &str, overrides: &[&str]) -> String {
-    let tmp = tempfile::tempdir().unwrap();
-    let config = write_config(tmp.path(), text);
-    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    match run::prepare(&config, &overrides, None) {
-        Ok(_) => panic!("expected an error for {text} {overrides:?}"),
-        Err(e) => e.to_string(),
-    }
 }
 
 #[test]

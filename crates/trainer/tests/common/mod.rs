@@ -72,3 +72,14 @@ pub fn crashed_copy(full: &Path, cut: &Path, keep_until: usize, epochs: usize) {
         fs::remove_file(cut.join(f)).unwrap();
     }
 }
+
+/// The error that preparing the config `text` with `overrides` gives (it must fail).
+pub fn config_error(text: &str, overrides: &[&str]) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), text);
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    match run::prepare(&config, &overrides, None) {
+        Ok(_) => panic!("expected an error for {text} {overrides:?}"),
+        Err(e) => e.to_string(),
+    }
+}
