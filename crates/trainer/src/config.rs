@@ -333,8 +333,16 @@ impl ExperimentConfig {
             }
             // Re-parse the merged document so that errors quote the offending key.
             let merged = toml::to_string(&table).map_err(|e| config_err(e.to_string()))?;
-            toml::from_str(&merged)
-                .map_err(|e| config_err(format!("after the --set overrides: {e}")))?
+            match toml::from_str(&merged) {
+                Ok(config) => config,
+                Err(e) => {
+                    // A line of the merged document means nothing to the user: name the
+                    // override that broke it instead.
+                    let message = crate::overrides::culprit::<ExperimentConfig>(text, overrides)
+                        .unwrap_or_else(|| format!("after the --set overrides: {e}"));
+                    return Err(config_err(message));
+                }
+            }
         };
         config.validate().map_err(config_err)?;
         Ok(config)

@@ -34,3 +34,70 @@ fn parse_value(raw: &str) -> toml::Value {
         Err(_) => toml::Value::String(raw.to_string()),
     }
 }
+
+/// The message for the first of `overrides` after which the document `text` no longer
+/// deserialises as `T`, naming that `--set` argument: an unknown key with the closest known one
+/// (`--set train.epoch=50: unknown key train.epoch; did you mean train.epochs?`), or serde's
+/// reason with a hint for lists. `None` when `text` alone fails, or no single override is to
+/// blame.
+pub fn culprit<T: serde::de::DeserializeOwned>(text: &str, overrides: &[String]) -> Option<String> {
+    let mut table: toml::Table = toml::from_str(text).ok()?;
+    toml::from_str::<T>(text).ok()?;
+    for o in overrides {
+        apply(&mut table, o).ok()?;
+        let merged = toml::to_string(&table).ok()?;
+        let Err(e) = toml::from_str::<T>(&merged) else {
+            continue;
+        };
+        let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
+        return Some(format!("--set {o}: {}", explain(key, e.message())));
+    }
+    None
+}
+
+/// serde's `message` about the override of `key`, in the user's terms.
+fn explain(key: &str, message: &str) -> String {
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        let (field, rest) = rest.split_once('`').unwrap_or((rest, ""));
+        let known: Vec<&str> = rest.split('`').skip(1).step_by(2).collect();
+        let section = key.rsplit_once('.').map_or("", |(s, _)| s);
+        let full = |name: &str| {
+            if section.is_empty() {
+                name.to_string()
+            } else {
+                format!("{section}.{name}")
+            }
+        };
+        let mut out = format!("unknown key {}", full(field));
+        match known.iter().min_by_key(|k| edit_distance(field, k)) {
+            Some(best) if edit_distance(field, best) <= 2 => {
+                out.push_str(&format!("; did you mean {}?", full(best)));
+            }
+            _ if !known.is_empty() => {
+                out.push_str(&format!("; known keys: {}", known.join(", ")));
+            }
+            _ => {}
+        }
+        return out;
+    }
+    if message.contains("expected a sequence") {
+        return format!("{message}; write a list, e.g. {key}=[64, 64]");
+    }
+    message.to_string()
+}
+
+/// Levenshtein distance of two short names.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut previous = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let substitute = previous + usize::from(ca != cb);
+            previous = row[j + 1];
+            row[j + 1] = substitute.min(row[j] + 1).min(previous + 1);
+        }
+    }
+    row[b.len()]
+}

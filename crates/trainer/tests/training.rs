@@ -206,6 +206,19 @@ fn bad_configs_are_refused_with_the_file_and_key() {
     assert!(e.contains("irl.backup") && e.contains("softest"), "{e}");
     let e = config_error(BASE, &["train.unknown_key=3"]);
     assert!(e.contains("unknown_key"), "{e}");
+    // A bad override is named as the user wrote it, with the closest key, and no line number of
+    // the merged document the user never saw.
+    let e = config_error(BASE, &["train.epochs=20", "train.epoch=50"]);
+    assert!(
+        e.contains("--set train.epoch=50: unknown key train.epoch; did you mean train.epochs?"),
+        "{e}"
+    );
+    assert!(!e.contains("line"), "{e}");
+    let e = config_error(BASE, &["model.hidden=64,64"]);
+    assert!(
+        e.contains("--set model.hidden=64,64") && e.contains("[64, 64]"),
+        "{e}"
+    );
     let e = config_error(BASE, &["train.epochs"]);
     assert!(e.contains("section.key=value"), "{e}");
     let e = config_error("[model]\nkind = \"mlp\"\n", &[]);
