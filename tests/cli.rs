@@ -4,6 +4,7 @@ mod common;
 use common::{fails, ok, s};
 
 use std::fs;
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -201,4 +202,36 @@ fn write_q_false_skips_the_q_table() {
     ok(&["train", "--config", s(&config), "--out", s(&run), "--quiet"]);
     assert!(run.join("reward.csv").is_file() && run.join("value.csv").is_file());
     assert!(!run.join("q.csv").exists());
+}
+
+#[test]
+fn config_mistakes_say_what_to_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("nope.toml");
+    let err = fails(&["train", "--config", s(&missing)]);
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
+    let sweep = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/sweeps/defaults.toml");
+    let err = fails(&[
+        "train",
+        "--config",
+        s(&sweep),
+        "--out",
+        s(&tmp.path().join("run")),
+    ]);
+    assert!(
+        err.contains("sweep file") && err.contains("fairl sweep --config"),
+        "{err}"
+    );
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/objectworld.toml");
+    let out = tmp.path().join("typo");
+    let err = fails(&[
+        "train",
+        "--config",
+        s(&config),
+        "--out",
+        s(&out),
+        "--set",
+        "train.epoch=5",
+    ]);
+    assert!(err.contains("did you mean train.epochs?"), "{err}");
 }

@@ -322,8 +322,18 @@ impl ExperimentConfig {
             file: origin.to_path_buf(),
             message,
         };
+        let sweep_hint = |e: toml::de::Error| {
+            let mut message = e.to_string();
+            if e.message().starts_with("unknown field `base`") {
+                message.push_str(&format!(
+                    "\nthis is a sweep file: run it with `fairl sweep --config {}`",
+                    origin.display()
+                ));
+            }
+            config_err(message)
+        };
         let config: ExperimentConfig = if overrides.is_empty() {
-            toml::from_str(text).map_err(|e| config_err(e.to_string()))?
+            toml::from_str(text).map_err(sweep_hint)?
         } else {
             let mut table: toml::Table =
                 toml::from_str(text).map_err(|e| config_err(e.to_string()))?;

@@ -8,11 +8,12 @@ pub enum TrainError {
     Config { file: PathBuf, message: String },
     #[error(transparent)]
     Data(#[from] fairl_mdp::MdpError),
-    #[error("{}: {source}", path.display())]
+    /// The OS reason is part of the message and not a separate `source`, so that printing the
+    /// error chain (`{:#}`) does not repeat it.
+    #[error("{}: {reason}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        reason: std::io::Error,
     },
     #[error("{}: {message}", dir.display())]
     RunDir { dir: PathBuf, message: String },
@@ -28,7 +29,7 @@ impl TrainError {
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         Self::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            reason: source,
         }
     }
     pub fn run_dir(dir: impl AsRef<Path>, message: impl Into<String>) -> Self {
