@@ -235,3 +235,38 @@ fn config_mistakes_say_what_to_do() {
     ]);
     assert!(err.contains("did you mean train.epochs?"), "{err}");
 }
+
+#[test]
+fn evaluating_on_other_features_gives_the_counts_and_the_first_differences() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (data, run) = (tmp.path().join("ow"), tmp.path().join("run"));
+    ok(&["generate", "objectworld", "--grid", "5", "--out", s(&data)]);
+    let config = tmp.path().join("exp.toml");
+    fs::write(
+        &config,
+        format!(
+            "[data]\ndir = \"{}\"\n[train]\nepochs = 2\n",
+            data.display()
+        ),
+    )
+    .unwrap();
+    ok(&["train", "--config", s(&config), "--out", s(&run), "--quiet"]);
+    let other = tmp.path().join("discrete");
+    ok(&[
+        "generate",
+        "objectworld",
+        "--grid",
+        "5",
+        "--features",
+        "discrete",
+        "--out",
+        s(&other),
+    ]);
+    let err = fails(&["evaluate", s(&run), "--data", s(&other)]);
+    assert!(
+        err.contains("the dataset has 20 feature columns, the model was trained on 4"),
+        "{err}"
+    );
+    assert!(err.contains("column 1:") && err.contains("more"), "{err}");
+    assert!(!err.contains("outer1_lt5"), "every name listed: {err}");
+}

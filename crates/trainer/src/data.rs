@@ -63,10 +63,9 @@ impl FeatureScaling {
     /// `features` scaled; an error when the columns differ from the ones this was fitted on.
     pub fn apply(&self, features: &Features) -> Result<Features, TrainError> {
         if features.names() != self.names.as_slice() {
-            return Err(TrainError::Invalid(format!(
-                "the dataset's features ({}) differ from the ones the model was trained on ({})",
-                features.names().join(", "),
-                self.names.join(", ")
+            return Err(TrainError::Invalid(feature_mismatch(
+                features.names(),
+                &self.names,
             )));
         }
         let stats: Vec<(f32, f32)> = self
@@ -93,4 +92,36 @@ pub fn feature_tensor(features: &Features, device: &Device) -> Tensor<2> {
 /// Every (state, action) pair of `demos`, in order.
 pub fn pairs(demos: &Demonstrations) -> Vec<Step> {
     demos.pairs().collect()
+}
+
+/// Says how the dataset's feature columns `found` differ from the model's `trained`: the counts and
+/// the first few differences, not every name (a discrete objectworld has dozens).
+fn feature_mismatch(found: &[String], trained: &[String]) -> String {
+    const SHOWN: usize = 3;
+    let mut message = format!(
+        "the dataset has {} feature columns, the model was trained on {}",
+        found.len(),
+        trained.len()
+    );
+    let differences: Vec<String> = (0..found.len().max(trained.len()))
+        .filter(|&i| found.get(i) != trained.get(i))
+        .map(|i| {
+            let name = |v: Option<&String>| v.map_or("(none)".to_string(), |n| format!("`{n}`"));
+            format!(
+                "column {}: {} instead of {}",
+                i + 1,
+                name(found.get(i)),
+                name(trained.get(i))
+            )
+        })
+        .collect();
+    message.push_str(&format!("; {} differ", differences.len()));
+    for d in differences.iter().take(SHOWN) {
+        message.push_str(&format!("\n  {d}"));
+    }
+    if differences.len() > SHOWN {
+        message.push_str(&format!("\n  ... and {} more", differences.len() - SHOWN));
+    }
+    message.push_str("\nevaluate on a dataset generated with the same features (e.g. the same env and features flags)");
+    message
 }
