@@ -93,9 +93,26 @@ pub fn line_plot(
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                     });
-                chart
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
-                    .map_err(|e| err(e.to_string()))?;
+                // A shape and a size of its own per series, hollow after the first, so that
+                // series with the same values stay visible on top of each other.
+                let size = 3 + 2 * (i % 3) as i32;
+                let style = if i == 0 {
+                    colour.filled()
+                } else {
+                    colour.stroke_width(2)
+                };
+                let drawn = match i % 4 {
+                    0 => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, size, style))),
+                    1 => chart.draw_series(
+                        pts.into_iter()
+                            .map(|p| TriangleMarker::new(p, size + 1, style)),
+                    ),
+                    2 => chart.draw_series(pts.into_iter().map(|p| Cross::new(p, size, style))),
+                    _ => {
+                        chart.draw_series(pts.into_iter().map(|p| Circle::new(p, size + 2, style)))
+                    }
+                };
+                drawn.map_err(|e| err(e.to_string()))?;
             }
             chart
                 .configure_series_labels()
@@ -133,7 +150,12 @@ pub fn line_plot(
 
 /// A tick label: at most 4 significant digits, no trailing zeros (`10`, not `10.0`; `0.0025`).
 fn tick(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
+    // A linear axis's tick at zero can come out as -5.6e-17 from the step arithmetic; no plotted
+    // quantity (a correlation, a value difference, seconds) has ticks that small.
+    if v.abs() < 1e-12 {
+        return "0".to_string();
+    }
+    if !v.is_finite() {
         return format!("{v}");
     }
     let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
@@ -156,6 +178,7 @@ mod tests {
             (0.0025, "0.0025"),
             (0.0, "0"),
             (-1.5, "-1.5"),
+            (-5.551115123125783e-17, "0"),
         ];
         for (v, text) in cases {
             assert_eq!(super::tick(v), text);
