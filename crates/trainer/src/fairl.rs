@@ -84,9 +84,9 @@ impl<'a> Fairl<'a> {
         }
     }
 
-    /// The weighted consistency penalty (and reward prior) for gradient step `step` of `epoch`
-    /// (`None` without one): over every state, or over `states` states drawn by a function of (seed, epoch, step)
-    /// alone, so a resumed run draws what an uninterrupted one does.
+    /// The weighted consistency penalty and reward prior for gradient step `step` of `epoch`
+    /// (`None` without either): over every state, or over `states` states drawn by a function of
+    /// (seed, epoch, step) alone, so a resumed run draws what an uninterrupted one does.
     fn consistency_penalty(
         &mut self,
         model: &VrFunction,
@@ -120,13 +120,18 @@ impl<'a> Fairl<'a> {
             drawn = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
             &drawn
         };
-        let mut penalty = graph::consistency_penalty(model, &self.table_ad, batch, c.backup)?
-            .mul_scalar(c.weight);
-        if c.reward_l2 > 0.0 {
-            let square = graph::reward_square(model, &self.table_ad, batch)?;
-            penalty = penalty + square.mul_scalar(c.reward_l2);
+        let consistency = (c.weight > 0.0)
+            .then(|| graph::consistency_penalty(model, &self.table_ad, batch, c.backup))
+            .flatten()
+            .map(|p| p.mul_scalar(c.weight));
+        let prior = (c.reward_l2 > 0.0)
+            .then(|| graph::reward_square(model, &self.table_ad, batch))
+            .flatten()
+            .map(|p| p.mul_scalar(c.reward_l2));
+        match (consistency, prior) {
+            (Some(a), Some(b)) => Some(a + b),
+            (a, b) => a.or(b),
         }
-        Some(penalty)
     }
 
     /// The loss of `batch` (the NLL, the family's prior share and the consistency penalty) and

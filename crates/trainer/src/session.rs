@@ -55,11 +55,12 @@ impl Session {
                 "the training split has no (state, action) pairs".into(),
             ));
         }
+        // The discount of the reward: irl.gamma, or the dataset's.
+        let gamma = config.irl.gamma.unwrap_or(dataset.mdp.gamma);
         let backup = config.irl.backup().map_err(TrainError::Invalid)?;
-        check_backup_contracts(backup, gamma_of(config, &dataset), dataset.mdp.actions())?;
+        check_backup_contracts(backup, gamma, dataset.mdp.actions())?;
         let device = crate::backend::device(&config.backend)?;
         let pool = crate::backend::pool(&config.backend)?;
-        let gamma = gamma_of(config, &dataset);
         let seed = config.train.seed;
         let vr_config = match vr_config_for(&config.model, &dataset, &train_pairs, seed, gamma) {
             Ok(c) => c,
@@ -121,11 +122,6 @@ impl Session {
     pub fn table(&self, device: &Device) -> Tensor<2> {
         data::feature_tensor(&self.dataset.features, device)
     }
-}
-
-/// The discount of the reward: `irl.gamma`, or the dataset's.
-fn gamma_of(config: &ExperimentConfig, dataset: &Dataset) -> f64 {
-    config.irl.gamma.unwrap_or(dataset.mdp.gamma)
 }
 
 /// Refuses a p-norm backup whose Bellman equation does not contract: the p-norm exceeds the max by

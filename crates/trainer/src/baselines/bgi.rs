@@ -33,9 +33,7 @@ use std::collections::BTreeMap;
 use fairl_mdp::operators::log_sum_exp;
 use fairl_mdp::{Backup, Mdp, Step};
 
-use fairl_mdp::planning::value_iteration_from;
-
-use super::{RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
+use super::{solve_values_from, RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
 
 /// Relative tolerance of the value and adjoint iterations while training (see
 /// [`Bgi::with_tolerance`]). The gradient then carries a relative error of about
@@ -122,35 +120,6 @@ impl<'a> Bgi<'a> {
     pub fn with_tolerance(mut self, tolerance: f64) -> Self {
         self.tolerance = tolerance;
         self
-    }
-
-    /// V to the tolerance, from the last call's values when there are any.
-    fn values(&self, reward: &[f64]) -> Result<Vec<f64>, String> {
-        let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-        let zeros;
-        let initial = match &self.warm_values {
-            Some(v) => v.as_slice(),
-            None => {
-                zeros = vec![0.0; reward.len()];
-                &zeros
-            }
-        };
-        let vi = value_iteration_from(
-            &self.mdp,
-            reward,
-            initial,
-            self.backup,
-            self.tolerance * scale,
-            MAX_SWEEPS,
-        );
-        if vi.converged {
-            Ok(vi.values)
-        } else {
-            Err(format!(
-                "value iteration with {} did not converge ({} sweeps, residual {:e})",
-                self.backup, vi.iterations, vi.residual
-            ))
-        }
     }
 
     fn target(&self, reward: &[f64], values: &[f64]) -> Vec<f64> {
@@ -331,7 +300,8 @@ impl<'a> Bgi<'a> {
 
 impl RewardObjective for Bgi<'_> {
     fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
-        let values = self.values(reward)?;
+        let warm = self.warm_values.as_deref();
+        let values = solve_values_from(&self.mdp, reward, warm, self.backup, self.tolerance)?;
         let target = self.target(reward, &values);
         let (nll, lambda) = self.likelihood(&target);
         let b = self.pull_back(&lambda);

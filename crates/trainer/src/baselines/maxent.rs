@@ -29,7 +29,7 @@ use std::borrow::Cow;
 
 use fairl_mdp::{Backup, Mdp, Trajectory};
 
-use super::visitation::{empirical_counts, forward_backward, Starts};
+use super::visitation::{empirical_counts, forward_backward, SoftBackward, Starts};
 use super::RewardObjective;
 
 /// The MaxEnt objective of a set of training trajectories.
@@ -68,6 +68,31 @@ impl<'a> MaxEnt<'a> {
     pub fn starts(&self) -> &Starts {
         &self.starts
     }
+
+    /// The objective alone, without the forward pass of its gradient: what model selection on
+    /// held-out trajectories needs. Equal, bit for bit, to the value of
+    /// [`RewardObjective::value_and_gradient`] (the start values are summed in the same order).
+    pub fn value(&self, reward: &[f64]) -> Result<f64, String> {
+        if self.pairs == 0.0 {
+            return Err("maxent: no training trajectories".into());
+        }
+        let steps = self.starts.max_steps();
+        let back = SoftBackward::new(&self.mdp.transitions, reward, steps);
+        let mut start_value = 0.0;
+        for k in (0..=steps).rev() {
+            let u = back.value(k);
+            for &(s, c) in self.starts.with_steps(k) {
+                start_value += c * u[s as usize];
+            }
+        }
+        Ok(self.nll(reward, start_value))
+    }
+
+    /// `-(sum of the arrivals' rewards - sum of the starts' log-partitions) / N`.
+    fn nll(&self, reward: &[f64], start_value: f64) -> f64 {
+        let collected: f64 = self.arrivals.iter().zip(reward).map(|(&c, &r)| c * r).sum();
+        -(collected - start_value) / self.pairs
+    }
 }
 
 impl RewardObjective for MaxEnt<'_> {
@@ -76,8 +101,7 @@ impl RewardObjective for MaxEnt<'_> {
             return Err("maxent: no training trajectories".into());
         }
         let pass = forward_backward(&self.mdp.transitions, reward, &self.starts);
-        let collected: f64 = self.arrivals.iter().zip(reward).map(|(&c, &r)| c * r).sum();
-        let nll = -(collected - pass.start_value) / self.pairs;
+        let nll = self.nll(reward, pass.start_value);
         let grad = self
             .empirical
             .iter()

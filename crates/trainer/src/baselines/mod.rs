@@ -25,7 +25,7 @@ use std::borrow::Cow;
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Gradients, Tensor, TensorData};
 use fairl_mdp::operators::log_sum_exp;
-use fairl_mdp::planning::{q_values, value_iteration};
+use fairl_mdp::planning::{q_values, value_iteration, value_iteration_from};
 use fairl_mdp::{Backup, Mdp, MotionModel, Step};
 use fairl_model::extract::{vr_values, DEFAULT_CHUNK};
 use fairl_model::{Extraction, VrFunction};
@@ -86,8 +86,24 @@ pub fn with_gamma(mdp: &Mdp, gamma: f64) -> Cow<'_, Mdp> {
 /// Value iteration with `backup` to [`VALUE_TOLERANCE`]: `V` `[states]`, or an error when it
 /// does not converge (a diverging `pnorm`, non-finite rewards).
 pub fn solve_values(mdp: &Mdp, reward: &[f64], backup: Backup) -> Result<Vec<f64>, String> {
+    solve_values_from(mdp, reward, None, backup, VALUE_TOLERANCE)
+}
+
+/// [`solve_values`] from `initial` values (V = 0 when `None`) to the relative `tolerance` (times
+/// `1 + max |r|`).
+pub fn solve_values_from(
+    mdp: &Mdp,
+    reward: &[f64],
+    initial: Option<&[f64]>,
+    backup: Backup,
+    tolerance: f64,
+) -> Result<Vec<f64>, String> {
     let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-    let vi = value_iteration(mdp, reward, backup, VALUE_TOLERANCE * scale, MAX_SWEEPS);
+    let tolerance = tolerance * scale;
+    let vi = match initial {
+        Some(v) => value_iteration_from(mdp, reward, v, backup, tolerance, MAX_SWEEPS),
+        None => value_iteration(mdp, reward, backup, tolerance, MAX_SWEEPS),
+    };
     if vi.converged {
         Ok(vi.values)
     } else {
@@ -305,9 +321,7 @@ impl Method for Baseline<'_> {
             &s.device,
             DEFAULT_CHUNK,
         ));
-        held_out
-            .value_and_gradient(&reward)
-            .map_or(f64::NAN, |(value, _)| value)
+        held_out.value(&reward).unwrap_or(f64::NAN)
     }
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {
