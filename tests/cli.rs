@@ -178,8 +178,34 @@ fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
         !cut.join("summary.json").exists(),
         "the run must have been interrupted"
     );
-    let printed = ok(&["resume", s(&cut), "--quiet"]);
+    // A damaged newest checkpoint (a bad copy, a disk fault): resume warns, names it, keeps it
+    // aside and continues from the one before, to the same result.
+    let mut epochs: Vec<_> = fs::read_dir(cut.join("checkpoints"))
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("epoch-"))
+        .collect();
+    epochs.sort();
+    let newest = epochs.last().unwrap().clone();
+    assert!(epochs.len() >= 2, "{epochs:?}");
+    let model = cut.join("checkpoints").join(&newest).join("model.bpk");
+    let bytes = fs::read(&model).unwrap();
+    fs::write(&model, &bytes[..bytes.len() / 2]).unwrap();
+    let out = common::fairl(&["resume", s(&cut), "--quiet"]);
+    let (printed, warned) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{printed}{warned}");
     assert!(printed.contains("8 epochs"), "{printed}");
+    assert!(
+        warned.contains("warning") && warned.contains(&newest) && warned.contains("model.bpk"),
+        "{warned}"
+    );
+    assert!(cut
+        .join("checkpoints")
+        .join(format!("{newest}.corrupt"))
+        .is_dir());
     assert_eq!(
         fs::read(full.join("reward.csv")).unwrap(),
         fs::read(cut.join("reward.csv")).unwrap(),
@@ -269,4 +295,61 @@ fn evaluating_on_other_features_gives_the_counts_and_the_first_differences() {
     );
     assert!(err.contains("column 1:") && err.contains("more"), "{err}");
     assert!(!err.contains("outer1_lt5"), "every name listed: {err}");
+}
+
+#[test]
+fn a_live_run_is_locked_and_a_killed_one_is_not() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (long, short) = (tmp.path().join("long.toml"), tmp.path().join("short.toml"));
+    let world = "[data.generate]\nenv = \"objectworld\"\ngrid = 6\nobjects = 4\ntrajectories = 8\n\
+                 length = 5\n\n[model]\nhidden = [8]\n\n";
+    fs::write(
+        &long,
+        format!(
+            "{world}[train]\nepochs = 1000000\ncheckpoint_every = 1000\nground_truth_every = 0\n\n\
+             [train.early_stopping]\npatience = 0\n"
+        ),
+    )
+    .unwrap();
+    fs::write(&short, format!("{world}[train]\nepochs = 2\n")).unwrap();
+    let run = tmp.path().join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fairl"))
+        .args(["train", "--config", s(&long), "--out", s(&run), "--quiet"])
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    // The lock is taken before config.toml is written.
+    while !run.join("scaling.json").exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "the run did not start"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let holder = format!("is in use by another fairl process (pid {})", child.id());
+    let err = fails(&["resume", s(&run)]);
+    assert!(err.contains(&holder), "{err}");
+    let err = fails(&["train", "--config", s(&short), "--out", s(&run), "--force"]);
+    assert!(err.contains(&holder), "{err}");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the live run must go on"
+    );
+    assert!(
+        run.join("config.toml").is_file(),
+        "the refused --force removed nothing"
+    );
+    child.kill().unwrap(); // SIGKILL: the OS releases the lock with the process
+    child.wait().unwrap();
+    let printed = ok(&[
+        "train",
+        "--config",
+        s(&short),
+        "--out",
+        s(&run),
+        "--force",
+        "--quiet",
+    ]);
+    assert!(printed.contains("2 epochs"), "{printed}");
 }

@@ -221,6 +221,50 @@ fn shards_collect_and_jobs_give_the_results_of_one_run() {
 }
 
 #[test]
+fn two_sweeps_on_one_folder_share_the_cells() {
+    // Cells long enough that the two processes overlap.
+    let sweep = SWEEP.replace(
+        "name = \"tiny\"",
+        "name = \"tiny\"\nset = [\"train.epochs=300\"]",
+    );
+    let (tmp, path) = setup(&sweep);
+    let t = tmp.path();
+    let shared = t.join("shared");
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_fairl"))
+            .args(["sweep", "--config", s(&path), "--out", s(&shared)])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success() && b.status.success(), "{a:?}\n{b:?}");
+    let printed = format!(
+        "{}{}",
+        String::from_utf8_lossy(&a.stdout),
+        String::from_utf8_lossy(&b.stdout)
+    );
+    // Every cell is trained by exactly one of them; the other skips it or finds it finished.
+    for backup in ["max", "gsoft"] {
+        for n in [4, 8] {
+            for seed in [0, 1] {
+                let slug = format!("backup={backup},trajectories={n},seed={seed}");
+                let trained = printed.matches(&format!("] trained {slug} ")).count();
+                assert_eq!(trained, 1, "{slug}:\n{printed}");
+            }
+        }
+    }
+    assert!(
+        !printed.contains("] resumed ") && !printed.contains("FAILED"),
+        "{printed}"
+    );
+    ok(&["sweep", "--config", s(&path), "--out", s(&t.join("one"))]);
+    assert_eq!(results(&shared), results(&t.join("one")));
+}
+
+#[test]
 fn bad_input_is_refused_before_anything_runs() {
     let (tmp, sweep) = setup(SWEEP);
     let t = tmp.path();
@@ -309,7 +353,7 @@ fn the_repository_sweeps_expand() {
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 500, 5),
-        ("tuning", 4000, 4),
+        ("tuning", 5600, 4),
         ("second-family", 100, 5),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

@@ -26,7 +26,10 @@ impl Progress {
 }
 
 fn describe(r: &EpochRecord) -> String {
-    let mut s = format!("train nll {:.4}  valid nll {:.4}", r.train_nll, r.valid_nll);
+    let mut s = format!("train nll {:.4}", r.train_nll);
+    if r.valid_nll.is_finite() {
+        s.push_str(&format!("  valid nll {:.4}", r.valid_nll));
+    }
     if let Some(p) = r.pearson {
         s.push_str(&format!("  pearson {p:.3}"));
     }
@@ -83,6 +86,12 @@ impl Observer for Progress {
             Progress::Bar(bar) => bar.println(message),
             Progress::Lines => println!("{message}"),
             Progress::Quiet => {}
+        }
+    }
+    fn warn(&mut self, message: &str) {
+        match self {
+            Progress::Bar(bar) => bar.suspend(|| eprintln!("fairl: warning: {message}")),
+            _ => eprintln!("fairl: warning: {message}"),
         }
     }
 

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
+use fairl_trainer::error::TrainError;
 use fairl_trainer::output::Summary;
 use fairl_trainer::sweep::{self, CellState, Planned, Shard, Sweep};
 use fairl_trainer::train::Silent;
@@ -130,8 +131,11 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     } else {
         run_children(file, args.quick, &out, args.jobs as usize, &todo)?
     };
+    // Another sweep may share the folder: whoever writes the reports last has read last.
+    let reports = fairl_trainer::lock::wait_for(&out)?;
     let found = sweep::gather(&sweep, std::slice::from_ref(&out))?;
     report(&sweep, &found, &out)?;
+    drop(reports);
     if failed.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
@@ -156,19 +160,19 @@ fn run_here(sweep: &Sweep, todo: &[&Planned]) -> Vec<(String, String)> {
         } else {
             Progress::Quiet
         };
-        let verb = match p.state {
-            CellState::Interrupted => "resumed",
-            _ => "trained",
-        };
         match sweep::run_cell(sweep, p, &mut observer) {
-            Ok((_, s)) => println!(
-                "[{:>3}/{}] {verb} {}  {}  ({:.1} s)",
+            Ok((state, s)) => println!(
+                "[{:>3}/{}] {} {}  {}  ({:.1} s)",
                 i + 1,
                 todo.len(),
+                verb(state),
                 p.cell.slug,
                 describe(&s),
                 started.elapsed().as_secs_f64()
             ),
+            Err(e @ TrainError::InUse { .. }) => {
+                println!("[{:>3}/{}] skipped {}: {e}", i + 1, todo.len(), p.cell.slug)
+            }
             Err(e) => {
                 println!("[{:>3}/{}] FAILED {}: {e}", i + 1, todo.len(), p.cell.slug);
                 failed.push((p.cell.slug.clone(), e.to_string()));
@@ -177,6 +181,18 @@ fn run_here(sweep: &Sweep, todo: &[&Planned]) -> Vec<(String, String)> {
     }
     failed
 }
+
+/// What happened to a cell found in `state`.
+fn verb(state: CellState) -> &'static str {
+    match state {
+        CellState::New => "trained",
+        CellState::Interrupted => "resumed",
+        CellState::Finished => "found finished",
+    }
+}
+
+/// The exit status of a `--cell` child whose cell another process holds (EX_TEMPFAIL).
+const CELL_IN_USE: u8 = 75;
 
 /// Runs the cells in up to `jobs` child processes of this binary at once. Child processes, not
 /// threads: burn's seeding is process-global and `[backend] threads` applies once per process,
@@ -222,6 +238,11 @@ fn run_children(
                 let result = cmd.output();
                 let summary = Summary::read(&p.dir.join(fairl_trainer::run::SUMMARY_FILE));
                 match (result, summary) {
+                    (Ok(o), _) if o.status.code() == Some(CELL_IN_USE.into()) => println!(
+                        "[{:>3}/{total}] skipped {}: another process runs it",
+                        i + 1,
+                        p.cell.slug
+                    ),
                     (Ok(o), Ok(s)) if o.status.success() => println!(
                         "[{:>3}/{total}] done {}  {}  ({:.1} s)",
                         i + 1,
@@ -261,9 +282,17 @@ fn run_one(sweep: &Sweep, out: &Path, slug: &str) -> anyhow::Result<ExitCode> {
         .iter()
         .find(|p| p.cell.index == cell.index)
         .expect("every cell is planned");
-    let (_, s) = sweep::run_cell(sweep, p, &mut Silent)?;
-    println!("{slug}  {}", describe(&s));
-    Ok(ExitCode::SUCCESS)
+    match sweep::run_cell(sweep, p, &mut Silent) {
+        Ok((_, s)) => {
+            println!("{slug}  {}", describe(&s));
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e @ TrainError::InUse { .. }) => {
+            eprintln!("fairl: {e}");
+            Ok(ExitCode::from(CELL_IN_USE))
+        }
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// Writes the results of the finished cells to `out` and prints the summary table.

@@ -53,12 +53,20 @@ pub struct EvaluateArgs {
 }
 
 fn print_summary(dir: &std::path::Path, s: &Summary) {
-    let mut line = format!(
-        "{}: {} epochs (best {})",
-        dir.display(),
-        s.epochs,
-        s.best_epoch
-    );
+    let mut line = match &s.cross_validation {
+        Some(cv) => format!(
+            "{}: {} epochs (chosen by {}-fold cross-validation)",
+            dir.display(),
+            s.epochs,
+            cv.folds
+        ),
+        None => format!(
+            "{}: {} epochs (best {})",
+            dir.display(),
+            s.epochs,
+            s.best_epoch
+        ),
+    };
     if let Some(p) = s.pearson {
         line.push_str(&format!("  pearson {p:.4}"));
     }
@@ -71,8 +79,13 @@ fn print_summary(dir: &std::path::Path, s: &Summary) {
         fairl_trainer::bench::format_seconds(s.seconds_per_epoch)
     ));
     println!("{line}");
+    let folds = if s.cross_validation.is_some() {
+        ", cross-validation.csv (the folds' held-out NLL per epoch)"
+    } else {
+        ""
+    };
     println!(
-        "  {}: reward.csv (the learned reward of every state), metrics.csv (one row per epoch), summary.json",
+        "  {}: reward.csv (the learned reward of every state), metrics.csv (one row per epoch){folds}, summary.json",
         dir.display()
     );
 }

@@ -68,4 +68,29 @@ impl Demonstrations {
         };
         (pick(&train_idx), pick(&valid_idx))
     }
+
+    /// Fold `fold` of `folds` for k-fold cross-validation over whole trajectories:
+    /// (training, held out), deterministically for a seed. The trajectories are shuffled once by
+    /// `seed` and dealt round-robin into the folds, so across `fold = 0..folds` every trajectory
+    /// is held out exactly once and the folds differ in size by at most one. Panics unless
+    /// `fold < folds <= self.len()` (callers validate the counts).
+    pub fn fold(&self, fold: usize, folds: usize, seed: u64) -> (Demonstrations, Demonstrations) {
+        assert!(
+            fold < folds && folds <= self.len(),
+            "fold {fold} of {folds} over {} trajectories",
+            self.len()
+        );
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        let mut held_out = vec![false; self.len()];
+        for &i in order.iter().skip(fold).step_by(folds) {
+            held_out[i] = true;
+        }
+        // Keep the original trajectory order inside each part.
+        let (mut train, mut valid) = (Vec::new(), Vec::new());
+        for (t, &out) in self.trajectories.iter().zip(&held_out) {
+            if out { &mut valid } else { &mut train }.push(t.clone());
+        }
+        (Demonstrations::new(train), Demonstrations::new(valid))
+    }
 }

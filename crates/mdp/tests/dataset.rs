@@ -196,3 +196,32 @@ fn split_is_deterministic_and_disjoint() {
     ids.sort_unstable();
     assert_eq!(ids, (0..30).collect::<Vec<_>>());
 }
+
+#[test]
+fn folds_hold_out_every_trajectory_once() {
+    let data = GridworldConfig {
+        trajectories: 23,
+        ..Default::default()
+    }
+    .generate()
+    .unwrap();
+    let mut held_out: Vec<u64> = Vec::new();
+    for fold in 0..5 {
+        let (train, valid) = data.demos.fold(fold, 5, 3);
+        assert_eq!(data.demos.fold(fold, 5, 3), (train.clone(), valid.clone()));
+        assert!(
+            [4, 5].contains(&valid.len()),
+            "fold {fold}: {}",
+            valid.len()
+        );
+        assert_eq!(train.len() + valid.len(), 23);
+        // Both parts keep the dataset's order, and they are disjoint.
+        let ids = |d: &Demonstrations| d.trajectories.iter().map(|t| t.id).collect::<Vec<_>>();
+        assert!(ids(&train).windows(2).all(|w| w[0] < w[1]));
+        assert!(ids(&valid).iter().all(|id| !ids(&train).contains(id)));
+        held_out.extend(ids(&valid));
+    }
+    held_out.sort_unstable();
+    assert_eq!(held_out, (0..23).collect::<Vec<_>>());
+    assert_ne!(data.demos.fold(0, 5, 4).1, data.demos.fold(0, 5, 3).1);
+}

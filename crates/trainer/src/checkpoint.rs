@@ -24,6 +24,9 @@ pub struct TrainState {
     pub epoch: usize,
     /// Epoch (1-based) of the best validation NLL so far, 0 before the first.
     pub best_epoch: usize,
+    /// +infinity (written as `null` in JSON) before the first validation epoch, and in runs
+    /// without a validation set.
+    #[serde(deserialize_with = "crate::output::infinite_if_null")]
     pub best_valid_nll: f64,
     pub epochs_since_best: usize,
     /// True once early stopping fired or the last epoch ran.
@@ -111,6 +114,13 @@ impl Checkpoints {
         let json = serde_json::to_string_pretty(state).expect("state serialises");
         fs::write(tmp.join("state.json"), json)
             .map_err(|e| TrainError::io(tmp.join("state.json"), e))?;
+        // Last: the checksums of the three files, which loading verifies.
+        let sums = serde_json::to_string_pretty(&Checksums::of(&tmp)?).expect("serialises");
+        fs::write(tmp.join(CHECKSUMS_FILE), sums)
+            .map_err(|e| TrainError::io(tmp.join(CHECKSUMS_FILE), e))?;
+        for file in CHECKED_FILES.iter().chain([&CHECKSUMS_FILE]) {
+            sync_file(&tmp.join(file));
+        }
         sync_dir(&tmp);
         if final_dir.exists() {
             // The same epoch written again (a resumed run repeating it): replace it.
@@ -145,29 +155,81 @@ impl Checkpoints {
         epochs
     }
 
-    /// Loads the newest complete checkpoint: (model on `device`, optimiser, state).
+    /// Loads the newest checkpoint that verifies: (model on `device`, optimiser, state).
+    ///
+    /// A checkpoint whose files do not match their checksums, or do not load, is renamed
+    /// `epoch-NNNNNN.corrupt` (kept for inspection, never loaded again) and `warn` is told why;
+    /// the next older one is tried. Resuming from an older checkpoint repeats the epochs after
+    /// it and ends where the uninterrupted run ends. If checkpoints exist but none verifies, the
+    /// error names each and why.
     pub fn load_latest(
         &self,
         config: &VrFunctionConfig,
+        fresh_optim: impl Fn() -> ModuleOptimizer,
+        device: &burn::tensor::Device,
+        warn: &mut dyn FnMut(&str),
+    ) -> Result<Option<(VrFunction, ModuleOptimizer, TrainState)>, TrainError> {
+        let mut rejected = Vec::new();
+        for epoch in self.epochs().into_iter().rev() {
+            let dir = self.epoch_dir(epoch);
+            match self.load_epoch(&dir, config, fresh_optim(), device) {
+                Ok(loaded) => return Ok(Some(loaded)),
+                Err(why) => {
+                    let corrupt = self.dir.join(format!("epoch-{epoch:06}.corrupt"));
+                    let kept = match fs::rename(&dir, &corrupt) {
+                        Ok(()) => format!("kept as {}", corrupt.display()),
+                        Err(e) => format!("could not be renamed: {e}"),
+                    };
+                    warn(&format!(
+                        "checkpoint {} is damaged ({why}); {kept}; trying the one before",
+                        dir.display()
+                    ));
+                    rejected.push(format!("{}: {why}", dir.display()));
+                }
+            }
+        }
+        if rejected.is_empty() {
+            return Ok(None);
+        }
+        Err(TrainError::Checkpoint(format!(
+            "no checkpoint of {} verifies ({}); remove the checkpoints folder and resume to \
+             train again from the start",
+            self.dir.display(),
+            rejected.join("; ")
+        )))
+    }
+
+    /// One checkpoint folder, verified against its checksums (folders written before checksums
+    /// existed have none and are only loaded).
+    fn load_epoch(
+        &self,
+        dir: &Path,
+        config: &VrFunctionConfig,
         fresh_optim: ModuleOptimizer,
         device: &burn::tensor::Device,
-    ) -> Result<Option<(VrFunction, ModuleOptimizer, TrainState)>, TrainError> {
-        let Some(&epoch) = self.epochs().last() else {
-            return Ok(None);
-        };
-        let dir = self.epoch_dir(epoch);
-        let text = fs::read_to_string(dir.join("state.json"))
-            .map_err(|e| TrainError::io(dir.join("state.json"), e))?;
+    ) -> Result<(VrFunction, ModuleOptimizer, TrainState), String> {
+        let sums = dir.join(CHECKSUMS_FILE);
+        if sums.is_file() {
+            let text = fs::read_to_string(&sums).map_err(|e| format!("{CHECKSUMS_FILE}: {e}"))?;
+            let expected: Checksums =
+                serde_json::from_str(&text).map_err(|e| format!("{CHECKSUMS_FILE}: {e}"))?;
+            let found = Checksums::of(dir).map_err(|e| e.to_string())?;
+            if let Some(file) = expected.first_mismatch(&found) {
+                return Err(format!("{file} does not match its checksum"));
+            }
+        }
+        let text =
+            fs::read_to_string(dir.join("state.json")).map_err(|e| format!("state.json: {e}"))?;
         let state: TrainState =
-            serde_json::from_str(&text).map_err(|e| ck_err(&dir.join("state.json"), e))?;
+            serde_json::from_str(&text).map_err(|e| format!("state.json: {e}"))?;
         let model = config
             .init(device)
             .try_load_file(dir.join("model.bpk"))
-            .map_err(|e| ck_err(&dir, e))?;
+            .map_err(|e| format!("model.bpk: {e}"))?;
         let optim = fresh_optim
             .load(dir.join("optim.bpk"))
-            .map_err(|e| ck_err(&dir, e))?;
-        Ok(Some((model, optim, state)))
+            .map_err(|e| format!("optim.bpk: {e}"))?;
+        Ok((model, optim, state))
     }
 
     /// Loads the best model named by `state` (None before the first validated epoch).
@@ -220,6 +282,46 @@ impl Checkpoints {
         serde_json::from_str::<TrainState>(&text)
             .ok()
             .map(|s| s.best_epoch)
+    }
+}
+
+/// The files of a checkpoint folder that [`Checksums`] covers.
+const CHECKED_FILES: [&str; 3] = ["model.bpk", "optim.bpk", "state.json"];
+/// Written last into each checkpoint folder.
+pub const CHECKSUMS_FILE: &str = "checksums.json";
+
+/// Size and CRC-32 of each of [`CHECKED_FILES`]: enough to catch a truncated or damaged copy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Checksums {
+    files: std::collections::BTreeMap<String, (u64, u32)>,
+}
+
+impl Checksums {
+    fn of(dir: &Path) -> Result<Self, TrainError> {
+        let mut files = std::collections::BTreeMap::new();
+        for name in CHECKED_FILES {
+            let path = dir.join(name);
+            let bytes = fs::read(&path).map_err(|e| TrainError::io(&path, e))?;
+            files.insert(
+                name.to_string(),
+                (bytes.len() as u64, crc32fast::hash(&bytes)),
+            );
+        }
+        Ok(Self { files })
+    }
+
+    fn first_mismatch(&self, found: &Checksums) -> Option<String> {
+        CHECKED_FILES
+            .iter()
+            .find(|name| self.files.get(**name) != found.files.get(**name))
+            .map(|name| name.to_string())
+    }
+}
+
+/// Flushes a file's data to disk (best effort).
+fn sync_file(path: &Path) {
+    if let Ok(f) = fs::File::open(path) {
+        let _ = f.sync_all();
     }
 }
 

@@ -278,6 +278,16 @@ pub struct EarlyStoppingConfig {
     pub min_delta: f64,
     /// Restore the parameters of the best validation epoch at the end.
     pub restore_best: bool,
+    /// k-fold cross-validated epoch count (0: off, the validation split of
+    /// `train.validation_fraction` decides). With k >= 2 the run first trains k models in
+    /// lockstep, model i on every trajectory but the i-th fold, stops when the mean held-out
+    /// objective over the folds has not improved for `patience` epochs, and then trains the
+    /// reported model on every trajectory for the epoch count that minimised that mean
+    /// (`cross-validation.csv`). The epoch is chosen by held-out behaviour alone, from k times
+    /// more held-out trajectories than one split, and no trajectory is withheld from the final
+    /// model. Needs `train.validation_fraction = 0`; costs about k + 1 trainings. A dataset of
+    /// fewer than k trajectories gets one fold per trajectory (leave-one-out).
+    pub folds: usize,
 }
 
 impl Default for EarlyStoppingConfig {
@@ -286,6 +296,7 @@ impl Default for EarlyStoppingConfig {
             patience: 10,
             min_delta: 0.0,
             restore_best: true,
+            folds: 0,
         }
     }
 }
@@ -419,6 +430,23 @@ impl ExperimentConfig {
         }
         if !(t.early_stopping.min_delta >= 0.0 && t.early_stopping.min_delta.is_finite()) {
             return Err("train.early_stopping.min_delta must be >= 0".into());
+        }
+        match t.early_stopping.folds {
+            1 => {
+                return Err(
+                    "train.early_stopping.folds = 1 holds out every trajectory; use 0 \
+                            (one validation split) or at least 2 folds"
+                        .into(),
+                )
+            }
+            k if k >= 2 && t.validation_fraction > 0.0 => {
+                return Err(format!(
+                    "train.early_stopping.folds = {k} trains the reported model on every \
+                     trajectory; set train.validation_fraction = 0 (it is {})",
+                    t.validation_fraction
+                ))
+            }
+            _ => {}
         }
         crate::backend::check_device_name(&self.backend.device)
             .map_err(|e| format!("backend.device: {e}"))?;

@@ -17,6 +17,9 @@ pub enum TrainError {
     },
     #[error("{}: {message}", dir.display())]
     RunDir { dir: PathBuf, message: String },
+    /// Another process holds the run directory's lock ([`crate::lock`]); `pid` as it wrote it.
+    #[error("{}: is in use by another fairl process{}; wait for it to finish, or stop it first", dir.display(), if pid.is_empty() { String::new() } else { format!(" (pid {pid})") })]
+    InUse { dir: PathBuf, pid: String },
     #[error("{0}")]
     Checkpoint(String),
     #[error("training diverged at epoch {epoch}: the loss is {loss}; the last good checkpoint is kept (try a smaller train.learning_rate or set train.grad_clip)")]

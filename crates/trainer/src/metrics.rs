@@ -15,7 +15,9 @@ pub struct EpochRecord {
     /// 1-based epoch.
     pub epoch: usize,
     pub train_nll: f64,
-    /// Mean NLL of the held-out trajectories (NaN without a validation set).
+    /// Mean NLL of the held-out trajectories (NaN, `null` in a checkpoint's JSON, without a
+    /// validation set).
+    #[serde(deserialize_with = "crate::output::nan_if_null")]
     pub valid_nll: f64,
     /// Wall-clock seconds of this epoch's optimisation (not of its evaluation).
     pub seconds: f64,

@@ -50,7 +50,9 @@ pub struct Summary {
     pub pearson: Option<f64>,
     #[serde(default)]
     pub evd: Option<f64>,
-    /// NaN (written as `null` in JSON) without a validation set.
+    /// The held-out NLL: on the validation pairs, NaN (written as `null` in JSON) without them;
+    /// with cross-validation, the mean held-out objective over the folds at the chosen epoch
+    /// count (for MaxEnt, its objective on the held-out trajectories).
     #[serde(deserialize_with = "nan_if_null")]
     pub valid_nll: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -68,6 +70,9 @@ pub struct Summary {
     pub valid_pairs: usize,
     pub backup: String,
     pub motion: String,
+    /// The fold phase of `train.early_stopping.folds`; absent without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cross_validation: Option<crate::cross_validation::CrossValidation>,
 }
 
 impl Summary {
@@ -83,6 +88,11 @@ impl Summary {
 }
 
 /// JSON has no NaN: serde_json writes it as `null`, so read `null` back as NaN.
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+pub(crate) fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// JSON has no infinity either: read the `null` of a "none yet" minimum back as +infinity.
+pub(crate) fn infinite_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
 }

@@ -8,6 +8,7 @@
 //! RUN/checkpoints/     epoch-NNNNNN/{model,optim}.bpk + state.json, best-epoch-NNNNNN.bpk
 //! RUN/model.bpk        the final model;  reward.csv, value.csv, q.csv
 //! RUN/summary.json     written last: its presence means the run is finished
+//! RUN/.lock            held by the process writing the run (crate::lock)
 //! ```
 
 use std::fs;
@@ -18,6 +19,7 @@ use fairl_mdp::Dataset;
 use crate::config::ExperimentConfig;
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
+use crate::lock::{self, RunLock, LOCK_FILE};
 use crate::output::{write_atomic, Summary};
 use crate::session::Session;
 use crate::train::{self, Observer};
@@ -27,23 +29,30 @@ pub const SCALING_FILE: &str = "scaling.json";
 pub const SUMMARY_FILE: &str = "summary.json";
 
 /// A new run directory: refuses a non-empty existing folder unless `force` (which empties it).
+/// The lock file of [`crate::lock`] does not count and stays: the caller holds it.
 pub fn create_run_dir(dir: &Path, force: bool) -> Result<(), TrainError> {
-    if dir.exists() {
-        let non_empty = fs::read_dir(dir)
-            .map_err(|e| TrainError::io(dir, e))?
-            .next()
-            .is_some();
-        if non_empty && !force {
-            return Err(TrainError::run_dir(
-                dir,
-                "already exists and is not empty; choose another --out or pass --force to replace it",
-            ));
-        }
-        if non_empty {
-            fs::remove_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
-        }
+    fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
+    let entries: Vec<_> = fs::read_dir(dir)
+        .map_err(|e| TrainError::io(dir, e))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name() != LOCK_FILE)
+        .collect();
+    if !entries.is_empty() && !force {
+        return Err(TrainError::run_dir(
+            dir,
+            "already exists and is not empty; choose another --out or pass --force to replace it",
+        ));
     }
-    fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))
+    for entry in entries {
+        let path = entry.path();
+        let removed = if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            fs::remove_dir_all(&path)
+        } else {
+            fs::remove_file(&path)
+        };
+        removed.map_err(|e| TrainError::io(&path, e))?;
+    }
+    Ok(())
 }
 
 /// `runs/NAME`, or `runs/NAME-2`, `-3`, ... : the first that does not exist yet.
@@ -97,15 +106,31 @@ fn absolute(p: &Path) -> PathBuf {
     fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
 }
 
-/// `fairl train`: a fresh run in `run_dir` (which must be new or empty, or `force`).
+/// `fairl train`: a fresh run in `run_dir` (which must be new or empty, or `force`), holding its
+/// lock ([`crate::lock`]) until the run ends.
 pub fn train(
     prepared: Prepared,
     run_dir: &Path,
     force: bool,
     observer: &mut dyn Observer,
 ) -> Result<Summary, TrainError> {
+    train_with(prepared, run_dir, force, observer, None)
+}
+
+/// [`train`], under `lock` when the caller holds the run directory's lock already.
+pub(crate) fn train_with(
+    prepared: Prepared,
+    run_dir: &Path,
+    force: bool,
+    observer: &mut dyn Observer,
+    lock: Option<&RunLock>,
+) -> Result<Summary, TrainError> {
     let Prepared { config, dataset } = prepared;
     let session = Session::new(&config, dataset, None)?;
+    let _own = match lock {
+        Some(_) => None,
+        None => Some(lock::lock(run_dir)?),
+    };
     create_run_dir(run_dir, force)?;
     write_atomic(&run_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     let scaling = serde_json::to_string_pretty(&session.scaling).expect("scaling serialises");
@@ -146,9 +171,22 @@ pub fn open(run_dir: &Path) -> Result<OpenRun, TrainError> {
     Ok(OpenRun { config, scaling })
 }
 
-/// `fairl resume`: continues from the newest complete checkpoint.
+/// `fairl resume`: continues from the newest complete checkpoint, holding the run's lock.
 pub fn resume(run_dir: &Path, observer: &mut dyn Observer) -> Result<Resumed, TrainError> {
+    resume_with(run_dir, observer, None)
+}
+
+/// [`resume`], under `lock` when the caller holds the run directory's lock already.
+pub(crate) fn resume_with(
+    run_dir: &Path,
+    observer: &mut dyn Observer,
+    lock: Option<&RunLock>,
+) -> Result<Resumed, TrainError> {
     let run = open(run_dir)?;
+    let _own = match lock {
+        Some(_) => None,
+        None => Some(lock::lock(run_dir)?),
+    };
     let summary_path = run_dir.join(SUMMARY_FILE);
     if summary_path.is_file() {
         return Ok(Resumed::AlreadyFinished(Summary::read(&summary_path)?));

@@ -4,7 +4,9 @@ use burn::optim::decay::WeightDecayConfig;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
 use burn::tensor::{Device, Tensor};
-use fairl_mdp::{Backup, Dataset, MotionModel, Step};
+use std::sync::Arc;
+
+use fairl_mdp::{Backup, Dataset, Demonstrations, MotionModel, Step};
 use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig, SplitVrConfig};
 use fairl_model::VrFunctionConfig;
 
@@ -18,7 +20,11 @@ use crate::error::TrainError;
 pub struct Session {
     pub dataset: Dataset,
     pub scaling: FeatureScaling,
+    /// The training trajectories (MaxEnt's objective needs whole trajectories) and their pairs.
+    pub train_demos: Demonstrations,
     pub train_pairs: Vec<Step>,
+    /// The held-out trajectories of early stopping (empty without validation) and their pairs.
+    pub valid_demos: Demonstrations,
     pub valid_pairs: Vec<Step>,
     pub backup: Backup,
     pub motion: MotionModel,
@@ -30,7 +36,8 @@ pub struct Session {
     pub ad: Device,
     pub device_name: String,
     /// The `[backend] threads` that the session's work runs on ([`Session::in_pool`]).
-    pool: rayon::ThreadPool,
+    /// Shared by the sessions of one run's cross-validation folds ([`Session::with_split`]).
+    pool: Arc<rayon::ThreadPool>,
 }
 
 impl Session {
@@ -60,7 +67,7 @@ impl Session {
         let backup = config.irl.backup().map_err(TrainError::Invalid)?;
         check_backup_contracts(backup, gamma, dataset.mdp.actions())?;
         let device = crate::backend::device(&config.backend)?;
-        let pool = crate::backend::pool(&config.backend)?;
+        let pool = Arc::new(crate::backend::pool(&config.backend)?);
         let seed = config.train.seed;
         let vr_config = match vr_config_for(&config.model, &dataset, &train_pairs, seed, gamma) {
             Ok(c) => c,
@@ -74,6 +81,8 @@ impl Session {
             scaling,
             train_pairs,
             valid_pairs: data::pairs(&valid),
+            train_demos: train,
+            valid_demos: valid,
             backup,
             motion: config.irl.motion().map_err(TrainError::Invalid)?,
             gamma,
@@ -83,6 +92,38 @@ impl Session {
             device_name: config.backend.device.clone(),
             dataset,
             pool,
+        })
+    }
+
+    /// The same session over another split of its dataset's trajectories (a cross-validation
+    /// fold): the scaling, operators, devices, thread pool and VR function configuration (the
+    /// GP's inducing states among them) stay those of `self`.
+    pub fn with_split(
+        &self,
+        train: Demonstrations,
+        valid: Demonstrations,
+    ) -> Result<Session, TrainError> {
+        let train_pairs = data::pairs(&train);
+        if train_pairs.is_empty() {
+            return Err(TrainError::Invalid(
+                "a cross-validation fold has no training (state, action) pairs".into(),
+            ));
+        }
+        Ok(Session {
+            dataset: self.dataset.clone(),
+            scaling: self.scaling.clone(),
+            train_pairs,
+            valid_pairs: data::pairs(&valid),
+            train_demos: train,
+            valid_demos: valid,
+            backup: self.backup,
+            motion: self.motion,
+            gamma: self.gamma,
+            vr_config: self.vr_config.clone(),
+            device: self.device.clone(),
+            ad: self.ad.clone(),
+            device_name: self.device_name.clone(),
+            pool: Arc::clone(&self.pool),
         })
     }
 

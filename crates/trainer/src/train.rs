@@ -9,6 +9,7 @@ use fairl_model::VrFunction;
 
 use crate::checkpoint::{Checkpoints, TrainState};
 use crate::config::ExperimentConfig;
+use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
 use crate::method::{self, Method};
 use crate::metrics::{ground_truth, write_metrics, EpochRecord};
@@ -21,6 +22,11 @@ pub trait Observer: Send {
     fn start(&mut self, _total_epochs: usize, _completed: usize) {}
     fn epoch(&mut self, _record: &EpochRecord, _state: &TrainState) {}
     fn note(&mut self, _message: &str) {}
+    /// Something the user should know even when nothing else is shown (a damaged checkpoint
+    /// skipped on resume); printed to standard error unless overridden.
+    fn warn(&mut self, message: &str) {
+        eprintln!("fairl: warning: {message}");
+    }
     fn finish(&mut self) {}
 }
 
@@ -29,27 +35,40 @@ pub struct Silent;
 impl Observer for Silent {}
 
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
-/// the outputs of the run. Continues from the newest checkpoint when there is one.
+/// the outputs of the run. Continues from the newest checkpoint when there is one. With
+/// `train.early_stopping.folds` the epoch count is cross-validated first
+/// ([`crate::cross_validation`]) and the reported model trains on every trajectory.
 pub fn run(
     session: &Session,
     config: &ExperimentConfig,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Summary, TrainError> {
-    session.in_pool(|| train_in_pool(session, config, run_dir, observer))
+    session.in_pool(|| {
+        if config.train.early_stopping.folds < 2 {
+            return train_in_pool(session, config, run_dir, observer, None);
+        }
+        let cv = cross_validation::epochs(session, config, run_dir, observer)?;
+        let mut refit = config.clone();
+        refit.train.epochs = cv.epochs;
+        train_in_pool(session, &refit, run_dir, observer, Some(cv))
+    })
 }
 
-/// [`run`], on a thread of the session's pool.
+/// [`run`], on a thread of the session's pool; `cv` is the outcome of a finished fold phase.
 fn train_in_pool(
     session: &Session,
     config: &ExperimentConfig,
     run_dir: &Path,
     observer: &mut dyn Observer,
+    cv: Option<CrossValidation>,
 ) -> Result<Summary, TrainError> {
     let t = &config.train;
     let ck = Checkpoints::new(run_dir);
     let (mut model, mut optim, mut state) =
-        match ck.load_latest(&session.vr_config, optimizer(t), &session.ad)? {
+        match ck.load_latest(&session.vr_config, || optimizer(t), &session.ad, &mut |m| {
+            observer.warn(m)
+        })? {
             Some(loaded) => loaded,
             None => (
                 session.init_model(&session.ad, t.seed),
@@ -136,11 +155,13 @@ fn train_in_pool(
         &ck,
         model,
         &state,
+        cv,
     )
 }
 
 /// Chooses the final model (the best validation epoch when restoring), writes reward, value, Q,
 /// the model and, last, `summary.json`.
+#[allow(clippy::too_many_arguments)]
 fn finish(
     session: &Session,
     method: &mut dyn Method,
@@ -149,6 +170,7 @@ fn finish(
     ck: &Checkpoints,
     last: VrFunction,
     state: &TrainState,
+    cv: Option<CrossValidation>,
 ) -> Result<Summary, TrainError> {
     let restore = config.train.early_stopping.restore_best;
     let model = match ck.load_best(&session.vr_config, state, &session.ad)? {
@@ -180,7 +202,10 @@ fn finish(
         method: config.method.name.as_str().into(),
         pearson: gt.map(|g| g.pearson),
         evd: gt.and_then(|g| g.evd),
-        valid_nll: method.nll(&valid_model, &session.valid_pairs),
+        valid_nll: match &cv {
+            Some(cv) => cv.nll,
+            None => method.nll(&valid_model, &session.valid_pairs),
+        },
         train_nll: method.nll(&valid_model, &session.train_pairs),
         best_epoch: if restore && state.best_epoch > 0 {
             state.best_epoch
@@ -188,7 +213,12 @@ fn finish(
             epochs
         },
         epochs,
-        stopped_early: epochs < config.train.epochs,
+        // `config.train.epochs` of a cross-validated run is the chosen count; patience stops
+        // its fold phase.
+        stopped_early: match &cv {
+            Some(cv) => cv.stopped_early,
+            None => epochs < config.train.epochs,
+        },
         train_seconds: state.train_seconds,
         seconds_per_epoch: state.train_seconds / epochs.max(1) as f64,
         device: session.device_name.clone(),
@@ -198,6 +228,7 @@ fn finish(
         valid_pairs: session.valid_pairs.len(),
         backup: session.backup.to_string(),
         motion: session.motion.to_string(),
+        cross_validation: cv,
     };
     summary.write(&run_dir.join("summary.json"))?;
     Ok(summary)

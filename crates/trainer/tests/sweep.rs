@@ -323,6 +323,20 @@ fn finished_cells_are_skipped_and_interrupted_ones_resumed() {
     );
     assert!(dir.join("reward.csv").is_file());
 
+    // A `set` entry that spells out a default changes the recorded overrides, not the
+    // experiment: the finished cells are still reused and still reported.
+    let pinned = SWEEP.replace(
+        "set = [\"train.learning_rate=0.05\"]",
+        "set = [\"train.learning_rate=0.05\", \"train.early_stopping.folds=0\"]",
+    );
+    let s_pinned = Sweep::parse(&pinned, &path, false).unwrap();
+    assert_ne!(s_pinned.cells[0].overrides, s.cells[0].overrides);
+    let planned = sweep::plan(&s_pinned, &out, Shard::ALL).unwrap();
+    assert!(planned.iter().all(|p| p.state == CellState::Finished));
+    let gathered = sweep::gather(&s_pinned, std::slice::from_ref(&out)).unwrap();
+    assert_eq!(gathered.results.len(), 4);
+    assert!(gathered.foreign.is_empty(), "{:?}", gathered.foreign);
+
     // The sweep changes a cell's config: the old folder is refused, naming the key.
     let changed = SWEEP.replace("learning_rate=0.05", "learning_rate=0.02");
     let s2 = Sweep::parse(&changed, &path, false).unwrap();

@@ -260,6 +260,84 @@ fn a_finished_run_without_validation_set_reads_back() {
     }
 }
 
+/// Collects the warnings of a run.
+struct Warnings(Vec<String>);
+impl fairl_trainer::train::Observer for Warnings {
+    fn warn(&mut self, message: &str) {
+        self.0.push(message.to_string());
+    }
+}
+
+#[test]
+fn damaged_checkpoints_are_skipped_with_a_warning_and_resume_ends_the_same() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let full = tmp.path().join("full");
+    train(&config, &full, &[]);
+    let cut = tmp.path().join("cut");
+    crashed_copy(&full, &cut, 8, 12);
+    // Epoch 8's state flipped in one digit (still valid JSON), epoch 7's model truncated.
+    let state = cut.join("checkpoints/epoch-000008/state.json");
+    let text = read(&state).replacen("\"epoch\": 8", "\"epoch\": 9", 1);
+    fs::write(&state, text).unwrap();
+    let model = cut.join("checkpoints/epoch-000007/model.bpk");
+    let bytes = fs::read(&model).unwrap();
+    fs::write(&model, &bytes[..bytes.len() - 7]).unwrap();
+    let mut warnings = Warnings(Vec::new());
+    match run::resume(&cut, &mut warnings).unwrap() {
+        Resumed::Finished(s) => assert_eq!(s.epochs, 12),
+        Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+    }
+    assert_eq!(
+        read(&cut.join("reward.csv")),
+        read(&full.join("reward.csv"))
+    );
+    assert_eq!(warnings.0.len(), 2, "{:?}", warnings.0);
+    assert!(warnings.0[0].contains("epoch-000008") && warnings.0[0].contains("state.json"));
+    assert!(warnings.0[1].contains("epoch-000007") && warnings.0[1].contains("model.bpk"));
+    for e in [7, 8] {
+        assert!(cut
+            .join(format!("checkpoints/epoch-{e:06}.corrupt"))
+            .is_dir());
+    }
+
+    // When no checkpoint verifies, the error says so and names them.
+    let none = tmp.path().join("none");
+    crashed_copy(&full, &none, 2, 12);
+    for e in 1..=2 {
+        let model = none.join(format!("checkpoints/epoch-{e:06}/optim.bpk"));
+        fs::write(&model, b"").unwrap();
+    }
+    let Err(e) = run::resume(&none, &mut Warnings(Vec::new())) else {
+        panic!("resumed without a valid checkpoint");
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains("no checkpoint") && e.contains("epoch-000001") && e.contains("epoch-000002"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_run_without_validation_set_resumes_from_a_checkpoint() {
+    // Its checkpoints hold no best validation NLL (+infinity) and NaN epoch records, which JSON
+    // writes as null.
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let full = tmp.path().join("full");
+    train(&config, &full, &["train.validation_fraction=0"]);
+    let cut = tmp.path().join("cut");
+    crashed_copy(&full, &cut, 4, 12);
+    match run::resume(&cut, &mut Silent).unwrap() {
+        Resumed::Finished(s) => assert!(s.epochs == 12 && s.valid_nll.is_nan()),
+        Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+    }
+    assert_eq!(
+        read(&cut.join("reward.csv")),
+        read(&full.join("reward.csv"))
+    );
+}
+
 #[test]
 fn a_session_works_on_a_pool_of_backend_threads() {
     for threads in [1, 3] {

@@ -172,16 +172,8 @@ impl<'a> Baseline<'a> {
         let mut held_out = None;
         let objective: Box<dyn RewardObjective + 'a> = match config.method.name {
             MethodName::Maxent | MethodName::DeepMaxent => {
-                // The split of `Session::new`, again: MaxEnt needs whole trajectories.
-                let (train, valid) = session
-                    .dataset
-                    .demos
-                    .split(config.train.validation_fraction, config.train.seed);
-                if !train.pairs().eq(session.train_pairs.iter().copied()) {
-                    return Err(TrainError::Invalid(
-                        "maxent: the training trajectories do not match the session's pairs".into(),
-                    ));
-                }
+                // MaxEnt needs whole trajectories: the session's split of them.
+                let (train, valid) = (&session.train_demos, &session.valid_demos);
                 if !valid.trajectories.is_empty() {
                     held_out = Some(MaxEnt::new(mdp.clone(), &valid.trajectories));
                 }

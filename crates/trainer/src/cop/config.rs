@@ -418,6 +418,7 @@ impl CopConfig {
             patience: 0,
             min_delta: 0.0,
             restore_best: false,
+            folds: 0,
         };
         train.weight_decay = t.weight_decay;
         train.grad_clip = t.grad_clip;

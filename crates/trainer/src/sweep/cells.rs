@@ -10,6 +10,7 @@ use super::spec::{absolute, Cell, Shard, Sweep};
 use crate::checkpoint::TrainState;
 use crate::config::ExperimentConfig;
 use crate::error::TrainError;
+use crate::lock;
 use crate::metrics::EpochRecord;
 use crate::output::{write_atomic, Summary};
 use crate::run::{self, Resumed, CONFIG_FILE, SCALING_FILE, SUMMARY_FILE};
@@ -254,7 +255,15 @@ pub fn run_cell(
     observer: &mut dyn Observer,
 ) -> Result<(CellState, Summary), TrainError> {
     let Planned { cell, dir, .. } = planned;
-    // The state is read again: another process (a shard sharing the folder) may have moved on.
+    if cell_state(dir) == CellState::Finished {
+        let summary = Summary::read(&dir.join(SUMMARY_FILE))?;
+        write_record(sweep, cell, dir)?;
+        return Ok((CellState::Finished, summary));
+    }
+    // Another process (a second sweep on this folder, or a shard sharing it) may hold the cell:
+    // then this is `TrainError::InUse`, and the caller skips the cell.
+    let lock = lock::lock(dir)?;
+    // The state is read again under the lock: the other process may have moved on.
     let state = cell_state(dir);
     let mut recording = RecordingObserver {
         inner: observer,
@@ -262,14 +271,14 @@ pub fn run_cell(
     };
     let summary = match state {
         CellState::Finished => Summary::read(&dir.join(SUMMARY_FILE))?,
-        CellState::Interrupted => match run::resume(dir, &mut recording)? {
+        CellState::Interrupted => match run::resume_with(dir, &mut recording, Some(&lock))? {
             Resumed::AlreadyFinished(s) | Resumed::Finished(s) => s,
         },
         CellState::New => {
             let prepared = run::prepare(&sweep.base, &cell.overrides, None)?;
             // A folder without config and scaling holds nothing of value (at most an earlier
             // cell.json, or a start that was killed before its first file): replace it.
-            run::train(prepared, dir, true, &mut recording)?
+            run::train_with(prepared, dir, true, &mut recording, Some(&lock))?
         }
     };
     write_record(sweep, cell, dir)?;

@@ -6,15 +6,17 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::cells::{
-    cell_dir, cell_state, read_manifest, CellRecord, CellState, CELLS_DIR, CELL_FILE,
+    cell_dir, cell_state, expected_config, read_manifest, CellRecord, CellState, CELLS_DIR,
+    CELL_FILE,
 };
 use super::plots::{metric, PlotSpec};
 use super::spec::{Cell, Sweep};
 use crate::bench::format_seconds;
+use crate::config::ExperimentConfig;
 use crate::error::TrainError;
 use crate::output::{write_atomic, Summary};
 use crate::plot::{line_plot, Series};
-use crate::run::SUMMARY_FILE;
+use crate::run::{CONFIG_FILE, SUMMARY_FILE};
 
 /// A finished cell and its summary.
 #[derive(Debug, Clone)]
@@ -46,9 +48,8 @@ pub fn gather(sweep: &Sweep, dirs: &[PathBuf]) -> Result<Gathered, TrainError> {
             if cell_state(&dir) != CellState::Finished {
                 continue;
             }
-            let record = dir.join(CELL_FILE);
-            if record.is_file() && CellRecord::read(&record)?.overrides != cell.overrides {
-                // Same folder name, other overrides: the sweep's `set` changed since.
+            if !same_experiment(sweep, cell, &dir)? {
+                // Same folder name, another experiment: the sweep's `set` changed since.
                 out.foreign.push(dir);
                 continue;
             }
@@ -79,6 +80,20 @@ pub fn gather(sweep: &Sweep, dirs: &[PathBuf]) -> Result<Gathered, TrainError> {
     }
     out.foreign.sort();
     Ok(out)
+}
+
+/// Whether the finished cell folder `dir` ran the experiment `sweep` gives `cell`: the same
+/// resolved config, as `fairl sweep` itself checks before it reuses a folder, so a `set` entry
+/// that spells out a default, or a key added with its default, still matches. Where the
+/// sweep's base config cannot be read (`--collect` on another machine), the recorded overrides
+/// decide.
+fn same_experiment(sweep: &Sweep, cell: &Cell, dir: &Path) -> Result<bool, TrainError> {
+    let found = dir.join(CONFIG_FILE);
+    if let (Ok(expected), true) = (expected_config(sweep, cell), found.is_file()) {
+        return Ok(ExperimentConfig::load(&found, &[]).is_ok_and(|c| c == expected));
+    }
+    let record = dir.join(CELL_FILE);
+    Ok(!record.is_file() || CellRecord::read(&record)?.overrides == cell.overrides)
 }
 
 /// `fairl sweep --collect`: the sweep of the output folders `dirs` (which must all hold the same

@@ -1,0 +1,224 @@
+//! The k-fold cross-validated epoch count (`train.early_stopping.folds`).
+//!
+//! One validation split of a small dataset is a noisy judge: with 20 trajectories it holds out
+//! four, and when those four visit states the other sixteen never reach, the held-out NLL can be
+//! lowest at the first epoch, so early stopping returns a nearly untrained model. Here k models
+//! train in lockstep, model i on every trajectory but fold i (the folds of
+//! [`fairl_mdp::Demonstrations::fold`]), all from the parameters the final model starts from.
+//! Their mean held-out objective decides the epoch count: patience applies to the mean, and the
+//! count is its minimum. The reported model then trains on every trajectory for that many
+//! epochs, through the ordinary, checkpointed loop of [`crate::train`].
+//!
+//! The fold phase writes no checkpoints: it is a pure function of the config and the data, and
+//! its outcome, `cross-validation.csv`, is written atomically once it ends. A run interrupted
+//! during it repeats it on resume and gets the same curves; a run interrupted later reads the
+//! file back.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use burn::module::Module;
+use fairl_model::VrFunction;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExperimentConfig;
+use crate::error::TrainError;
+use crate::method;
+use crate::output::write_atomic;
+use crate::session::{optimizer, Session};
+use crate::train::Observer;
+
+/// The file of a run directory with the fold phase's curves.
+pub const FILE: &str = "cross-validation.csv";
+
+/// The outcome of the fold phase, part of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CrossValidation {
+    /// The folds used: `train.early_stopping.folds`, or the number of trajectories if smaller.
+    pub folds: usize,
+    /// Epochs the fold models ran (fewer than `train.epochs` when patience stopped them).
+    pub fold_epochs: usize,
+    /// Whether patience stopped the fold phase before `train.epochs`.
+    pub stopped_early: bool,
+    /// The chosen epoch count: the minimum of the mean held-out objective.
+    pub epochs: usize,
+    /// The mean held-out objective over the folds at `epochs`.
+    pub nll: f64,
+}
+
+/// The held-out objective of every fold at every epoch: `curves[epoch - 1][fold]`.
+type Curves = Vec<Vec<f64>>;
+
+/// Runs the fold phase for `config` over `session`'s trajectories, or reads its outcome back from
+/// `run_dir` when an earlier attempt of this run finished it.
+pub fn epochs(
+    session: &Session,
+    config: &ExperimentConfig,
+    run_dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<CrossValidation, TrainError> {
+    let folds = effective_folds(session, config)?;
+    let path = run_dir.join(FILE);
+    let curves = if path.exists() {
+        read(&path, folds)?
+    } else {
+        observer.note(&format!(
+            "choosing the epoch count by {folds}-fold cross-validation"
+        ));
+        let curves = train_folds(session, config, folds)?;
+        write_atomic(&path, render(&curves).as_bytes())?;
+        curves
+    };
+    let min_delta = config.train.early_stopping.min_delta;
+    let (epochs, nll) = best(&curves, min_delta)
+        .ok_or_else(|| TrainError::Invalid(format!("{}: no epoch recorded", path.display())))?;
+    Ok(CrossValidation {
+        folds,
+        fold_epochs: curves.len(),
+        stopped_early: curves.len() < config.train.epochs,
+        epochs,
+        nll,
+    })
+}
+
+/// `train.early_stopping.folds`, at most one fold per trajectory (leave-one-out on smaller
+/// datasets); a dataset of one trajectory cannot be cross-validated.
+fn effective_folds(session: &Session, config: &ExperimentConfig) -> Result<usize, TrainError> {
+    let folds = config.train.early_stopping.folds;
+    let trajectories = session.dataset.demos.len();
+    if trajectories < 2 {
+        return Err(TrainError::Invalid(format!(
+            "train.early_stopping.folds = {folds} needs at least 2 trajectories; the dataset \
+             has {trajectories} (use folds = 0)"
+        )));
+    }
+    Ok(folds.min(trajectories))
+}
+
+/// The mean over folds of each epoch's held-out objective.
+fn means(curves: &Curves) -> impl Iterator<Item = f64> + '_ {
+    curves
+        .iter()
+        .map(|row| row.iter().sum::<f64>() / row.len() as f64)
+}
+
+/// The 1-based epoch whose mean improved last by more than `min_delta` (the rule of early
+/// stopping), and that mean; `None` without any epoch.
+fn best(curves: &Curves, min_delta: f64) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, mean) in means(curves).enumerate() {
+        if best.is_none_or(|(_, b)| mean < b - min_delta) {
+            best = Some((i + 1, mean));
+        }
+    }
+    best
+}
+
+/// Trains the `folds` fold models in lockstep until `train.epochs`, or until the mean held-out objective
+/// has not improved for `patience` epochs.
+fn train_folds(
+    session: &Session,
+    config: &ExperimentConfig,
+    folds: usize,
+) -> Result<Curves, TrainError> {
+    let t = &config.train;
+    let demos = &session.dataset.demos;
+    let sessions = (0..folds)
+        .map(|fold| {
+            let (train, held_out) = demos.fold(fold, folds, t.seed);
+            session.with_split(train, held_out)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut methods = sessions
+        .iter()
+        .map(|s| method::build(s, config))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut models: Vec<Option<VrFunction>> = sessions
+        .iter()
+        .map(|s| Some(s.init_model(&s.ad, t.seed)))
+        .collect();
+    let mut optims: Vec<_> = (0..folds).map(|_| optimizer(t)).collect();
+    let mut curves = Curves::new();
+    let (mut best_mean, mut since_best) = (f64::INFINITY, 0);
+    for epoch in 1..=t.epochs {
+        let mut row = Vec::with_capacity(folds);
+        for (fold, method) in methods.iter_mut().enumerate() {
+            let model = models[fold].take().expect("every fold holds its model");
+            let (model, _) = method.train_epoch(model, &mut optims[fold], epoch)?;
+            let held_out = method.selection_nll(&model.valid());
+            if !held_out.is_finite() {
+                return Err(TrainError::Diverged {
+                    epoch,
+                    loss: held_out,
+                });
+            }
+            models[fold] = Some(model);
+            row.push(held_out);
+        }
+        let mean = row.iter().sum::<f64>() / folds as f64;
+        curves.push(row);
+        if mean < best_mean - t.early_stopping.min_delta {
+            (best_mean, since_best) = (mean, 0);
+        } else {
+            since_best += 1;
+        }
+        if t.early_stopping.patience > 0 && since_best >= t.early_stopping.patience {
+            break;
+        }
+    }
+    Ok(curves)
+}
+
+/// `epoch,fold_1,...,fold_k,mean`, one row per epoch; f64 written in full (Rust's shortest
+/// round-trip form), so a resumed run chooses what the first attempt chose.
+fn render(curves: &Curves) -> String {
+    let folds = curves.first().map_or(0, Vec::len);
+    let mut out = String::from("epoch");
+    for fold in 1..=folds {
+        let _ = write!(out, ",fold_{fold}");
+    }
+    out.push_str(",mean\n");
+    for (i, (row, mean)) in curves.iter().zip(means(curves)).enumerate() {
+        let _ = write!(out, "{}", i + 1);
+        for v in row {
+            let _ = write!(out, ",{v}");
+        }
+        let _ = writeln!(out, ",{mean}");
+    }
+    out
+}
+
+/// Reads [`render`]'s output back, checking it has `folds` folds and consecutive epochs.
+fn read(path: &Path, folds: usize) -> Result<Curves, TrainError> {
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    let bad = |line: usize, what: String| {
+        TrainError::Invalid(format!(
+            "{}:{line}: {what}; delete the file to run the cross-validation again",
+            path.display()
+        ))
+    };
+    let mut curves = Curves::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != folds + 2 {
+            return Err(bad(
+                i + 1,
+                format!(
+                    "{} fields, expected {} (epoch, {folds} folds, mean)",
+                    fields.len(),
+                    folds + 2
+                ),
+            ));
+        }
+        if fields[0].parse::<usize>().ok() != Some(curves.len() + 1) {
+            return Err(bad(i + 1, format!("epoch {:?}, expected {}", fields[0], i)));
+        }
+        let row = fields[1..=folds]
+            .iter()
+            .map(|f| f.parse::<f64>())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| bad(i + 1, format!("not a number: {e}")))?;
+        curves.push(row);
+    }
+    Ok(curves)
+}
