@@ -36,9 +36,34 @@ pub fn write_atomic_with(
         }
         tmp.as_file().sync_all()?;
         tmp.persist(path).map_err(|e| e.error)?;
+        sync_dir(dir);
         Ok(())
     })();
     result.map_err(|e| MdpError::io(path, e))
+}
+
+/// Moves the finished file `tmp` (written by a library that writes only to a path, such as
+/// burn's recorder) over `path` durably: its data is synced, it is renamed in the same folder,
+/// and the folder entry is synced, so a power loss leaves the old file or the whole new one.
+pub fn rename_synced(tmp: &Path, path: &Path) -> io::Result<()> {
+    File::open(tmp)?.sync_all()?;
+    std::fs::rename(tmp, path)?;
+    if let Some(dir) = path.parent() {
+        sync_dir(if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        });
+    }
+    Ok(())
+}
+
+/// Syncs a folder's entries where the platform allows it (best effort: not every file system
+/// can sync a directory).
+fn sync_dir(dir: &Path) {
+    if let Ok(f) = File::open(dir) {
+        let _ = f.sync_all();
+    }
 }
 
 /// Writes `bytes` to `path` atomically (see [`write_atomic_with`]).

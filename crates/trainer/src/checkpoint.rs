@@ -32,7 +32,11 @@ pub struct TrainState {
     /// True once early stopping fired or the last epoch ran.
     pub stopped: bool,
     pub train_seconds: f64,
-    pub history: Vec<EpochRecord>,
+    /// The epochs since the last checkpoint, not yet appended to `metrics.csv`; not saved
+    /// (a checkpoint's epochs are in `metrics.csv` by the time it is written, so checkpoints do
+    /// not grow with the run; older checkpoints' `history` field is ignored).
+    #[serde(skip)]
+    pub pending: Vec<EpochRecord>,
     /// The method's [`crate::method::Method::warm_start`] after the last epoch.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warm_start: Vec<f64>,
@@ -47,7 +51,7 @@ impl TrainState {
             epochs_since_best: 0,
             stopped: false,
             train_seconds: 0.0,
-            history: Vec::new(),
+            pending: Vec::new(),
             warm_start: Vec::new(),
         }
     }
@@ -137,7 +141,7 @@ impl Checkpoints {
         let tmp = self.dir.join(format!(".best-epoch-{epoch:06}.tmp.bpk"));
         model.clone().save_file(&tmp).map_err(|e| ck_err(&tmp, e))?;
         let target = self.best_file(epoch);
-        fs::rename(&tmp, &target).map_err(|e| TrainError::io(&target, e))?;
+        fairl_mdp::io::rename_synced(&tmp, &target).map_err(|e| TrainError::io(&target, e))?;
         Ok(())
     }
 

@@ -45,20 +45,37 @@ pub fn ground_truth(mdp: &Mdp, truth: &[f64], learned: &[f32], with_evd: bool) -
     }
 }
 
-/// Writes `metrics.csv` from the whole history (atomically, so it always matches a state).
-pub fn write_metrics(
-    path: &Path,
-    history: &[EpochRecord],
-    with_truth: bool,
-) -> Result<(), TrainError> {
-    let mut out = Vec::new();
-    let header = if with_truth {
+/// The header of `metrics.csv`.
+fn header(with_truth: bool) -> &'static str {
+    if with_truth {
         "epoch,train_nll,valid_nll,seconds,pearson,evd\n"
     } else {
         "epoch,train_nll,valid_nll,seconds\n"
-    };
-    out.extend_from_slice(header.as_bytes());
-    for r in history {
+    }
+}
+
+/// Appends `records` to `metrics.csv` (with its header when the file is new) and syncs it.
+///
+/// The training loop appends the epochs since the last checkpoint just before writing the next
+/// checkpoint, so the file always holds at least the epochs of the newest checkpoint; a crash in
+/// between leaves extra rows, which [`truncate_metrics`] removes on resume. Each checkpoint thus
+/// writes only its own epochs, not the whole history.
+pub fn append_metrics(
+    path: &Path,
+    records: &[EpochRecord],
+    with_truth: bool,
+) -> Result<(), TrainError> {
+    let io = |e| TrainError::io(path, e);
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(io)?;
+    let mut out = Vec::new();
+    if file.metadata().map_err(io)?.len() == 0 {
+        out.extend_from_slice(header(with_truth).as_bytes());
+    }
+    for r in records {
         write!(
             out,
             "{},{},{},{}",
@@ -71,5 +88,29 @@ pub fn write_metrics(
         }
         out.push(b'\n');
     }
-    write_atomic(path, &out)
+    file.write_all(&out).map_err(io)?;
+    file.sync_data().map_err(io)
+}
+
+/// Cuts `metrics.csv` back to the epochs up to `epoch` (those of the checkpoint a run resumes
+/// from), atomically. A missing file stays missing: the resumed epochs start a new one.
+pub fn truncate_metrics(path: &Path, epoch: usize) -> Result<(), TrainError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(TrainError::io(path, e)),
+    };
+    let mut kept = String::with_capacity(text.len());
+    for (i, line) in text.lines().enumerate() {
+        let row_epoch = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
+        // The header, and complete rows of the checkpoint's epochs (a torn last line goes).
+        if i == 0 || row_epoch.is_some_and(|e| e <= epoch) {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    if kept.len() != text.len() {
+        write_atomic(path, kept.as_bytes())?;
+    }
+    Ok(())
 }

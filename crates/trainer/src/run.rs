@@ -5,7 +5,8 @@
 //! RUN/config.toml      the resolved config (enough to rerun it)
 //! RUN/scaling.json     the feature scaling the model was trained with
 //! RUN/metrics.csv      one row per epoch
-//! RUN/checkpoints/     epoch-NNNNNN/{model,optim}.bpk + state.json, best-epoch-NNNNNN.bpk
+//! RUN/checkpoints/     epoch-NNNNNN/{model,optim}.bpk + state.json + checksums.json,
+//!                      best-epoch-NNNNNN.bpk
 //! RUN/model.bpk        the final model;  reward.csv, value.csv, q.csv
 //! RUN/summary.json     written last: its presence means the run is finished
 //! RUN/.lock            held by the process writing the run (crate::lock)

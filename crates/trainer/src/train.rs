@@ -12,7 +12,7 @@ use crate::config::ExperimentConfig;
 use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
 use crate::method::{self, Method};
-use crate::metrics::{ground_truth, write_metrics, EpochRecord};
+use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord};
 use crate::output::{write_extraction, Summary};
 use crate::session::{optimizer, Session};
 
@@ -76,6 +76,9 @@ fn train_in_pool(
                 TrainState::new(),
             ),
         };
+    let metrics_path = run_dir.join("metrics.csv");
+    // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
+    truncate_metrics(&metrics_path, state.epoch)?;
     let truth = session.dataset.reward.as_deref();
     let mut method = method::build(session, config)?;
     method.set_warm_start(&state.warm_start);
@@ -132,19 +135,16 @@ fn train_in_pool(
         state.stopped = epoch == t.epochs || (patience > 0 && state.epochs_since_best >= patience);
         state.epoch = epoch;
         state.train_seconds += seconds;
-        state.history.push(record);
+        state.pending.push(record.clone());
         if epoch % t.checkpoint_every == 0 || state.stopped {
-            // metrics.csv is rewritten with each checkpoint, so it always matches a state that a
-            // resumed run continues from.
-            write_metrics(
-                &run_dir.join("metrics.csv"),
-                &state.history,
-                truth.is_some(),
-            )?;
+            // The checkpoint's epochs reach metrics.csv before the checkpoint does, so the file
+            // always covers the state a resumed run continues from.
+            append_metrics(&metrics_path, &state.pending, truth.is_some())?;
+            state.pending.clear();
             state.warm_start = method.warm_start();
             ck.save(&model, &optim, &state, t.keep_checkpoints)?;
         }
-        observer.epoch(state.history.last().expect("just pushed"), &state);
+        observer.epoch(&record, &state);
     }
     observer.finish();
     finish(
@@ -191,7 +191,7 @@ fn finish(
         .clone()
         .save_file(&tmp)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, &model_path).map_err(|e| TrainError::io(&model_path, e))?;
+    fairl_mdp::io::rename_synced(&tmp, &model_path).map_err(|e| TrainError::io(&model_path, e))?;
     let gt = session
         .dataset
         .reward

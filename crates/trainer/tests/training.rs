@@ -87,7 +87,51 @@ fn resuming_from_any_checkpoint_reproduces_the_uninterrupted_run_bit_for_bit() {
             q_reference,
             "resumed after epoch {keep_until}"
         );
+        assert_eq!(
+            without_seconds(&read(&run.join("metrics.csv"))),
+            without_seconds(&read(&full.join("metrics.csv"))),
+            "resumed after epoch {keep_until}"
+        );
     }
+    // Checkpoints do not carry the metrics history: the last is as small as the first.
+    let size = |e: usize| {
+        fs::metadata(full.join(format!("checkpoints/epoch-{e:06}/state.json")))
+            .unwrap()
+            .len()
+    };
+    assert!(size(12) < size(1) + 64, "{} vs {}", size(12), size(1));
+}
+
+/// metrics.csv without its `seconds` column, the one that differs between runs.
+fn without_seconds(text: &str) -> Vec<String> {
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(3);
+            f.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn rows_appended_after_the_newest_checkpoint_are_dropped_on_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let full = tmp.path().join("full");
+    train(&config, &full, &[]);
+    let cut = tmp.path().join("cut");
+    crashed_copy(&full, &cut, 6, 12);
+    // metrics.csv holds all 12 epochs (and a torn line), the newest checkpoint 6.
+    let mut metrics = read(&cut.join("metrics.csv"));
+    metrics.push_str("13,0.5");
+    fs::write(cut.join("metrics.csv"), metrics).unwrap();
+    run::resume(&cut, &mut Silent).unwrap();
+    let rows = read(&cut.join("metrics.csv"));
+    assert_eq!(rows.lines().count(), 13, "{rows}");
+    assert_eq!(
+        without_seconds(&rows),
+        without_seconds(&read(&full.join("metrics.csv")))
+    );
 }
 
 #[test]

@@ -482,7 +482,7 @@ pub fn write_plot(
         plot.scale.into(),
         &series,
     )?;
-    fs::rename(&tmp, &path).map_err(|e| TrainError::io(&path, e))?;
+    fairl_mdp::io::rename_synced(&tmp, &path).map_err(|e| TrainError::io(&path, e))?;
     Ok(path)
 }
 
