@@ -68,3 +68,45 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         evd: gt.and_then(|g| g.evd),
     })
 }
+
+/// f of the final model of `run_dir` on feature rows given in the run's own units (row-major,
+/// `rows.len() / dim` rows of the run's feature columns): the run's scaling is applied first.
+/// For feature rows of any MDP with the same features (the Python `Run.vr`).
+pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>, TrainError> {
+    let opened = run::open(run_dir)?;
+    if !run_dir.join(SUMMARY_FILE).is_file() {
+        return Err(TrainError::run_dir(
+            run_dir,
+            "has not finished; run `fairl resume` on it first",
+        ));
+    }
+    let names = opened.scaling.names.clone();
+    if dim != names.len() {
+        return Err(TrainError::Invalid(format!(
+            "the run was trained on {} feature columns ({}), got {dim}",
+            names.len(),
+            names.join(", ")
+        )));
+    }
+    let features = fairl_mdp::Features::new(names, rows).map_err(TrainError::Data)?;
+    let dataset = data::load(&opened.config.data, run_dir, None)?;
+    let session = Session::new(&opened.config, dataset, Some(opened.scaling))?;
+    let scaled = session.scaling.apply(&features)?;
+    let model_path = run_dir.join("model.bpk");
+    let model = session
+        .vr_config
+        .init(&session.device)
+        .try_load_file(&model_path)
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
+    let f = session.in_pool(|| {
+        fairl_model::extract::vr_values(
+            &model,
+            &scaled,
+            &session.device,
+            fairl_model::extract::DEFAULT_CHUNK,
+        )
+    });
+    f.into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| TrainError::Invalid(format!("reading f back from the device: {e:?}")))
+}

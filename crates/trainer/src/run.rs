@@ -76,6 +76,9 @@ pub fn default_run_dir(config_path: &Path) -> PathBuf {
 pub struct Prepared {
     pub config: ExperimentConfig,
     pub dataset: Dataset,
+    /// Write the dataset into the run directory and name it in the resolved config
+    /// ([`train_in_memory`]); `prepare` leaves the data where the config says.
+    pub embed_data: bool,
 }
 
 /// Loads the config (with overrides) and the dataset; nothing is written.
@@ -100,7 +103,11 @@ pub fn prepare(
         };
         config.data.dir = Some(absolute(&dir));
     }
-    Ok(Prepared { config, dataset })
+    Ok(Prepared {
+        config,
+        dataset,
+        embed_data: false,
+    })
 }
 
 fn absolute(p: &Path) -> PathBuf {
@@ -118,6 +125,27 @@ pub fn train(
     train_with(prepared, run_dir, force, observer, None)
 }
 
+/// [`train`] on a dataset that lives only in memory (the Python `train(data=Dataset)`): it is
+/// written into `RUN/data/` and the resolved config names that folder, so that `fairl resume`
+/// and `fairl evaluate` find it like any other run's data.
+pub fn train_in_memory(
+    config: ExperimentConfig,
+    dataset: Dataset,
+    run_dir: &Path,
+    force: bool,
+    observer: &mut dyn Observer,
+) -> Result<Summary, TrainError> {
+    let prepared = Prepared {
+        config,
+        dataset,
+        embed_data: true,
+    };
+    train_with(prepared, run_dir, force, observer, None)
+}
+
+/// The folder of a run that holds its in-memory dataset ([`train_in_memory`]).
+pub const DATA_DIR: &str = "data";
+
 /// [`train`], under `lock` when the caller holds the run directory's lock already.
 pub(crate) fn train_with(
     prepared: Prepared,
@@ -126,13 +154,30 @@ pub(crate) fn train_with(
     observer: &mut dyn Observer,
     lock: Option<&RunLock>,
 ) -> Result<Summary, TrainError> {
-    let Prepared { config, dataset } = prepared;
-    let session = Session::new(&config, dataset, None)?;
+    let Prepared {
+        mut config,
+        dataset,
+        embed_data,
+    } = prepared;
+    // A config or dataset that cannot train is refused before anything is written.
+    let (session, to_embed) = if embed_data {
+        (Session::new(&config, dataset.clone(), None)?, Some(dataset))
+    } else {
+        (Session::new(&config, dataset, None)?, None)
+    };
     let _own = match lock {
         Some(_) => None,
         None => Some(lock::lock(run_dir)?),
     };
     create_run_dir(run_dir, force)?;
+    if let Some(dataset) = to_embed {
+        let data_dir = run_dir.join(DATA_DIR);
+        dataset.write(&data_dir)?;
+        config.data = crate::config::DataConfig {
+            dir: Some(absolute(&data_dir)),
+            generate: None,
+        };
+    }
     write_atomic(&run_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     let scaling = serde_json::to_string_pretty(&session.scaling).expect("scaling serialises");
     write_atomic(&run_dir.join(SCALING_FILE), scaling.as_bytes())?;

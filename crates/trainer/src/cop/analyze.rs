@@ -261,6 +261,7 @@ pub fn analyze(
                 Prepared {
                     config: experiment,
                     dataset,
+                    embed_data: false,
                 },
                 &run_dir,
                 false,

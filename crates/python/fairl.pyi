@@ -1,0 +1,80 @@
+"""Type stubs of the `fairl` extension module (crates/python/src)."""
+
+from os import PathLike
+from typing import Any, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Path = Union[str, PathLike[str]]
+
+class Dataset:
+    """An MDP with sparse transitions, a feature row per state, demonstrations and an optional
+    true reward: the dataset directory of the command line."""
+
+    def __init__(
+        self,
+        features: npt.ArrayLike,
+        transitions: Union[npt.ArrayLike, Tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike]],
+        demos: npt.ArrayLike,
+        gamma: float,
+        reward: Optional[npt.ArrayLike] = None,
+        grid: Optional[Tuple[int, int]] = None,
+    ) -> None:
+        """features [S, d]; transitions a dense [S, A, S] array or (state, action, next_state,
+        prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory or [N, 4] (trajectory,
+        step, state, action); reward [S]; grid (width, height)."""
+    @staticmethod
+    def load(path: _Path) -> "Dataset": ...
+    def save(self, path: _Path) -> None: ...
+    @property
+    def states(self) -> int: ...
+    @property
+    def actions(self) -> int: ...
+    @property
+    def gamma(self) -> float: ...
+    @property
+    def features(self) -> np.ndarray: ...
+    @property
+    def feature_names(self) -> list[str]: ...
+    @property
+    def reward(self) -> Optional[np.ndarray]: ...
+
+def generate(env: str, **flags: Any) -> Dataset:
+    """A benchmark dataset with the flags of `fairl generate` (env: "objectworld" or
+    "gridworld")."""
+
+def train(
+    data: Union[Dataset, _Path, None] = None,
+    config: Union[_Path, Mapping[str, Any], None] = None,
+    set: Optional[Mapping[str, Any]] = None,
+    out: Optional[_Path] = None,
+) -> "Run":
+    """Trains as `fairl train` does. data: a Dataset, a dataset directory, or None (the config's
+    [data]); config: a TOML path, a dict of the TOML's structure, or None (library defaults);
+    set: the command line's --set overrides; out: a run directory to create, or None for a
+    temporary one that lives as long as the Run."""
+
+class Run:
+    """A finished run directory."""
+
+    @staticmethod
+    def load(path: _Path) -> "Run": ...
+    @property
+    def dir(self) -> str: ...
+    @property
+    def reward(self) -> np.ndarray: ...
+    @property
+    def value(self) -> np.ndarray: ...
+    @property
+    def q(self) -> np.ndarray: ...
+    @property
+    def summary(self) -> dict[str, Any]: ...
+    @property
+    def metrics(self) -> dict[str, np.ndarray]: ...
+    def vr(self, features: npt.ArrayLike) -> np.ndarray:
+        """f of the trained VR function on feature rows [n, d] -> [n]."""
+    def evaluate(self, data: Dataset) -> dict[str, Any]:
+        """pearson, evd, nll, states and pairs on another dataset with the same features."""

@@ -1,0 +1,288 @@
+//! `fairl.Dataset` and `fairl.generate`: numpy arrays to and from a [`fairl_mdp::Dataset`].
+
+use std::path::PathBuf;
+
+use fairl_mdp::{
+    Dataset as MdpDataset, Demonstrations, Features, Mdp, Step, Trajectory, Transitions,
+};
+use fairl_trainer::config::GenerateConfig;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+use crate::errors;
+
+/// A dataset: an MDP with sparse transitions, a feature row per state, demonstrations and an
+/// optional true reward; the directory format of the command line (`Dataset.load`, `save`).
+#[pyclass(module = "fairl")]
+#[derive(Clone)]
+pub struct Dataset {
+    pub inner: MdpDataset,
+}
+
+/// `np.ascontiguousarray(obj, dtype)`: arrays of any numeric dtype (and nested lists) are taken.
+fn as_array<'py>(obj: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
+    let np = obj.py().import("numpy")?;
+    np.call_method1("ascontiguousarray", (obj, np.getattr(dtype)?))
+}
+
+fn bad(message: impl Into<String>) -> PyErr {
+    PyValueError::new_err(message.into())
+}
+
+/// The sparse transitions of a dense `[S, A, S]` array or of four 1-D arrays
+/// `(state, action, next_state, prob)`.
+fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
+    if let Ok(parts) = obj.cast::<PyTuple>() {
+        if parts.len() != 4 {
+            return Err(bad(format!(
+                "transitions: a tuple of four 1-D arrays (state, action, next_state, prob), got {}",
+                parts.len()
+            )));
+        }
+        let ints = |i: usize| -> PyResult<Vec<i64>> {
+            let a = as_array(&parts.get_item(i)?, "int64")?;
+            let a: PyReadonlyArray1<i64> = a.extract().map_err(|_| {
+                bad(format!(
+                    "transitions[{i}]: expected a 1-D array of integers"
+                ))
+            })?;
+            Ok(a.as_slice()?.to_vec())
+        };
+        let (s, a, n) = (ints(0)?, ints(1)?, ints(2)?);
+        let p = as_array(&parts.get_item(3)?, "float64")?;
+        let p: PyReadonlyArray1<f64> = p
+            .extract()
+            .map_err(|_| bad("transitions[3]: expected a 1-D array of probabilities"))?;
+        let p = p.as_slice()?.to_vec();
+        if s.len() != a.len() || a.len() != n.len() || n.len() != p.len() {
+            return Err(bad(format!(
+                "transitions: the four arrays have {}, {}, {} and {} entries",
+                s.len(),
+                a.len(),
+                n.len(),
+                p.len()
+            )));
+        }
+        let actions = a.iter().copied().max().unwrap_or(-1) + 1;
+        let mut rows: Vec<Vec<(u32, f32)>> = vec![Vec::new(); states * actions.max(0) as usize];
+        for i in 0..s.len() {
+            let in_range = |v: i64, n: usize| v >= 0 && (v as usize) < n;
+            if !in_range(s[i], states) || !in_range(n[i], states) || a[i] < 0 {
+                return Err(bad(format!(
+                    "transitions entry {i}: state {}, action {}, next_state {} out of range \
+                     (states 0..{states})",
+                    s[i], a[i], n[i]
+                )));
+            }
+            rows[s[i] as usize * actions as usize + a[i] as usize].push((n[i] as u32, p[i] as f32));
+        }
+        return Transitions::from_fn(states, actions as usize, |s, a, out| {
+            out.extend_from_slice(&rows[s * actions as usize + a])
+        })
+        .map_err(errors::mdp);
+    }
+    let dense = as_array(obj, "float64")?;
+    let dense: PyReadonlyArray3<f64> = dense.extract().map_err(|_| {
+        bad("transitions: expected a dense [states, actions, states] array or a tuple of four 1-D arrays")
+    })?;
+    let shape = dense.shape().to_vec();
+    if shape[0] != states || shape[2] != states {
+        return Err(bad(format!(
+            "transitions: shape {shape:?}, expected [{states}, actions, {states}] for {states} states"
+        )));
+    }
+    let view = dense.as_array();
+    Transitions::from_fn(states, shape[1], |s, a, out| {
+        for (n, &p) in view.slice(numpy::ndarray::s![s, a, ..]).iter().enumerate() {
+            if p != 0.0 {
+                out.push((n as u32, p as f32));
+            }
+        }
+    })
+    .map_err(errors::mdp)
+}
+
+/// Demonstrations from `[N, 2]` (state, action) rows, one trajectory, or `[N, 4]`
+/// (trajectory, step, state, action) rows.
+fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
+    let rows = as_array(obj, "int64")?;
+    let rows: PyReadonlyArray2<i64> = rows
+        .extract()
+        .map_err(|_| bad("demos: expected an integer array [N, 2] or [N, 4]"))?;
+    let view = rows.as_array();
+    let cols = view.ncols();
+    let step = |s: i64, a: i64, i: usize| -> PyResult<Step> {
+        if s < 0 || a < 0 || s > u32::MAX as i64 || a > u32::MAX as i64 {
+            return Err(bad(format!(
+                "demos row {i}: state {s}, action {a} out of range"
+            )));
+        }
+        Ok(Step {
+            state: s as u32,
+            action: a as u32,
+        })
+    };
+    let mut trajectories: Vec<(i64, Vec<(i64, Step)>)> = Vec::new();
+    for (i, row) in view.outer_iter().enumerate() {
+        let (id, order, s, a) = match cols {
+            2 => (0, i as i64, row[0], row[1]),
+            4 => (row[0], row[1], row[2], row[3]),
+            _ => return Err(bad(format!("demos: {cols} columns, expected 2 or 4"))),
+        };
+        let st = step(s, a, i)?;
+        match trajectories.iter_mut().find(|(t, _)| *t == id) {
+            Some((_, steps)) => steps.push((order, st)),
+            None => trajectories.push((id, vec![(order, st)])),
+        }
+    }
+    let mut out = Vec::with_capacity(trajectories.len());
+    for (id, mut steps) in trajectories {
+        if id < 0 {
+            return Err(bad(format!("demos: trajectory id {id} is negative")));
+        }
+        steps.sort_by_key(|(order, _)| *order);
+        out.push(Trajectory {
+            id: id as u64,
+            steps: steps.into_iter().map(|(_, s)| s).collect(),
+        });
+    }
+    out.sort_by_key(|t| t.id);
+    Ok(Demonstrations::new(out))
+}
+
+#[pymethods]
+impl Dataset {
+    /// `Dataset(features, transitions, demos, gamma, reward=None, grid=None)`.
+    #[new]
+    #[pyo3(signature = (features, transitions, demos, gamma, reward=None, grid=None))]
+    fn new(
+        features: &Bound<'_, PyAny>,
+        transitions: &Bound<'_, PyAny>,
+        demos: &Bound<'_, PyAny>,
+        gamma: f64,
+        reward: Option<&Bound<'_, PyAny>>,
+        grid: Option<(usize, usize)>,
+    ) -> PyResult<Self> {
+        let x = as_array(features, "float32")?;
+        let x: PyReadonlyArray2<f32> = x
+            .extract()
+            .map_err(|_| bad("features: expected a float array [states, d]"))?;
+        let (states, dim) = (x.shape()[0], x.shape()[1]);
+        let names = (0..dim).map(|j| format!("f{j}")).collect();
+        let features = Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)?;
+        let mut mdp =
+            Mdp::new(gamma, self::transitions(transitions, states)?).map_err(errors::mdp)?;
+        mdp.grid = grid.map(|(w, h)| [w, h]);
+        let reward = match reward {
+            None => None,
+            Some(r) => {
+                let r = as_array(r, "float64")?;
+                let r: PyReadonlyArray1<f64> = r
+                    .extract()
+                    .map_err(|_| bad("reward: expected a float array [states]"))?;
+                Some(r.as_slice()?.to_vec())
+            }
+        };
+        let inner = MdpDataset::new(mdp, features, demonstrations(demos)?, reward, None)
+            .map_err(errors::mdp)?;
+        Ok(Self { inner })
+    }
+
+    /// A dataset directory, as `fairl train --data` reads it.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        Ok(Self {
+            inner: MdpDataset::read(&path).map_err(errors::mdp)?,
+        })
+    }
+
+    /// Writes the dataset directory (which must not hold a dataset yet).
+    fn save(&self, path: PathBuf) -> PyResult<()> {
+        self.inner.write(&path).map_err(errors::mdp)
+    }
+
+    #[getter]
+    fn states(&self) -> usize {
+        self.inner.mdp.states()
+    }
+
+    #[getter]
+    fn actions(&self) -> usize {
+        self.inner.mdp.actions()
+    }
+
+    #[getter]
+    fn gamma(&self) -> f64 {
+        self.inner.mdp.gamma
+    }
+
+    /// The feature table `[states, d]`.
+    #[getter]
+    fn features<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let f = &self.inner.features;
+        PyArray1::from_slice(py, f.data()).reshape([f.states(), f.dim()])
+    }
+
+    /// The feature names (the header of `features.csv`).
+    #[getter]
+    fn feature_names(&self) -> Vec<String> {
+        self.inner.features.names().to_vec()
+    }
+
+    /// The true reward `[states]`, or None.
+    #[getter]
+    fn reward<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .reward
+            .as_ref()
+            .map(|r| PyArray1::from_slice(py, r))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Dataset(states={}, actions={}, gamma={}, features={}, trajectories={}, pairs={})",
+            self.inner.mdp.states(),
+            self.inner.mdp.actions(),
+            self.inner.mdp.gamma,
+            self.inner.features.dim(),
+            self.inner.demos.len(),
+            self.inner.demos.steps()
+        )
+    }
+}
+
+/// `fairl.generate(env, **flags)`: a benchmark dataset with the flags of `fairl generate`
+/// (`grid`, `objects`, `colours`, `wind`, `gamma`, `trajectories`, `length`, `features`, `seed`
+/// for objectworld; `goal`, `random_rewards` for gridworld).
+#[pyfunction]
+#[pyo3(signature = (env, **flags))]
+pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Dataset> {
+    let mut table = toml::Table::new();
+    table.insert("env".into(), toml::Value::String(env.into()));
+    if let Some(flags) = flags {
+        for (key, value) in flags.iter() {
+            let key: String = key.extract()?;
+            let value = crate::run::toml_value(&value)
+                .map_err(|e| bad(format!("generate({env:?}, {key}=...): {e}")))?;
+            table.insert(key, value);
+        }
+    }
+    let config: GenerateConfig = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| bad(format!("generate: {}", e.message())))?;
+    let inner = match config {
+        GenerateConfig::Objectworld(c) => {
+            c.validate().map_err(bad)?;
+            c.generate()
+        }
+        GenerateConfig::Gridworld(c) => {
+            c.validate().map_err(bad)?;
+            c.generate()
+        }
+    }
+    .map_err(errors::mdp)?;
+    Ok(Dataset { inner })
+}

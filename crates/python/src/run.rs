@@ -1,0 +1,368 @@
+//! `fairl.train` and `fairl.Run`: the command line's training and run directories from Python.
+
+use std::path::{Path, PathBuf};
+
+use fairl_trainer::output::Summary;
+use fairl_trainer::run::{self, Prepared, SUMMARY_FILE};
+use fairl_trainer::train::Silent;
+use fairl_trainer::{data, evaluate, ExperimentConfig, TrainError};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+use crate::dataset::Dataset;
+use crate::errors;
+
+/// A Python value as TOML (bool, int, float, str, list or tuple, dict).
+pub fn toml_value(v: &Bound<'_, PyAny>) -> Result<toml::Value, String> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(
+            v.extract::<bool>().map_err(|e| e.to_string())?,
+        ));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return Ok(toml::Value::Integer(
+            v.extract::<i64>().map_err(|e| e.to_string())?,
+        ));
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(
+            v.extract::<f64>().map_err(|e| e.to_string())?,
+        ));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(
+            v.extract::<String>().map_err(|e| e.to_string())?,
+        ));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for item in v.try_iter().map_err(|e| e.to_string())? {
+            items.push(toml_value(&item.map_err(|e| e.to_string())?)?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (k, v) in d.iter() {
+            let k: String = k
+                .extract()
+                .map_err(|_| "dictionary keys must be strings".to_string())?;
+            table.insert(k, toml_value(&v)?);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    Err(format!(
+        "cannot be written as TOML: {}",
+        v.get_type().name().map_err(|e| e.to_string())?
+    ))
+}
+
+/// The `set` dictionary as the command line's `--set section.key=value` arguments.
+fn overrides(set: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
+    let mut out = Vec::new();
+    if let Some(set) = set {
+        for (k, v) in set.iter() {
+            let k: String = k.extract().map_err(|_| {
+                PyTypeError::new_err("set: keys are strings such as \"train.epochs\"")
+            })?;
+            let v =
+                toml_value(&v).map_err(|e| PyValueError::new_err(format!("set[{k:?}]: {e}")))?;
+            out.push(format!("{k}={v}"));
+        }
+    }
+    Ok(out)
+}
+
+/// The experiment config of `config` (a TOML path, a dict of the TOML's structure, or None for
+/// the library defaults), with `set` applied. When the data comes from elsewhere (`data_given`),
+/// the config's own `[data]` is replaced by a placeholder that the data then replaces.
+fn experiment(
+    config: Option<&Bound<'_, PyAny>>,
+    set: &[String],
+    data_given: bool,
+) -> PyResult<(ExperimentConfig, PathBuf)> {
+    let (mut table, origin): (toml::Table, PathBuf) = match config {
+        None => (toml::Table::new(), PathBuf::from("<library defaults>")),
+        Some(c) if c.is_instance_of::<PyDict>() => match toml_value(c) {
+            Ok(toml::Value::Table(t)) => (t, PathBuf::from("<config dict>")),
+            Ok(_) => return Err(PyTypeError::new_err("config: a dict of TOML sections")),
+            Err(e) => return Err(PyValueError::new_err(format!("config: {e}"))),
+        },
+        Some(c) => {
+            let path: PathBuf = c
+                .extract()
+                .map_err(|_| PyTypeError::new_err("config: a TOML path, a dict or None"))?;
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| errors::train(TrainError::io(&path, e)))?;
+            let table = toml::from_str(&text).map_err(|e: toml::de::Error| {
+                PyValueError::new_err(format!("{}: {e}", path.display()))
+            })?;
+            (table, path)
+        }
+    };
+    if data_given {
+        let mut placeholder = toml::Table::new();
+        placeholder.insert("dir".into(), toml::Value::String(".".into()));
+        table.insert("data".into(), toml::Value::Table(placeholder));
+    }
+    let text = toml::to_string(&table).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let config = ExperimentConfig::parse(&text, &origin, set).map_err(errors::train)?;
+    Ok((config, origin))
+}
+
+/// `fairl.train(data=None, config=None, set=None, out=None)`: trains as `fairl train` does and
+/// returns the [`Run`]. `data`: a `Dataset`, a dataset directory, or None (the config's
+/// `[data]`); `out`: the run directory to create (then `fairl resume` and `evaluate` read it), or
+/// None for a temporary one that lives as long as the returned `Run`.
+#[pyfunction]
+#[pyo3(signature = (data=None, config=None, set=None, out=None))]
+pub fn train(
+    py: Python<'_>,
+    data: Option<&Bound<'_, PyAny>>,
+    config: Option<&Bound<'_, PyAny>>,
+    set: Option<&Bound<'_, PyDict>>,
+    out: Option<PathBuf>,
+) -> PyResult<Run> {
+    let set = overrides(set)?;
+    let (config, origin) = experiment(config, &set, data.is_some())?;
+    let (dir, tmp) = match out {
+        Some(dir) => (dir, None),
+        None => {
+            let tmp = tempfile::tempdir()
+                .map_err(|e| errors::train(TrainError::io("a temporary folder", e)))?;
+            (tmp.path().join("run"), Some(tmp))
+        }
+    };
+    let base = origin.parent().unwrap_or(Path::new(".")).to_path_buf();
+    enum Source {
+        Memory(Box<fairl_mdp::Dataset>),
+        Dir(PathBuf),
+        Config,
+    }
+    let source = match data {
+        None => Source::Config,
+        Some(d) => match d.extract::<PyRef<'_, Dataset>>() {
+            Ok(ds) => Source::Memory(Box::new(ds.inner.clone())),
+            Err(_) => Source::Dir(d.extract().map_err(|_| {
+                PyTypeError::new_err("data: a fairl.Dataset, a dataset directory or None")
+            })?),
+        },
+    };
+    // Training releases the GIL: other Python threads go on meanwhile.
+    py.detach(|| -> Result<Summary, TrainError> {
+        match source {
+            Source::Memory(dataset) => {
+                run::train_in_memory(config, *dataset, &dir, false, &mut Silent)
+            }
+            Source::Dir(d) => {
+                let mut config = config;
+                let dataset = data::load(&config.data, &base, Some(&d))?;
+                config.data.dir = Some(std::fs::canonicalize(&d).unwrap_or(d));
+                config.data.generate = None;
+                let prepared = Prepared {
+                    config,
+                    dataset,
+                    embed_data: false,
+                };
+                run::train(prepared, &dir, false, &mut Silent)
+            }
+            Source::Config => {
+                let dataset = data::load(&config.data, &base, None)?;
+                let mut config = config;
+                if let Some(d) = &config.data.dir {
+                    if d.is_relative() {
+                        let joined = base.join(d);
+                        config.data.dir = Some(std::fs::canonicalize(&joined).unwrap_or(joined));
+                    }
+                }
+                let prepared = Prepared {
+                    config,
+                    dataset,
+                    embed_data: false,
+                };
+                run::train(prepared, &dir, false, &mut Silent)
+            }
+        }
+    })
+    .map_err(errors::train)?;
+    Ok(Run { dir, _tmp: tmp })
+}
+
+/// A finished run directory, read into numpy arrays.
+#[pyclass(module = "fairl")]
+pub struct Run {
+    dir: PathBuf,
+    /// The temporary folder of a run trained with `out=None`, removed with the `Run`.
+    _tmp: Option<tempfile::TempDir>,
+}
+
+/// The second column of `state,value` rows: `[states]`.
+fn column(path: &Path) -> PyResult<Vec<f64>> {
+    let text = std::fs::read_to_string(path).map_err(|e| errors::train(TrainError::io(path, e)))?;
+    text.lines()
+        .skip(1)
+        .enumerate()
+        .map(|(i, line)| {
+            line.split(',')
+                .nth(1)
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "{}:{}: not `state,value`",
+                        path.display(),
+                        i + 2
+                    ))
+                })
+        })
+        .collect()
+}
+
+#[pymethods]
+impl Run {
+    /// A run directory written by `fairl train` or by `train(out=...)`; it must have finished.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        run::open(&path).map_err(errors::train)?;
+        if !path.join(SUMMARY_FILE).is_file() {
+            return Err(errors::train(TrainError::run_dir(
+                &path,
+                "has not finished; run `fairl resume` on it first",
+            )));
+        }
+        Ok(Self {
+            dir: path,
+            _tmp: None,
+        })
+    }
+
+    /// The run directory.
+    #[getter]
+    fn dir(&self) -> PathBuf {
+        self.dir.clone()
+    }
+
+    /// The learned reward of every state `[S]` (`reward.csv`).
+    #[getter]
+    fn reward<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(
+            py,
+            column(&self.dir.join("reward.csv"))?,
+        ))
+    }
+
+    /// V of every state `[S]` (`value.csv`).
+    #[getter]
+    fn value<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(py, column(&self.dir.join("value.csv"))?))
+    }
+
+    /// Q of every state and action `[S, A]` (`q.csv`; absent with `train.write_q = false`).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let path = self.dir.join("q.csv");
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| errors::train(TrainError::io(&path, e)))?;
+        let mut rows: Vec<(usize, usize, f64)> = Vec::new();
+        for (i, line) in text.lines().enumerate().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let parsed = (f.len() == 3)
+                .then(|| Some((f[0].parse().ok()?, f[1].parse().ok()?, f[2].parse().ok()?)))
+                .flatten();
+            rows.push(parsed.ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "{}:{}: not `state,action,q`",
+                    path.display(),
+                    i + 1
+                ))
+            })?);
+        }
+        let states = rows.iter().map(|r| r.0 + 1).max().unwrap_or(0);
+        let actions = rows.iter().map(|r| r.1 + 1).max().unwrap_or(0);
+        let mut q = vec![f64::NAN; states * actions];
+        for (s, a, v) in rows {
+            q[s * actions + a] = v;
+        }
+        PyArray1::from_vec(py, q).reshape([states, actions])
+    }
+
+    /// `summary.json` as a dict.
+    #[getter]
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let path = self.dir.join(SUMMARY_FILE);
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| errors::train(TrainError::io(&path, e)))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// `metrics.csv` as a dict: column name -> float array (NaN where a row has no value).
+    #[getter]
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let path = self.dir.join("metrics.csv");
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| errors::train(TrainError::io(&path, e)))?;
+        let mut lines = text.lines();
+        let names: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+        let mut columns = vec![Vec::new(); names.len()];
+        for line in lines {
+            for (j, v) in line.split(',').enumerate().take(names.len()) {
+                columns[j].push(v.parse::<f64>().unwrap_or(f64::NAN));
+            }
+        }
+        let out = PyDict::new(py);
+        for (name, values) in names.into_iter().zip(columns) {
+            out.set_item(name, PyArray1::from_vec(py, values))?;
+        }
+        Ok(out)
+    }
+
+    /// f of the trained VR function on feature rows `[n, d]` (in the dataset's units; the run's
+    /// scaling is applied): `[n]`.
+    fn vr<'py>(
+        &self,
+        py: Python<'py>,
+        features: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let np = py.import("numpy")?;
+        let x = np.call_method1("ascontiguousarray", (features, np.getattr("float32")?))?;
+        let x: PyReadonlyArray2<f32> = x
+            .extract()
+            .map_err(|_| PyValueError::new_err("vr: expected a float array [n, d]"))?;
+        let dim = x.shape()[1];
+        let rows = x.as_slice()?.to_vec();
+        let dir = self.dir.clone();
+        let f = py
+            .detach(|| evaluate::vr_values(&dir, rows, dim))
+            .map_err(errors::train)?;
+        Ok(PyArray1::from_vec(py, f))
+    }
+
+    /// pearson, evd and the NLL of every demonstrated pair on another dataset with the same
+    /// features, as `fairl evaluate RUN --data DIR`: a dict.
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        data: PyRef<'py, Dataset>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let tmp = tempfile::tempdir()
+            .map_err(|e| errors::train(TrainError::io("a temporary folder", e)))?;
+        let data_dir = tmp.path().join("data");
+        data.inner.write(&data_dir).map_err(errors::mdp)?;
+        let dir = self.dir.clone();
+        let e = py
+            .detach(|| evaluate::evaluate(&dir, Some(&data_dir)))
+            .map_err(errors::train)?;
+        let out = PyDict::new(py);
+        out.set_item("pearson", e.pearson)?;
+        out.set_item("evd", e.evd)?;
+        out.set_item("nll", e.nll)?;
+        out.set_item("states", e.states)?;
+        out.set_item("pairs", e.pairs)?;
+        Ok(out)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Run({:?})", self.dir)
+    }
+}

@@ -1,0 +1,128 @@
+"""The Python module against the library and the command line: `pip install ./crates/python`,
+then `python3 -m pytest crates/python/tests` (the CLI tests use target/release/fairl)."""
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fairl
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "configs" / "objectworld.toml"
+FAIRL = ROOT / "target" / "release" / "fairl"
+SHORT = {"train.epochs": 15, "train.early_stopping.folds": 3}
+
+
+def small_world(seed=1):
+    return fairl.generate("objectworld", grid=6, objects=5, trajectories=8, length=5, seed=seed)
+
+
+def test_generate_save_and_load_round_trip(tmp_path):
+    ds = small_world()
+    assert (ds.states, ds.actions, ds.gamma) == (36, 5, 0.9)
+    assert ds.features.shape == (36, len(ds.feature_names))
+    assert ds.reward.shape == (36,)
+    ds.save(tmp_path / "ow")
+    back = fairl.Dataset.load(tmp_path / "ow")
+    np.testing.assert_array_equal(back.features, ds.features)
+    np.testing.assert_array_equal(back.reward, ds.reward)
+    # The command line reads what Python wrote.
+    out = subprocess.run([FAIRL, "inspect", tmp_path / "ow"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "36" in out.stdout
+
+
+def test_dense_and_sparse_transitions_give_the_same_dataset(tmp_path):
+    S, A = 4, 2
+    P = np.zeros((S, A, S))
+    for s in range(S):
+        P[s, 0, (s + 1) % S] = 0.75
+        P[s, 0, s] = 0.25
+        P[s, 1, s] = 1.0
+    demos = np.array([[0, 0, 0, 0], [0, 1, 1, 0], [1, 0, 3, 1], [1, 1, 3, 1]])
+    dense = fairl.Dataset(np.eye(S), P, demos, 0.8, reward=np.arange(S, dtype=float))
+    s, a, n = np.nonzero(P)
+    sparse = fairl.Dataset(np.eye(S), (s, a, n, P[s, a, n]), demos, 0.8, reward=np.arange(S))
+    dense.save(tmp_path / "dense")
+    sparse.save(tmp_path / "sparse")
+    for name in ["transitions.csv", "demos.csv", "features.csv", "mdp.toml", "reward.csv"]:
+        assert (tmp_path / "dense" / name).read_text() == (tmp_path / "sparse" / name).read_text()
+    # (state, action) rows of one trajectory.
+    one = fairl.Dataset(np.eye(S), P, np.array([[0, 0], [1, 0], [2, 1]]), 0.8)
+    assert "trajectories=1, pairs=3" in repr(one)
+
+
+def test_bad_input_is_a_value_error_naming_it():
+    S = 3
+    P = np.zeros((S, 1, S))
+    P[:, 0, 0] = 1.0
+    with pytest.raises(ValueError, match="gamma"):
+        fairl.Dataset(np.eye(S), P, np.array([[0, 0]]), 1.5)
+    P_bad = P.copy()
+    P_bad[1, 0, 0] = 0.5
+    with pytest.raises(ValueError, match="state 1 action 0"):
+        fairl.Dataset(np.eye(S), P_bad, np.array([[0, 0]]), 0.9)
+    with pytest.raises(ValueError, match="demos"):
+        fairl.Dataset(np.eye(S), P, np.array([[0, -1]]), 0.9)
+    with pytest.raises(ValueError, match="transitions"):
+        fairl.Dataset(np.eye(S), np.zeros((S, 1, S + 1)), np.array([[0, 0]]), 0.9)
+    with pytest.raises(ValueError, match="grid"):
+        fairl.generate("objectworld", grid=0)
+    with pytest.raises(ValueError, match="did you mean train.epochs"):
+        fairl.train(data=small_world(), config=str(CONFIG), set={"train.epoch": 3})
+    with pytest.raises(FileNotFoundError, match="no-such.toml"):
+        fairl.train(data=small_world(), config="no-such.toml")
+    with pytest.raises(FileNotFoundError, match="no such directory"):
+        fairl.Dataset.load("no-such-dataset")
+
+
+def test_python_and_the_command_line_give_the_same_run(tmp_path):
+    ds = small_world(seed=3)
+    ds.save(tmp_path / "data")
+    args = [f"--set={k}={v}" for k, v in SHORT.items()]
+    cli = subprocess.run(
+        [FAIRL, "train", "--config", CONFIG, "--data", tmp_path / "data", "--out",
+         tmp_path / "cli", "--quiet", *args],
+        capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    for data in [tmp_path / "data", ds]:
+        run = fairl.train(data=data, config=CONFIG, set=SHORT)
+        np.testing.assert_array_equal(run.reward, fairl.Run.load(tmp_path / "cli").reward)
+        assert run.summary["pearson"] == json.loads((tmp_path / "cli/summary.json").read_text())["pearson"]
+
+
+def test_a_run_directory_from_python_is_one_for_the_command_line(tmp_path):
+    ds = small_world()
+    run = fairl.train(data=ds, config=CONFIG, set=SHORT, out=tmp_path / "run")
+    assert Path(run.dir) == tmp_path / "run"
+    assert run.reward.shape == (36,) and run.value.shape == (36,) and run.q.shape == (36, 5)
+    assert run.summary["epochs"] == len(run.metrics["epoch"])
+    assert run.summary["cross_validation"]["folds"] == 3
+    # The in-memory dataset lives in the run directory, so resume and evaluate find it.
+    resumed = subprocess.run([FAIRL, "resume", tmp_path / "run"], capture_output=True, text=True)
+    assert resumed.returncode == 0 and "already finished" in resumed.stdout, resumed.stderr
+    other = small_world(seed=2)
+    scores = run.evaluate(other)
+    assert set(scores) >= {"pearson", "evd", "nll"} and -1 <= scores["pearson"] <= 1
+    cli = subprocess.run([FAIRL, "evaluate", tmp_path / "run", "--json"], capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    # A second writer is refused.
+    with pytest.raises(ValueError, match="not empty"):
+        fairl.train(data=ds, config=CONFIG, set=SHORT, out=tmp_path / "run")
+
+
+def test_vr_is_f_on_any_feature_rows():
+    # The paper's single network: R = f - gamma V, so f = R + gamma V on the run's own states.
+    ds = small_world()
+    run = fairl.train(data=ds, config=CONFIG, set={
+        **SHORT, "model.heads": "joint", "irl.consistency": 0.0})
+    f = run.vr(ds.features)
+    assert f.shape == (36,)
+    np.testing.assert_allclose(f, run.reward + ds.gamma * run.value, rtol=1e-4, atol=1e-4)
+    # Any rows: a subset gives the same values.
+    np.testing.assert_allclose(run.vr(ds.features[5:9]), f[5:9], rtol=1e-6)
+    with pytest.raises(ValueError, match="feature columns"):
+        run.vr(np.zeros((2, ds.features.shape[1] + 1)))
