@@ -8,6 +8,9 @@ import numpy.typing as npt
 
 __version__: str
 
+class FairlError(ValueError):
+    """Bad input (a dataset, config, argument or run directory), with the CLI's message."""
+
 _Path = Union[str, PathLike[str]]
 
 class Dataset:
@@ -26,6 +29,13 @@ class Dataset:
         """features [S, d]; transitions a dense [S, A, S] array or (state, action, next_state,
         prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory or [N, 4] (trajectory,
         step, state, action); reward [S]; grid (width, height)."""
+    @staticmethod
+    def from_gymnasium(
+        env: Any, demos: npt.ArrayLike, features: Optional[npt.ArrayLike] = None, gamma: float = 0.99
+    ) -> "Dataset":
+        """A toy-text environment (FrozenLake, CliffWalking, Taxi) from `env.unwrapped.P`:
+        terminal states absorbing, one-hot features by default, `reward` filled only when the
+        environment's reward depends on the next state alone (else None)."""
     @staticmethod
     def load(path: _Path) -> "Dataset": ...
     def save(self, path: _Path) -> None: ...

@@ -8,7 +8,6 @@ use fairl_mdp::{
 use fairl_trainer::config::GenerateConfig;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use numpy::{PyReadonlyArray3, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -29,7 +28,7 @@ fn as_array<'py>(obj: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, Py
 }
 
 fn bad(message: impl Into<String>) -> PyErr {
-    PyValueError::new_err(message.into())
+    crate::errors::FairlError::new_err(message.into())
 }
 
 /// The sparse transitions of a dense `[S, A, S]` array or of four 1-D arrays
@@ -186,6 +185,104 @@ impl Dataset {
                 Some(r.as_slice()?.to_vec())
             }
         };
+        let inner = MdpDataset::new(mdp, features, demonstrations(demos)?, reward, None)
+            .map_err(errors::mdp)?;
+        Ok(Self { inner })
+    }
+
+    /// A Gymnasium toy-text environment (FrozenLake, CliffWalking, Taxi) as a dataset, from its
+    /// transition table `env.unwrapped.P[s][a] = [(prob, next_state, reward, terminated), ...]`.
+    ///
+    /// States reached with `terminated` become absorbing (every action stays). `features`
+    /// defaults to a one-hot of the state. The ground-truth `reward` (fairl's reward of arriving
+    /// in a state) is filled when the environment's reward depends on the next state alone
+    /// (FrozenLake); otherwise (CliffWalking's cliff, Taxi) it is None. `demos` as in the
+    /// constructor: (state, action) pairs, e.g. from rolling out any policy.
+    #[staticmethod]
+    #[pyo3(signature = (env, demos, features=None, gamma=0.99))]
+    fn from_gymnasium(
+        py: Python<'_>,
+        env: &Bound<'_, PyAny>,
+        demos: &Bound<'_, PyAny>,
+        features: Option<&Bound<'_, PyAny>>,
+        gamma: f64,
+    ) -> PyResult<Self> {
+        let unwrapped = env.getattr("unwrapped")?;
+        let table = unwrapped
+            .getattr("P")
+            .map_err(|_| bad("from_gymnasium: the environment has no transition table `unwrapped.P` (a toy-text environment has one)"))?;
+        let count = |space: &str| -> PyResult<usize> {
+            env.getattr(space)?.getattr("n")?.extract().map_err(|_| {
+                bad(format!(
+                    "from_gymnasium: env.{space} is not discrete (no integer `n`)"
+                ))
+            })
+        };
+        let (states, actions) = (count("observation_space")?, count("action_space")?);
+        // (state, action) -> [(next, prob, reward)], and the states entered with `terminated`.
+        let mut rows = vec![Vec::new(); states * actions];
+        let mut terminal = vec![false; states];
+        for s in 0..states {
+            let by_action = table.get_item(s)?;
+            for a in 0..actions {
+                for entry in by_action.get_item(a)?.try_iter()? {
+                    let (p, next, r, done): (f64, usize, f64, bool) = entry?.extract().map_err(|_| {
+                        bad(format!("from_gymnasium: P[{s}][{a}] entries are not (prob, next_state, reward, terminated)"))
+                    })?;
+                    if next >= states {
+                        return Err(bad(format!(
+                            "from_gymnasium: P[{s}][{a}] leads to state {next} of {states}"
+                        )));
+                    }
+                    terminal[next] |= done;
+                    rows[s * actions + a].push((next, p, r));
+                }
+            }
+        }
+        // The reward of arriving in a state, when every way in agrees (terminal states' own
+        // moves, replaced by absorption, do not count).
+        let mut reward: Vec<Option<f64>> = vec![None; states];
+        let mut consistent = true;
+        for s in (0..states).filter(|&s| !terminal[s]) {
+            for &(next, p, r) in rows[s * actions..(s + 1) * actions].iter().flatten() {
+                if p > 0.0 {
+                    match reward[next] {
+                        Some(prev) if prev != r => consistent = false,
+                        _ => reward[next] = Some(r),
+                    }
+                }
+            }
+        }
+        let transitions = Transitions::from_fn(states, actions, |s, a, out| {
+            if terminal[s] {
+                out.push((s as u32, 1.0));
+            } else {
+                out.extend(
+                    rows[s * actions + a]
+                        .iter()
+                        .map(|&(n, p, _)| (n as u32, p as f32)),
+                );
+            }
+        })
+        .map_err(errors::mdp)?;
+        let features = match features {
+            Some(f) => f.clone(),
+            None => py.import("numpy")?.call_method1("eye", (states,))?,
+        };
+        let x = as_array(&features, "float32")?;
+        let x: PyReadonlyArray2<f32> = x
+            .extract()
+            .map_err(|_| bad("features: expected a float array [states, d]"))?;
+        if x.shape()[0] != states {
+            return Err(bad(format!(
+                "features: {} rows for the environment's {states} states",
+                x.shape()[0]
+            )));
+        }
+        let names = (0..x.shape()[1]).map(|j| format!("f{j}")).collect();
+        let features = Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)?;
+        let mdp = Mdp::new(gamma, transitions).map_err(errors::mdp)?;
+        let reward = consistent.then(|| reward.iter().map(|r| r.unwrap_or(0.0)).collect());
         let inner = MdpDataset::new(mdp, features, demonstrations(demos)?, reward, None)
             .map_err(errors::mdp)?;
         Ok(Self { inner })

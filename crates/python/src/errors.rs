@@ -7,9 +7,17 @@ use std::io::ErrorKind;
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::PyErr;
 
+pyo3::create_exception!(
+    fairl,
+    FairlError,
+    PyValueError,
+    "Bad input to fairl (a dataset, config, argument or run directory), with the message the \
+     command line prints."
+);
+
 /// A [`TrainError`] as the Python exception a caller expects: files are `OSError`, a run
 /// directory another process writes is `RuntimeError`, everything else is bad input
-/// (`ValueError`).
+/// (`FairlError`, a `ValueError`).
 pub fn train(e: TrainError) -> PyErr {
     let message = e.to_string();
     match e {
@@ -19,12 +27,12 @@ pub fn train(e: TrainError) -> PyErr {
         TrainError::Io { .. } => PyOSError::new_err(message),
         TrainError::InUse { .. } | TrainError::Diverged { .. } => PyRuntimeError::new_err(message),
         TrainError::Data(inner) => mdp(inner),
-        _ => PyValueError::new_err(message),
+        _ => FairlError::new_err(message),
     }
 }
 
 /// An [`MdpError`]: a file or folder that is not there is `FileNotFoundError`, other file
-/// errors `OSError`, the rest (bad contents) `ValueError`.
+/// errors `OSError`, the rest (bad contents) `FairlError`.
 pub fn mdp(e: MdpError) -> PyErr {
     let message = e.to_string();
     match e {
@@ -33,6 +41,6 @@ pub fn mdp(e: MdpError) -> PyErr {
             PyFileNotFoundError::new_err(message)
         }
         MdpError::Io { .. } => PyOSError::new_err(message),
-        _ => PyValueError::new_err(message),
+        _ => FairlError::new_err(message),
     }
 }

@@ -7,7 +7,7 @@ use fairl_trainer::run::{self, Prepared, SUMMARY_FILE};
 use fairl_trainer::train::Silent;
 use fairl_trainer::{data, evaluate, ExperimentConfig, TrainError};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -67,8 +67,8 @@ fn overrides(set: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
             let k: String = k.extract().map_err(|_| {
                 PyTypeError::new_err("set: keys are strings such as \"train.epochs\"")
             })?;
-            let v =
-                toml_value(&v).map_err(|e| PyValueError::new_err(format!("set[{k:?}]: {e}")))?;
+            let v = toml_value(&v)
+                .map_err(|e| crate::errors::FairlError::new_err(format!("set[{k:?}]: {e}")))?;
             out.push(format!("{k}={v}"));
         }
     }
@@ -88,7 +88,7 @@ fn experiment(
         Some(c) if c.is_instance_of::<PyDict>() => match toml_value(c) {
             Ok(toml::Value::Table(t)) => (t, PathBuf::from("<config dict>")),
             Ok(_) => return Err(PyTypeError::new_err("config: a dict of TOML sections")),
-            Err(e) => return Err(PyValueError::new_err(format!("config: {e}"))),
+            Err(e) => return Err(crate::errors::FairlError::new_err(format!("config: {e}"))),
         },
         Some(c) => {
             let path: PathBuf = c
@@ -97,7 +97,7 @@ fn experiment(
             let text = std::fs::read_to_string(&path)
                 .map_err(|e| errors::train(TrainError::io(&path, e)))?;
             let table = toml::from_str(&text).map_err(|e: toml::de::Error| {
-                PyValueError::new_err(format!("{}: {e}", path.display()))
+                crate::errors::FairlError::new_err(format!("{}: {e}", path.display()))
             })?;
             (table, path)
         }
@@ -107,7 +107,8 @@ fn experiment(
         placeholder.insert("dir".into(), toml::Value::String(".".into()));
         table.insert("data".into(), toml::Value::Table(placeholder));
     }
-    let text = toml::to_string(&table).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let text =
+        toml::to_string(&table).map_err(|e| crate::errors::FairlError::new_err(e.to_string()))?;
     let config = ExperimentConfig::parse(&text, &origin, set).map_err(errors::train)?;
     Ok((config, origin))
 }
@@ -209,7 +210,7 @@ fn column(path: &Path) -> PyResult<Vec<f64>> {
                 .nth(1)
                 .and_then(|v| v.parse::<f64>().ok())
                 .ok_or_else(|| {
-                    PyValueError::new_err(format!(
+                    crate::errors::FairlError::new_err(format!(
                         "{}:{}: not `state,value`",
                         path.display(),
                         i + 2
@@ -271,7 +272,7 @@ impl Run {
                 .then(|| Some((f[0].parse().ok()?, f[1].parse().ok()?, f[2].parse().ok()?)))
                 .flatten();
             rows.push(parsed.ok_or_else(|| {
-                PyValueError::new_err(format!(
+                crate::errors::FairlError::new_err(format!(
                     "{}:{}: not `state,action,q`",
                     path.display(),
                     i + 1
@@ -328,7 +329,7 @@ impl Run {
         let x = np.call_method1("ascontiguousarray", (features, np.getattr("float32")?))?;
         let x: PyReadonlyArray2<f32> = x
             .extract()
-            .map_err(|_| PyValueError::new_err("vr: expected a float array [n, d]"))?;
+            .map_err(|_| crate::errors::FairlError::new_err("vr: expected a float array [n, d]"))?;
         let dim = x.shape()[1];
         let rows = x.as_slice()?.to_vec();
         let dir = self.dir.clone();

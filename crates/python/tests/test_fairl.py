@@ -126,3 +126,52 @@ def test_vr_is_f_on_any_feature_rows():
     np.testing.assert_allclose(run.vr(ds.features[5:9]), f[5:9], rtol=1e-6)
     with pytest.raises(ValueError, match="feature columns"):
         run.vr(np.zeros((2, ds.features.shape[1] + 1)))
+
+
+def test_bad_input_is_a_fairl_error():
+    assert issubclass(fairl.FairlError, ValueError)
+    S = 3
+    P = np.zeros((S, 1, S))
+    P[:, 0, 0] = 1.0
+    with pytest.raises(fairl.FairlError, match="gamma"):
+        fairl.Dataset(np.eye(S), P, np.array([[0, 0]]), 1.5)
+    features = np.eye(S)
+    features[1, 2] = np.nan
+    with pytest.raises(fairl.FairlError, match="state 1"):
+        fairl.Dataset(features, P, np.array([[0, 0]]), 0.9)
+    with pytest.raises(fairl.FairlError, match=r"shape \[3, 1, 4\]"):
+        fairl.Dataset(np.eye(S), np.zeros((S, 1, S + 1)), np.array([[0, 0]]), 0.9)
+
+
+gym = pytest.importorskip("gymnasium")
+
+
+def test_frozen_lake_becomes_a_dataset_with_absorbing_terminals_and_its_reward():
+    env = gym.make("FrozenLake-v1", map_name="8x8")
+    table = env.unwrapped.P
+    ds = fairl.Dataset.from_gymnasium(env, np.array([[0, 1], [8, 2]]), gamma=0.95)
+    assert (ds.states, ds.actions, ds.gamma) == (64, 4, 0.95)
+    np.testing.assert_array_equal(ds.features, np.eye(64, dtype=np.float32))
+    # The reward of arriving: 1 at the goal only; holes and the goal are absorbing.
+    assert ds.reward[63] == 1.0 and ds.reward.sum() == 1.0
+    holes = {n for s in table for a in table[s] for p, n, r, done in table[s][a] if done}
+    assert 63 in holes and len(holes) > 1
+    import tempfile, pathlib
+    with tempfile.TemporaryDirectory() as tmp:
+        ds.save(pathlib.Path(tmp) / "lake")
+        rows = np.loadtxt(pathlib.Path(tmp) / "lake" / "transitions.csv", delimiter=",", skiprows=1)
+    for s in holes:
+        mine = rows[rows[:, 0] == s]
+        assert np.all(mine[:, 2] == s) and np.all(mine[:, 3] == 1.0), s
+    # Elsewhere the table is the environment's (merged successors summed).
+    mine = rows[(rows[:, 0] == 0) & (rows[:, 1] == 0)]
+    expected = {}
+    for p, n, r, done in table[0][0]:
+        expected[n] = expected.get(n, 0.0) + p
+    assert {int(n): round(p, 6) for n, p in mine[:, 2:]} == {n: round(p, 6) for n, p in expected.items()}
+
+
+def test_a_reward_that_depends_on_more_than_the_next_state_is_left_out():
+    env = gym.make("CliffWalking-v1" if "CliffWalking-v1" in gym.registry else "CliffWalking-v0")
+    ds = fairl.Dataset.from_gymnasium(env, np.array([[36, 0]]))
+    assert ds.states == 48 and ds.reward is None
