@@ -353,3 +353,51 @@ fn a_live_run_is_locked_and_a_killed_one_is_not() {
     ]);
     assert!(printed.contains("2 epochs"), "{printed}");
 }
+
+#[test]
+fn export_writes_safetensors_and_refuses_a_gp() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("exp.toml");
+    fs::write(
+        &config,
+        "[data.generate]\nenv = \"objectworld\"\ngrid = 5\nobjects = 3\ntrajectories = 6\nlength = 4\n\n\
+         [model]\nhidden = [4]\n\n[train]\nepochs = 2\n",
+    )
+    .unwrap();
+    let run = tmp.path().join("run");
+    ok(&["train", "--config", s(&config), "--out", s(&run), "--quiet"]);
+    let file = tmp.path().join("f.safetensors");
+    ok(&["export", s(&run), "--out", s(&file)]);
+    // safetensors: an 8-byte little-endian header length, then a JSON header naming the tensors.
+    let bytes = fs::read(&file).unwrap();
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + n]).unwrap();
+    for name in [
+        "layer0.weight",
+        "layer1.bias",
+        "feature_mean",
+        "\"activation\"",
+    ] {
+        assert!(header.contains(name), "{name} not in {header}");
+    }
+    let gp = tmp.path().join("gp");
+    ok(&[
+        "train",
+        "--config",
+        s(&config),
+        "--out",
+        s(&gp),
+        "--quiet",
+        "--set",
+        "model.kind=gp",
+        "--set",
+        "model.inducing=4",
+    ]);
+    let err = fails(&[
+        "export",
+        s(&gp),
+        "--out",
+        s(&tmp.path().join("gp.safetensors")),
+    ]);
+    assert!(err.contains("GP run cannot be exported"), "{err}");
+}

@@ -12,6 +12,7 @@
 
 mod bench;
 mod cop;
+mod export;
 mod generate;
 mod inspect;
 mod progress;
@@ -54,6 +55,8 @@ enum Command {
     Resume(train::ResumeArgs),
     /// Print pearson, evd and NLL of a finished run, on its data or another dataset.
     Evaluate(train::EvaluateArgs),
+    /// Write a finished run's VR function as safetensors, to evaluate it without fairl.
+    Export(export::ExportArgs),
     /// Measure seconds per gradient iteration vs states (every method), per FAIRL step, per extraction.
     Bench(bench::BenchArgs),
     /// Run a grid of experiments from a sweep file: resumable, parallel (--jobs), shardable (--shard, --collect).
@@ -71,6 +74,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train::train(args),
         Command::Resume(args) => train::resume(args),
         Command::Evaluate(args) => train::evaluate(args),
+        Command::Export(args) => export::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Cop(cmd) => cop::run(cmd),

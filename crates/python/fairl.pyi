@@ -86,5 +86,9 @@ class Run:
     def metrics(self) -> dict[str, np.ndarray]: ...
     def vr(self, features: npt.ArrayLike) -> np.ndarray:
         """f of the trained VR function on feature rows [n, d] -> [n]."""
+    def export_safetensors(self, path: _Path) -> None:
+        """The VR function as safetensors (as `fairl export`): layer{i}.weight [in, out],
+        layer{i}.bias [out] (split heads: reward./value. prefixes, f = r + gamma V),
+        feature_mean/feature_std [d], metadata kind, heads, activation, hidden, gamma."""
     def evaluate(self, data: Dataset) -> dict[str, Any]:
         """pearson, evd, nll, states and pairs on another dataset with the same features."""

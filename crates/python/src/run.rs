@@ -363,6 +363,16 @@ impl Run {
         Ok(out)
     }
 
+    /// Writes the VR function (MLP or linear) as safetensors, as `fairl export RUN --out PATH`:
+    /// `layer{i}.weight` [in, out], `layer{i}.bias` [out] (split heads: `reward.` and `value.`
+    /// prefixes, f = r + gamma V), `feature_mean` / `feature_std` [d] when features are
+    /// normalised, and metadata `kind`, `heads`, `activation`, `hidden`, `gamma`.
+    fn export_safetensors(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let dir = self.dir.clone();
+        py.detach(|| fairl_trainer::export::export_safetensors(&dir, &path))
+            .map_err(errors::train)
+    }
+
     fn __repr__(&self) -> String {
         format!("Run({:?})", self.dir)
     }

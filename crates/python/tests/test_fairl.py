@@ -175,3 +175,59 @@ def test_a_reward_that_depends_on_more_than_the_next_state_is_left_out():
     env = gym.make("CliffWalking-v1" if "CliffWalking-v1" in gym.registry else "CliffWalking-v0")
     ds = fairl.Dataset.from_gymnasium(env, np.array([[36, 0]]))
     assert ds.states == 48 and ds.reward is None
+
+
+safetensors_numpy = pytest.importorskip("safetensors.numpy")
+
+
+def numpy_f(tensors, meta, x, prefix=""):
+    act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0),
+           "elu": lambda v: np.where(v > 0, v, np.expm1(v)), "none": lambda v: v}[meta["activation"]]
+    z = x
+    if "feature_mean" in tensors:
+        z = (x - tensors["feature_mean"]) / tensors["feature_std"]
+    layers = len([k for k in tensors if k.startswith(prefix + "layer") and k.endswith(".weight")])
+    for i in range(layers):
+        z = z @ tensors[f"{prefix}layer{i}.weight"] + tensors[f"{prefix}layer{i}.bias"]
+        if i < layers - 1:
+            z = act(z)
+    return z[:, 0]
+
+
+@pytest.mark.parametrize("heads", ["split", "joint"])
+def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
+    from safetensors import safe_open
+    ds = small_world()
+    sets = dict(SHORT) if heads == "split" else {**SHORT, "model.heads": "joint", "irl.consistency": 0.0}
+    run = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "run")
+    run.export_safetensors(tmp_path / "f.safetensors")
+    tensors = safetensors_numpy.load_file(tmp_path / "f.safetensors")
+    with safe_open(tmp_path / "f.safetensors", framework="numpy") as f:
+        meta = f.metadata()
+    assert (meta["kind"], meta["heads"], meta["activation"]) == ("mlp", heads, "tanh")
+    assert json.loads(meta["hidden"]) == [16, 16]
+    x = ds.features.astype(np.float64)
+    if heads == "split":
+        f = numpy_f(tensors, meta, x, "reward.") + float(meta["gamma"]) * numpy_f(tensors, meta, x, "value.")
+    else:
+        f = numpy_f(tensors, meta, x)
+    np.testing.assert_allclose(f, run.vr(ds.features), atol=1e-5, rtol=1e-5)
+    # The command line writes the same file.
+    cli = subprocess.run([FAIRL, "export", tmp_path / "run", "--out", tmp_path / "cli.safetensors"],
+                         capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    # (The same tensors and metadata; the header's metadata order is the safetensors crate's.)
+    again = safetensors_numpy.load_file(tmp_path / "cli.safetensors")
+    assert sorted(again) == sorted(tensors)
+    for name in tensors:
+        np.testing.assert_array_equal(again[name], tensors[name])
+    with safe_open(tmp_path / "cli.safetensors", framework="numpy") as f:
+        assert f.metadata() == meta
+
+
+def test_a_gp_run_is_not_exported(tmp_path):
+    run = fairl.train(data=small_world(), config=CONFIG, set={
+        **SHORT, "model.kind": "gp", "model.heads": "joint", "irl.consistency": 0.0,
+        "model.inducing": 8})
+    with pytest.raises(fairl.FairlError, match="GP"):
+        run.export_safetensors(tmp_path / "gp.safetensors")

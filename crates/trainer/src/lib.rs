@@ -23,6 +23,7 @@ pub mod cross_validation;
 pub mod data;
 pub mod error;
 pub mod evaluate;
+pub mod export;
 pub mod fairl;
 pub mod inducing;
 pub mod lock;

@@ -14,7 +14,7 @@ pub struct LinearVrConfig {
 /// f(s) linear in the state's features.
 #[derive(Module, Debug)]
 pub struct LinearVr {
-    linear: Linear,
+    pub(super) linear: Linear,
 }
 
 impl LinearVrConfig {

@@ -63,10 +63,10 @@ pub struct MlpVrConfig {
 /// f(s) as a multi-layer perceptron of the state's features.
 #[derive(Module, Debug)]
 pub struct MlpVr {
-    layers: Vec<Linear>,
-    output: Linear,
+    pub(super) layers: Vec<Linear>,
+    pub(super) output: Linear,
     #[module(skip)]
-    activation: Activation,
+    pub(super) activation: Activation,
 }
 
 impl MlpVrConfig {

@@ -2,6 +2,7 @@
 //! trainer treats them all the same.
 
 pub mod cholesky;
+pub mod dense;
 mod gp;
 mod linear;
 mod mlp;

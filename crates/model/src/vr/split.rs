@@ -31,10 +31,10 @@ pub struct SplitVrConfig {
 /// f(s) = r(s) + gamma V(s) with an MLP for each of r and V.
 #[derive(Module, Debug)]
 pub struct SplitVr {
-    reward: MlpVr,
-    value: MlpVr,
+    pub(super) reward: MlpVr,
+    pub(super) value: MlpVr,
     #[module(skip)]
-    gamma: f64,
+    pub(super) gamma: f64,
 }
 
 impl SplitVrConfig {

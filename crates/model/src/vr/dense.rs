@@ -1,0 +1,101 @@
+//! The parameters of the dense VR functions (MLP, linear, split heads) as plain arrays, for
+//! export to formats that evaluate f without fairl (`fairl export`, `Run.export_safetensors`).
+
+use burn::nn::Linear;
+use burn::tensor::Tensor;
+
+use super::{Activation, LinearVr, MlpVr, SplitVr, VrFunction};
+
+/// One `Linear` layer: y = x W + b with `weight` row-major `[d_in, d_out]` and `bias` `[d_out]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseLayer {
+    pub d_in: usize,
+    pub d_out: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+/// A stack of dense layers with `activation` after every layer but the last (which outputs one
+/// value): f(x) = L_n(act(... act(L_0(x)))).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DenseNet {
+    pub layers: Vec<DenseLayer>,
+    /// `None` for a single linear layer.
+    pub activation: Option<Activation>,
+}
+
+/// The dense form of a VR function: one network, or the split heads with f = r + gamma V.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DenseVr {
+    Single(DenseNet),
+    Split {
+        reward: DenseNet,
+        value: DenseNet,
+        gamma: f64,
+    },
+}
+
+fn host(t: Tensor<1>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .unwrap_or_default()
+}
+
+fn dense(linear: &Linear) -> DenseLayer {
+    let [d_in, d_out] = linear.weight.val().dims();
+    let weight = host(linear.weight.val().reshape([d_in * d_out]));
+    let bias = match &linear.bias {
+        Some(b) => host(b.val()),
+        None => vec![0.0; d_out],
+    };
+    DenseLayer {
+        d_in,
+        d_out,
+        weight,
+        bias,
+    }
+}
+
+impl MlpVr {
+    /// The hidden layers and the output layer, in order.
+    pub fn dense(&self) -> DenseNet {
+        let mut layers: Vec<DenseLayer> = self.layers.iter().map(dense).collect();
+        layers.push(dense(&self.output));
+        DenseNet {
+            layers,
+            activation: Some(self.activation),
+        }
+    }
+}
+
+impl LinearVr {
+    pub fn dense(&self) -> DenseNet {
+        DenseNet {
+            layers: vec![dense(&self.linear)],
+            activation: None,
+        }
+    }
+}
+
+impl SplitVr {
+    pub fn dense(&self) -> DenseVr {
+        DenseVr::Split {
+            reward: self.reward.dense(),
+            value: self.value.dense(),
+            gamma: self.gamma,
+        }
+    }
+}
+
+impl VrFunction {
+    /// The dense form, or `None` for the GP (whose f is a kernel expansion, not layers).
+    pub fn dense(&self) -> Option<DenseVr> {
+        match self {
+            VrFunction::Mlp(m) => Some(DenseVr::Single(m.dense())),
+            VrFunction::Linear(l) => Some(DenseVr::Single(l.dense())),
+            VrFunction::Split(s) => Some(s.dense()),
+            VrFunction::Gp(_) => None,
+        }
+    }
+}

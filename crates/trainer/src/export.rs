@@ -1,0 +1,134 @@
+//! `fairl export`: the VR function of a finished MLP or linear run as safetensors, evaluable
+//! without fairl.
+//!
+//! Tensors (f32, row-major): `layer{i}.weight` `[in, out]` and `layer{i}.bias` `[out]` for
+//! i = 0..L, the last layer giving one value, so f(x) = L_L(act(... act(L_0(z)))); split heads
+//! store `reward.layer{i}.*` and `value.layer{i}.*` with f = r + gamma V. With
+//! `model.normalize_features`, `feature_mean` and `feature_std` `[d]` give z = (x - mean) / std;
+//! without, z = x. Metadata: `kind` (mlp | linear), `heads` (joint | split), `activation`,
+//! `hidden` (a JSON list), `gamma` (split heads), `features` (the column names, comma-joined).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use burn::module::Module;
+use fairl_model::vr::dense::{DenseNet, DenseVr};
+use safetensors::tensor::{Dtype, TensorView};
+
+use crate::config::{ModelKind, VrHeads};
+use crate::data;
+use crate::error::TrainError;
+use crate::output::write_atomic;
+use crate::run::{self, SUMMARY_FILE};
+use crate::session::Session;
+
+/// Writes the VR function of the finished run `run_dir` to `out` (atomically).
+pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> {
+    let opened = run::open(run_dir)?;
+    if !run_dir.join(SUMMARY_FILE).is_file() {
+        return Err(TrainError::run_dir(
+            run_dir,
+            "has not finished; run `fairl resume` on it first",
+        ));
+    }
+    let model_config = opened.config.model.clone();
+    let dataset = data::load(&opened.config.data, run_dir, None)?;
+    let session = Session::new(&opened.config, dataset, Some(opened.scaling.clone()))?;
+    let model_path = run_dir.join("model.bpk");
+    let model = session
+        .vr_config
+        .init(&session.device)
+        .try_load_file(&model_path)
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
+    let dense = model.dense().ok_or_else(|| {
+        TrainError::Invalid(format!(
+            "{}: a GP run cannot be exported as layers (its f is a kernel expansion over the \
+             inducing states); export an MLP or linear run",
+            run_dir.display()
+        ))
+    })?;
+    // (name, shape, values): serialised below.
+    let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
+    let mut net = |prefix: &str, net: &DenseNet| {
+        for (i, layer) in net.layers.iter().enumerate() {
+            tensors.push((
+                format!("{prefix}layer{i}.weight"),
+                vec![layer.d_in, layer.d_out],
+                layer.weight.clone(),
+            ));
+            tensors.push((
+                format!("{prefix}layer{i}.bias"),
+                vec![layer.d_out],
+                layer.bias.clone(),
+            ));
+        }
+    };
+    let mut metadata = HashMap::new();
+    let activation = match &dense {
+        DenseVr::Single(n) => {
+            net("", n);
+            n.activation
+        }
+        DenseVr::Split {
+            reward,
+            value,
+            gamma,
+        } => {
+            net("reward.", reward);
+            net("value.", value);
+            metadata.insert("gamma".to_string(), gamma.to_string());
+            reward.activation
+        }
+    };
+    if model_config.normalize_features {
+        let d = opened.scaling.mean.len();
+        tensors.push(("feature_mean".into(), vec![d], opened.scaling.mean.clone()));
+        tensors.push(("feature_std".into(), vec![d], opened.scaling.std.clone()));
+    }
+    let kind = match model_config.kind {
+        ModelKind::Linear => "linear",
+        _ => "mlp",
+    };
+    let heads = match (&dense, model_config.heads) {
+        (DenseVr::Split { .. }, _) | (_, VrHeads::Split) => "split",
+        _ => "joint",
+    };
+    metadata.insert("kind".into(), kind.into());
+    metadata.insert("heads".into(), heads.into());
+    metadata.insert(
+        "activation".into(),
+        activation.map_or("none", |a| a.name()).into(),
+    );
+    let hidden = match kind {
+        "linear" => Vec::new(),
+        _ => model_config.hidden.clone(),
+    };
+    metadata.insert(
+        "hidden".into(),
+        serde_json::to_string(&hidden).expect("a list of sizes serialises"),
+    );
+    metadata.insert("features".into(), opened.scaling.names.join(","));
+    for (name, shape, values) in &tensors {
+        if shape.iter().product::<usize>() != values.len() {
+            return Err(TrainError::Invalid(format!(
+                "{name}: {} values for shape {shape:?}",
+                values.len()
+            )));
+        }
+    }
+    let bytes: Vec<Vec<u8>> = tensors
+        .iter()
+        .map(|(_, _, v)| v.iter().flat_map(|x| x.to_le_bytes()).collect())
+        .collect();
+    let views = tensors
+        .iter()
+        .zip(&bytes)
+        .map(|((name, shape, _), b)| {
+            TensorView::new(Dtype::F32, shape.clone(), b).map(|view| (name.clone(), view))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| TrainError::Invalid(format!("safetensors: {e}")))?;
+    let file = safetensors::tensor::serialize(views, Some(metadata))
+        .map_err(|e| TrainError::Invalid(format!("safetensors: {e}")))?;
+    write_atomic(out, &file)
+}
