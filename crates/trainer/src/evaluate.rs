@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use burn::module::Module;
+use fairl_model::VrFunction;
 use serde::{Deserialize, Serialize};
 
 use crate::data;
@@ -30,8 +31,17 @@ pub struct Evaluation {
     pub evd: Option<f64>,
 }
 
-/// Evaluates the final model of `run_dir` on its data, or on `data_dir`.
-pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, TrainError> {
+/// A finished run opened for inference: its config and scaling, a session on its data (or on
+/// `data_dir`), and its final model.
+pub struct FinishedRun {
+    pub run: run::OpenRun,
+    pub session: Session,
+    pub model: VrFunction,
+}
+
+/// Opens the finished run `run_dir` (evaluate, export, `Run.vr`), with an error that says what
+/// to do when it has not finished.
+pub fn open_finished(run_dir: &Path, data_dir: Option<&Path>) -> Result<FinishedRun, TrainError> {
     let opened = run::open(run_dir)?;
     if !run_dir.join(SUMMARY_FILE).is_file() {
         return Err(TrainError::run_dir(
@@ -40,13 +50,27 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         ));
     }
     let dataset = data::load(&opened.config.data, run_dir, data_dir)?;
-    let session = Session::new(&opened.config, dataset, Some(opened.scaling))?;
+    let session = Session::new(&opened.config, dataset, Some(opened.scaling.clone()))?;
     let model_path = run_dir.join("model.bpk");
     let model = session
         .vr_config
         .init(&session.device)
         .try_load_file(&model_path)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
+    Ok(FinishedRun {
+        run: opened,
+        session,
+        model,
+    })
+}
+
+/// Evaluates the final model of `run_dir` on its data, or on `data_dir`.
+pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, TrainError> {
+    let FinishedRun {
+        run: opened,
+        session,
+        model,
+    } = open_finished(run_dir, data_dir)?;
     let mut method = crate::method::build(&session, &opened.config)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
     let ex = session.in_pool(|| method.extract(&model));
@@ -73,14 +97,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
 /// `rows.len() / dim` rows of the run's feature columns): the run's scaling is applied first.
 /// For feature rows of any MDP with the same features (the Python `Run.vr`).
 pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>, TrainError> {
-    let opened = run::open(run_dir)?;
-    if !run_dir.join(SUMMARY_FILE).is_file() {
-        return Err(TrainError::run_dir(
-            run_dir,
-            "has not finished; run `fairl resume` on it first",
-        ));
-    }
-    let names = opened.scaling.names.clone();
+    let names = run::open(run_dir)?.scaling.names;
     if dim != names.len() {
         return Err(TrainError::Invalid(format!(
             "the run was trained on {} feature columns ({}), got {dim}",
@@ -89,15 +106,8 @@ pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>,
         )));
     }
     let features = fairl_mdp::Features::new(names, rows).map_err(TrainError::Data)?;
-    let dataset = data::load(&opened.config.data, run_dir, None)?;
-    let session = Session::new(&opened.config, dataset, Some(opened.scaling))?;
+    let FinishedRun { session, model, .. } = open_finished(run_dir, None)?;
     let scaled = session.scaling.apply(&features)?;
-    let model_path = run_dir.join("model.bpk");
-    let model = session
-        .vr_config
-        .init(&session.device)
-        .try_load_file(&model_path)
-        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
     let f = session.in_pool(|| {
         fairl_model::extract::vr_values(
             &model,

@@ -11,35 +11,20 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use burn::module::Module;
 use fairl_model::vr::dense::{DenseNet, DenseVr};
 use safetensors::tensor::{Dtype, TensorView};
 
 use crate::config::{ModelKind, VrHeads};
-use crate::data;
 use crate::error::TrainError;
+use crate::evaluate::{open_finished, FinishedRun};
 use crate::output::write_atomic;
-use crate::run::{self, SUMMARY_FILE};
-use crate::session::Session;
 
 /// Writes the VR function of the finished run `run_dir` to `out` (atomically).
 pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> {
-    let opened = run::open(run_dir)?;
-    if !run_dir.join(SUMMARY_FILE).is_file() {
-        return Err(TrainError::run_dir(
-            run_dir,
-            "has not finished; run `fairl resume` on it first",
-        ));
-    }
+    let FinishedRun {
+        run: opened, model, ..
+    } = open_finished(run_dir, None)?;
     let model_config = opened.config.model.clone();
-    let dataset = data::load(&opened.config.data, run_dir, None)?;
-    let session = Session::new(&opened.config, dataset, Some(opened.scaling.clone()))?;
-    let model_path = run_dir.join("model.bpk");
-    let model = session
-        .vr_config
-        .init(&session.device)
-        .try_load_file(&model_path)
-        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
     let dense = model.dense().ok_or_else(|| {
         TrainError::Invalid(format!(
             "{}: a GP run cannot be exported as layers (its f is a kernel expansion over the \
