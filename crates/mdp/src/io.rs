@@ -14,10 +14,7 @@ pub fn write_atomic_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<&mut File>) -> io::Result<()>,
 ) -> Result<(), MdpError> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    let dir = folder_of(path);
     let result = (|| {
         let mut builder = tempfile::Builder::new();
         builder.prefix(".fairl-").suffix(".tmp");
@@ -48,19 +45,28 @@ pub fn write_atomic_with(
 pub fn rename_synced(tmp: &Path, path: &Path) -> io::Result<()> {
     File::open(tmp)?.sync_all()?;
     std::fs::rename(tmp, path)?;
-    if let Some(dir) = path.parent() {
-        sync_dir(if dir.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            dir
-        });
-    }
+    sync_dir(folder_of(path));
     Ok(())
+}
+
+/// The folder a file lives in (`.` for a bare file name).
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// Syncs a file's data (best effort), for files written in place before a folder is renamed.
+pub fn sync_file(path: &Path) {
+    if let Ok(f) = File::open(path) {
+        let _ = f.sync_all();
+    }
 }
 
 /// Syncs a folder's entries where the platform allows it (best effort: not every file system
 /// can sync a directory).
-fn sync_dir(dir: &Path) {
+pub fn sync_dir(dir: &Path) {
     if let Ok(f) = File::open(dir) {
         let _ = f.sync_all();
     }

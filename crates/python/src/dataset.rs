@@ -31,6 +31,16 @@ fn bad(message: impl Into<String>) -> PyErr {
     crate::errors::FairlError::new_err(message.into())
 }
 
+/// A `[states, d]` float array as features named `f0`, `f1`, ...
+fn feature_table(obj: &Bound<'_, PyAny>) -> PyResult<Features> {
+    let x = as_array(obj, "float32")?;
+    let x: PyReadonlyArray2<f32> = x
+        .extract()
+        .map_err(|_| bad("features: expected a float array [states, d]"))?;
+    let names = (0..x.shape()[1]).map(|j| format!("f{j}")).collect();
+    Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)
+}
+
 /// The sparse transitions of a dense `[S, A, S]` array or of four 1-D arrays
 /// `(state, action, next_state, prob)`.
 fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
@@ -165,13 +175,8 @@ impl Dataset {
         reward: Option<&Bound<'_, PyAny>>,
         grid: Option<(usize, usize)>,
     ) -> PyResult<Self> {
-        let x = as_array(features, "float32")?;
-        let x: PyReadonlyArray2<f32> = x
-            .extract()
-            .map_err(|_| bad("features: expected a float array [states, d]"))?;
-        let (states, dim) = (x.shape()[0], x.shape()[1]);
-        let names = (0..dim).map(|j| format!("f{j}")).collect();
-        let features = Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)?;
+        let features = feature_table(features)?;
+        let states = features.states();
         let mut mdp =
             Mdp::new(gamma, self::transitions(transitions, states)?).map_err(errors::mdp)?;
         mdp.grid = grid.map(|(w, h)| [w, h]);
@@ -269,18 +274,13 @@ impl Dataset {
             Some(f) => f.clone(),
             None => py.import("numpy")?.call_method1("eye", (states,))?,
         };
-        let x = as_array(&features, "float32")?;
-        let x: PyReadonlyArray2<f32> = x
-            .extract()
-            .map_err(|_| bad("features: expected a float array [states, d]"))?;
-        if x.shape()[0] != states {
+        let features = feature_table(&features)?;
+        if features.states() != states {
             return Err(bad(format!(
                 "features: {} rows for the environment's {states} states",
-                x.shape()[0]
+                features.states()
             )));
         }
-        let names = (0..x.shape()[1]).map(|j| format!("f{j}")).collect();
-        let features = Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)?;
         let mdp = Mdp::new(gamma, transitions).map_err(errors::mdp)?;
         let reward = consistent.then(|| reward.iter().map(|r| r.unwrap_or(0.0)).collect());
         let inner = MdpDataset::new(mdp, features, demonstrations(demos)?, reward, None)

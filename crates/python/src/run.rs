@@ -3,9 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use fairl_trainer::output::Summary;
-use fairl_trainer::run::{self, Prepared, SUMMARY_FILE};
+use fairl_trainer::run::{self, SUMMARY_FILE};
 use fairl_trainer::train::Silent;
-use fairl_trainer::{data, evaluate, ExperimentConfig, TrainError};
+use fairl_trainer::{evaluate, ExperimentConfig, TrainError};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -139,16 +139,16 @@ pub fn train(
     let base = origin.parent().unwrap_or(Path::new(".")).to_path_buf();
     enum Source {
         Memory(Box<fairl_mdp::Dataset>),
-        Dir(PathBuf),
-        Config,
+        /// A dataset directory, or None for the config's `[data]`.
+        Files(Option<PathBuf>),
     }
     let source = match data {
-        None => Source::Config,
+        None => Source::Files(None),
         Some(d) => match d.extract::<PyRef<'_, Dataset>>() {
             Ok(ds) => Source::Memory(Box::new(ds.inner.clone())),
-            Err(_) => Source::Dir(d.extract().map_err(|_| {
+            Err(_) => Source::Files(Some(d.extract().map_err(|_| {
                 PyTypeError::new_err("data: a fairl.Dataset, a dataset directory or None")
-            })?),
+            })?)),
         },
     };
     // Training releases the GIL: other Python threads go on meanwhile.
@@ -157,32 +157,8 @@ pub fn train(
             Source::Memory(dataset) => {
                 run::train_in_memory(config, *dataset, &dir, false, &mut Silent)
             }
-            Source::Dir(d) => {
-                let mut config = config;
-                let dataset = data::load(&config.data, &base, Some(&d))?;
-                config.data.dir = Some(std::fs::canonicalize(&d).unwrap_or(d));
-                config.data.generate = None;
-                let prepared = Prepared {
-                    config,
-                    dataset,
-                    embed_data: false,
-                };
-                run::train(prepared, &dir, false, &mut Silent)
-            }
-            Source::Config => {
-                let dataset = data::load(&config.data, &base, None)?;
-                let mut config = config;
-                if let Some(d) = &config.data.dir {
-                    if d.is_relative() {
-                        let joined = base.join(d);
-                        config.data.dir = Some(std::fs::canonicalize(&joined).unwrap_or(joined));
-                    }
-                }
-                let prepared = Prepared {
-                    config,
-                    dataset,
-                    embed_data: false,
-                };
+            Source::Files(data_dir) => {
+                let prepared = run::prepare_config(config, &base, data_dir.as_deref())?;
                 run::train(prepared, &dir, false, &mut Silent)
             }
         }

@@ -123,15 +123,15 @@ impl Checkpoints {
         fs::write(tmp.join(CHECKSUMS_FILE), sums)
             .map_err(|e| TrainError::io(tmp.join(CHECKSUMS_FILE), e))?;
         for file in CHECKED_FILES.iter().chain([&CHECKSUMS_FILE]) {
-            sync_file(&tmp.join(file));
+            fairl_mdp::io::sync_file(&tmp.join(file));
         }
-        sync_dir(&tmp);
+        fairl_mdp::io::sync_dir(&tmp);
         if final_dir.exists() {
             // The same epoch written again (a resumed run repeating it): replace it.
             fs::remove_dir_all(&final_dir).map_err(|e| TrainError::io(&final_dir, e))?;
         }
         fs::rename(&tmp, &final_dir).map_err(|e| TrainError::io(&final_dir, e))?;
-        sync_dir(&self.dir);
+        fairl_mdp::io::sync_dir(&self.dir);
         self.prune(state, keep.max(1))
     }
 
@@ -319,19 +319,5 @@ impl Checksums {
             .iter()
             .find(|name| self.files.get(**name) != found.files.get(**name))
             .map(|name| name.to_string())
-    }
-}
-
-/// Flushes a file's data to disk (best effort).
-fn sync_file(path: &Path) {
-    if let Ok(f) = fs::File::open(path) {
-        let _ = f.sync_all();
-    }
-}
-
-/// Flushes a directory entry to disk where the platform allows it (best effort).
-fn sync_dir(dir: &Path) {
-    if let Ok(f) = fs::File::open(dir) {
-        let _ = f.sync_all();
     }
 }

@@ -97,7 +97,12 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
 /// `rows.len() / dim` rows of the run's feature columns): the run's scaling is applied first.
 /// For feature rows of any MDP with the same features (the Python `Run.vr`).
 pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>, TrainError> {
-    let names = run::open(run_dir)?.scaling.names;
+    let FinishedRun {
+        run: opened,
+        session,
+        model,
+    } = open_finished(run_dir, None)?;
+    let names = opened.scaling.names;
     if dim != names.len() {
         return Err(TrainError::Invalid(format!(
             "the run was trained on {} feature columns ({}), got {dim}",
@@ -106,7 +111,6 @@ pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>,
         )));
     }
     let features = fairl_mdp::Features::new(names, rows).map_err(TrainError::Data)?;
-    let FinishedRun { session, model, .. } = open_finished(run_dir, None)?;
     let scaled = session.scaling.apply(&features)?;
     let f = session.in_pool(|| {
         fairl_model::extract::vr_values(

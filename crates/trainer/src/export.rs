@@ -14,7 +14,7 @@ use std::path::Path;
 use fairl_model::vr::dense::{DenseNet, DenseVr};
 use safetensors::tensor::{Dtype, TensorView};
 
-use crate::config::{ModelKind, VrHeads};
+use crate::config::ModelKind;
 use crate::error::TrainError;
 use crate::evaluate::{open_finished, FinishedRun};
 use crate::output::write_atomic;
@@ -74,9 +74,9 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         ModelKind::Linear => "linear",
         _ => "mlp",
     };
-    let heads = match (&dense, model_config.heads) {
-        (DenseVr::Split { .. }, _) | (_, VrHeads::Split) => "split",
-        _ => "joint",
+    let heads = match &dense {
+        DenseVr::Split { .. } => "split",
+        DenseVr::Single(_) => "joint",
     };
     metadata.insert("kind".into(), kind.into());
     metadata.insert("heads".into(), heads.into());

@@ -9,7 +9,7 @@
 
 use std::fs::{self, File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::TrainError;
 
@@ -25,16 +25,8 @@ pub struct RunLock {
 /// Locks `run_dir` (created if missing), or fails with [`TrainError::InUse`] naming the process
 /// that holds it.
 pub fn lock(run_dir: &Path) -> Result<RunLock, TrainError> {
-    fs::create_dir_all(run_dir).map_err(|e| TrainError::io(run_dir, e))?;
-    let path = run_dir.join(LOCK_FILE);
+    let (path, mut file) = open(run_dir)?;
     let io = |e| TrainError::io(&path, e);
-    let mut file = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .map_err(io)?;
     match file.try_lock() {
         Ok(()) => {
             file.set_len(0).map_err(io)?;
@@ -58,6 +50,13 @@ pub fn lock(run_dir: &Path) -> Result<RunLock, TrainError> {
 /// critical sections such as a sweep writing its reports, so that of two sweeps sharing an
 /// output folder the one that writes last has also read last.
 pub fn wait_for(dir: &Path) -> Result<RunLock, TrainError> {
+    let (path, file) = open(dir)?;
+    file.lock().map_err(|e| TrainError::io(&path, e))?;
+    Ok(RunLock { _file: file })
+}
+
+/// `dir/.lock`, opened for reading and writing (and `dir` created) without changing it.
+fn open(dir: &Path) -> Result<(PathBuf, File), TrainError> {
     fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
     let path = dir.join(LOCK_FILE);
     let file = OpenOptions::new()
@@ -67,6 +66,5 @@ pub fn wait_for(dir: &Path) -> Result<RunLock, TrainError> {
         .truncate(false)
         .open(&path)
         .map_err(|e| TrainError::io(&path, e))?;
-    file.lock().map_err(|e| TrainError::io(&path, e))?;
-    Ok(RunLock { _file: file })
+    Ok((path, file))
 }

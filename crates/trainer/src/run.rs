@@ -87,8 +87,18 @@ pub fn prepare(
     overrides: &[String],
     data_dir: Option<&Path>,
 ) -> Result<Prepared, TrainError> {
-    let mut config = ExperimentConfig::load(config_path, overrides)?;
+    let config = ExperimentConfig::load(config_path, overrides)?;
     let base = config_path.parent().unwrap_or(Path::new("."));
+    prepare_config(config, base, data_dir)
+}
+
+/// [`prepare`] for a config already parsed (the Python `train(config=dict)`): a relative
+/// `[data] dir` is taken from `base`; `data_dir` (the `--data` flag) replaces `[data]`.
+pub fn prepare_config(
+    mut config: ExperimentConfig,
+    base: &Path,
+    data_dir: Option<&Path>,
+) -> Result<Prepared, TrainError> {
     let dataset = data::load(&config.data, base, data_dir)?;
     // The resolved config names the data it used as an absolute path, so the run can be repeated
     // (and resumed) from any working directory.
@@ -108,6 +118,14 @@ pub fn prepare(
         dataset,
         embed_data: false,
     })
+}
+
+/// The run directory's lock, taken here unless the caller holds it (`held`).
+fn unless_held(held: Option<&RunLock>, run_dir: &Path) -> Result<Option<RunLock>, TrainError> {
+    match held {
+        Some(_) => Ok(None),
+        None => lock::lock(run_dir).map(Some),
+    }
 }
 
 fn absolute(p: &Path) -> PathBuf {
@@ -165,10 +183,7 @@ pub(crate) fn train_with(
     } else {
         (Session::new(&config, dataset, None)?, None)
     };
-    let _own = match lock {
-        Some(_) => None,
-        None => Some(lock::lock(run_dir)?),
-    };
+    let _own = unless_held(lock, run_dir)?;
     create_run_dir(run_dir, force)?;
     if let Some(dataset) = to_embed {
         let data_dir = run_dir.join(DATA_DIR);
@@ -229,10 +244,7 @@ pub(crate) fn resume_with(
     lock: Option<&RunLock>,
 ) -> Result<Resumed, TrainError> {
     let run = open(run_dir)?;
-    let _own = match lock {
-        Some(_) => None,
-        None => Some(lock::lock(run_dir)?),
-    };
+    let _own = unless_held(lock, run_dir)?;
     let summary_path = run_dir.join(SUMMARY_FILE);
     if summary_path.is_file() {
         return Ok(Resumed::AlreadyFinished(Summary::read(&summary_path)?));
