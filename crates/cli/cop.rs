@@ -10,7 +10,7 @@ use fairl_trainer::cop::analyze::{self, AnalyzeLog};
 use fairl_trainer::cop::{CopConfig, SimulateConfig};
 use fairl_trainer::train::Observer;
 
-use crate::progress::Progress;
+use fairl_trainer::progress::Progress;
 
 #[derive(Subcommand, Debug)]
 pub enum CopCommand {

@@ -6,6 +6,7 @@
 //! fairl train --config configs/objectworld.toml
 //! fairl resume runs/objectworld                # continue an interrupted run
 //! fairl evaluate runs/objectworld --data data/other
+//! fairl plot runs/objectworld                  # redraw reward.svg
 //! ```
 //!
 //! The binary only parses arguments and prints; the work is done by the library crates.
@@ -15,7 +16,7 @@ mod cop;
 mod export;
 mod generate;
 mod inspect;
-mod progress;
+mod plot;
 mod sweep;
 mod train;
 
@@ -57,6 +58,8 @@ enum Command {
     Evaluate(train::EvaluateArgs),
     /// Write a finished run's VR function as safetensors, to evaluate it without fairl.
     Export(export::ExportArgs),
+    /// Redraw a finished run's reward.svg (learned reward beside the true one, on a grid dataset).
+    Plot(plot::PlotArgs),
     /// Measure seconds per gradient iteration vs states (every method), per FAIRL step, per extraction.
     Bench(bench::BenchArgs),
     /// Run a grid of experiments from a sweep file: resumable, parallel (--jobs), shardable (--shard, --collect).
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Resume(args) => train::resume(args),
         Command::Evaluate(args) => train::evaluate(args),
         Command::Export(args) => export::run(args),
+        Command::Plot(args) => plot::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Cop(cmd) => cop::run(cmd),

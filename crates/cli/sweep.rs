@@ -15,7 +15,7 @@ use fairl_trainer::sweep::{self, CellState, Planned, Shard, Sweep};
 use fairl_trainer::train::Silent;
 use indicatif::ProgressBar;
 
-use crate::progress::Progress;
+use fairl_trainer::progress::Progress;
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {

@@ -5,9 +5,10 @@ use std::process::ExitCode;
 
 use clap::Args;
 use fairl_trainer::output::Summary;
+use fairl_trainer::reward_plot::{self, Drawn};
 use fairl_trainer::run::{self, Resumed};
 
-use crate::progress::Progress;
+use fairl_trainer::progress::Progress;
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
@@ -52,7 +53,9 @@ pub struct EvaluateArgs {
     pub json: bool,
 }
 
-fn print_summary(dir: &std::path::Path, s: &Summary) {
+/// Prints the summary line and the run's files; `draw` (a run that has just trained) also draws
+/// reward.svg.
+fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     let mut line = match &s.cross_validation {
         Some(cv) => format!(
             "{}: {} epochs (chosen by {}-fold cross-validation)",
@@ -84,8 +87,24 @@ fn print_summary(dir: &std::path::Path, s: &Summary) {
     } else {
         ""
     };
+    // The picture is a convenience: a run whose picture fails is still a finished run.
+    let drawn = if draw {
+        reward_plot::write(dir)
+    } else if dir.join(reward_plot::FILE).is_file() {
+        Ok(Drawn::Written(dir.join(reward_plot::FILE)))
+    } else {
+        Ok(Drawn::NoGrid)
+    };
+    let picture = match drawn {
+        Ok(Drawn::Written(_)) => ", reward.svg (the learned reward beside the true one)",
+        Ok(Drawn::NoGrid) => "",
+        Err(e) => {
+            eprintln!("fairl: warning: reward.svg not drawn: {e}");
+            ""
+        }
+    };
     println!(
-        "  {}: reward.csv (the learned reward of every state), metrics.csv (one row per epoch){folds}, summary.json",
+        "  {}: reward.csv (the learned reward of every state){picture}, metrics.csv (one row per epoch){folds}, summary.json",
         dir.display()
     );
 }
@@ -97,7 +116,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or_else(|| run::default_run_dir(&args.config));
     let mut progress = Progress::new(args.quiet);
     let summary = run::train(prepared, &out, args.force, &mut progress)?;
-    print_summary(&out, &summary);
+    print_summary(&out, &summary, true);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -109,9 +128,9 @@ pub fn resume(args: ResumeArgs) -> anyhow::Result<ExitCode> {
                 "{} has already finished; nothing to do",
                 args.run_dir.display()
             );
-            print_summary(&args.run_dir, &s);
+            print_summary(&args.run_dir, &s, false);
         }
-        Resumed::Finished(s) => print_summary(&args.run_dir, &s),
+        Resumed::Finished(s) => print_summary(&args.run_dir, &s, true),
     }
     Ok(ExitCode::SUCCESS)
 }

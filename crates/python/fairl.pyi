@@ -25,17 +25,21 @@ class Dataset:
         gamma: float,
         reward: Optional[npt.ArrayLike] = None,
         grid: Optional[Tuple[int, int]] = None,
+        terminal: Optional[Sequence[int]] = None,
     ) -> None:
         """features [S, d]; transitions a dense [S, A, S] array or (state, action, next_state,
         prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory or [N, 4] (trajectory,
-        step, state, action); reward [S]; grid (width, height)."""
+        step, state, action); reward [S] (collected on arriving in a state); grid (width,
+        height), state index x + y * width; terminal: states where an episode ends (value 0)."""
     @staticmethod
     def from_gymnasium(
         env: Any, demos: npt.ArrayLike, features: Optional[npt.ArrayLike] = None, gamma: float = 0.99
     ) -> "Dataset":
         """A toy-text environment (FrozenLake, CliffWalking, Taxi) from `env.unwrapped.P`:
-        terminal states absorbing, one-hot features by default, `reward` filled only when the
-        environment's reward depends on the next state alone (else None)."""
+        states entered with `terminated` are terminal (value 0, absorbing), one-hot features by
+        default, `grid` from FrozenLake's nrow x ncol or CliffWalking's shape, `reward` (of
+        arriving in a state) filled only when the environment's reward depends on the next
+        state alone (FrozenLake), else None (CliffWalking's cliff, Taxi)."""
     @staticmethod
     def load(path: _Path) -> "Dataset": ...
     def save(self, path: _Path) -> None: ...
@@ -51,6 +55,11 @@ class Dataset:
     def feature_names(self) -> list[str]: ...
     @property
     def reward(self) -> Optional[np.ndarray]: ...
+    @property
+    def terminal(self) -> np.ndarray:
+        """The terminal states, ascending (empty for a continuing MDP)."""
+    @property
+    def grid(self) -> Optional[Tuple[int, int]]: ...
 
 def generate(env: str, **flags: Any) -> Dataset:
     """A benchmark dataset with the flags of `fairl generate` (env: "objectworld" or
@@ -61,11 +70,16 @@ def train(
     config: Union[_Path, Mapping[str, Any], None] = None,
     set: Optional[Mapping[str, Any]] = None,
     out: Optional[_Path] = None,
+    progress: bool = False,
 ) -> "Run":
     """Trains as `fairl train` does. data: a Dataset, a dataset directory, or None (the config's
     [data]); config: a TOML path, a dict of the TOML's structure, or None (library defaults);
     set: the command line's --set overrides; out: a run directory to create, or None for a
-    temporary one that lives as long as the Run."""
+    temporary one that lives as long as the Run; progress: the command line's progress bar.
+
+    Training runs without the GIL. Ctrl-C stops it at the next epoch boundary with a
+    checkpoint and raises KeyboardInterrupt; `fairl resume OUT` continues the run. With a grid,
+    OUT/reward.svg shows the learned reward beside the true one."""
 
 class Run:
     """A finished run directory."""
@@ -85,7 +99,9 @@ class Run:
     @property
     def metrics(self) -> dict[str, np.ndarray]: ...
     def vr(self, features: npt.ArrayLike) -> np.ndarray:
-        """f of the trained VR function on feature rows [n, d] -> [n]."""
+        """f of the trained VR function on feature rows [n, d] -> [n]. With terminal states the
+        run's reward, value and q are those of f + summary["f_shift"] (the least-norm reward of
+        the family f + c that the data cannot tell apart)."""
     def export_safetensors(self, path: _Path) -> None:
         """The VR function as safetensors (as `fairl export`): layer{i}.weight [in, out],
         layer{i}.bias [out] (split heads: reward./value. prefixes, f = r + gamma V),

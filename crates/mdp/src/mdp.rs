@@ -185,6 +185,10 @@ pub struct Mdp {
     pub grid: Option<[usize; 2]>,
     /// Optional human-readable name (e.g. "objectworld").
     pub name: Option<String>,
+    /// Terminal states, ascending: an episode ends on arrival, so their value is 0 whatever
+    /// their transitions say (planning, and FAIRL's R = f - gamma V, treat them so). Empty for
+    /// a continuing MDP. See [`Mdp::set_terminal`].
+    terminal: Vec<u32>,
 }
 
 impl Mdp {
@@ -199,7 +203,40 @@ impl Mdp {
             transitions,
             grid: None,
             name: None,
+            terminal: Vec::new(),
         })
+    }
+
+    /// Marks `states` as terminal (sorted and deduplicated here); an error names a state out of
+    /// range.
+    pub fn set_terminal(&mut self, mut states: Vec<u32>) -> Result<(), MdpError> {
+        states.sort_unstable();
+        states.dedup();
+        if let Some(&s) = states.iter().find(|&&s| s as usize >= self.states()) {
+            return Err(MdpError::invalid(format!(
+                "terminal state {s} is out of range (states = {})",
+                self.states()
+            )));
+        }
+        self.terminal = states;
+        Ok(())
+    }
+
+    /// The terminal states, ascending (empty for a continuing MDP).
+    pub fn terminal(&self) -> &[u32] {
+        &self.terminal
+    }
+
+    /// One flag per state: is it terminal? `None` for a continuing MDP.
+    pub fn terminal_mask(&self) -> Option<Vec<bool>> {
+        if self.terminal.is_empty() {
+            return None;
+        }
+        let mut mask = vec![false; self.states()];
+        for &s in &self.terminal {
+            mask[s as usize] = true;
+        }
+        Some(mask)
     }
     pub fn states(&self) -> usize {
         self.transitions.states()

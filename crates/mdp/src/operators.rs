@@ -21,6 +21,12 @@ pub enum Backup {
 }
 
 impl Backup {
+    /// Whether `backup(Q + c) = backup(Q) + c` for every constant c (max, logsumexp, gsoft; not
+    /// pnorm).
+    pub fn commutes_with_shifts(self) -> bool {
+        !matches!(self, Backup::PNorm { .. })
+    }
+
     /// Parses a name (`max`, `logsumexp`, `gsoft`, `pnorm`) with the `k` of the parametric ones.
     pub fn from_name(name: &str, k: f64) -> Result<Self, String> {
         let backup = match name {

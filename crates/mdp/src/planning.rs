@@ -47,6 +47,7 @@ enum Rule<'a> {
 
 /// Value iteration: iterates `V(s) = backup_a sum_s' P(s'|s,a) (r(s') + gamma V(s'))` from V = 0
 /// until the sup-norm change of a sweep is at most `tolerance` or `max_iterations` sweeps ran.
+/// Terminal states ([`Mdp::terminal`]) keep V = 0.
 ///
 /// Computed in f64. Sweeps stop early when the values stop being finite (a diverging `pnorm`
 /// with `gamma * A^(1/k) >= 1`); `converged` is then false.
@@ -157,6 +158,15 @@ fn solve(
         .zip(&values)
         .map(|(&r, &v)| r + gamma * v)
         .collect();
+    // An episode ends on arriving in a terminal state: its value is 0 (and what arriving there is
+    // worth, its reward alone).
+    let terminal = mdp.terminal_mask();
+    if let Some(mask) = &terminal {
+        for (s, _) in mask.iter().enumerate().filter(|(_, &t)| t) {
+            values[s] = 0.0;
+            target[s] = reward[s];
+        }
+    }
     let mut q = vec![0.0; actions];
     let expect = |row: usize, target: &[f64]| -> f64 {
         let r = offsets[row]..offsets[row + 1];
@@ -180,6 +190,9 @@ fn solve(
             } else {
                 states - 1 - i
             };
+            if terminal.as_ref().is_some_and(|m| m[s]) {
+                continue;
+            }
             let base = s * actions;
             let v = match rule {
                 Rule::Backup(backup) => {

@@ -225,3 +225,24 @@ fn folds_hold_out_every_trajectory_once() {
     assert_eq!(held_out, (0..23).collect::<Vec<_>>());
     assert_ne!(data.demos.fold(0, 5, 4).1, data.demos.fold(0, 5, 3).1);
 }
+
+#[test]
+fn terminal_states_round_trip_and_are_checked() {
+    let mut data = small();
+    data.mdp.set_terminal(vec![8, 2, 8]).unwrap();
+    assert_eq!(data.mdp.terminal(), &[2, 8]);
+    let (_tmp, dir) = written(&data);
+    let text = fs::read_to_string(dir.join("mdp.toml")).unwrap();
+    assert!(text.contains("terminal = [2, 8]"), "{text}");
+    let back = Dataset::read(&dir).unwrap();
+    assert_eq!(back, data);
+    // Out of range: refused when set, and when read, naming the key's line.
+    let err = data.mdp.set_terminal(vec![9]).unwrap_err().to_string();
+    assert!(err.contains("terminal state 9"), "{err}");
+    fs::write(dir.join("mdp.toml"), text.replace("[2, 8]", "[2, 80]")).unwrap();
+    let err = Dataset::read(&dir).unwrap_err().to_string();
+    assert!(
+        err.contains("mdp.toml") && err.contains("terminal state 80"),
+        "{err}"
+    );
+}

@@ -241,3 +241,31 @@ fn mean_std_basics() {
     assert_eq!(mean_std(&[7.0]), (7.0, 0.0));
     assert!(mean_std(&[]).0.is_nan());
 }
+
+#[test]
+fn terminal_states_keep_value_zero() {
+    // A chain 0 -> 1 -> 2 (every action moves right; 2 loops on itself), reward 1 on arriving
+    // in 2. Continuing, the loop collects the reward forever; with 2 terminal the episode ends.
+    let t = Transitions::from_fn(3, 2, |s, _, out| out.push(((s + 1).min(2) as u32, 1.0))).unwrap();
+    let gamma = 0.9;
+    let reward = [0.0, 0.0, 1.0];
+    let mut mdp = Mdp::new(gamma, t).unwrap();
+    let continuing = value_iteration(&mdp, &reward, Backup::Max, 1e-12, 10_000).values;
+    assert!(close(continuing[2], 1.0 / (1.0 - gamma), 1e-9));
+    mdp.set_terminal(vec![2]).unwrap();
+    for backup in [Backup::Max, Backup::LogSumExp] {
+        let v = value_iteration(&mdp, &reward, backup, 1e-12, 10_000).values;
+        assert_eq!(v[2], 0.0);
+        // V(1) = backup over two actions of r(2) + gamma V(2) = 1 (+ ln 2 for logsumexp).
+        let bonus = if backup == Backup::Max {
+            0.0
+        } else {
+            2f64.ln()
+        };
+        assert!(close(v[1], 1.0 + bonus, 1e-9), "{backup:?}: {v:?}");
+        assert!(close(v[0], bonus + gamma * v[1], 1e-9), "{backup:?}: {v:?}");
+    }
+    let policy = vec![0u32; 3];
+    let v = policy_evaluation(&mdp, &reward, Policy::Deterministic(&policy), 1e-12, 10_000);
+    assert_eq!(v.values, vec![gamma, 1.0, 0.0]);
+}

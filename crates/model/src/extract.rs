@@ -19,6 +19,9 @@ pub struct Extraction {
     /// The reward: R(s) = f(s) - gamma V(s) `[states]`, or, for a split VR function, its reward
     /// head r(s).
     pub r: Vec<f32>,
+    /// The constant added to the model's f by [`end_episodes`] (0 without terminal states):
+    /// `f` here is the model's f plus this.
+    pub f_shift: f32,
 }
 
 /// Rows per forward pass of the full-state pass. Small enough that a layer's activations stay in
@@ -105,6 +108,7 @@ pub fn extract(
         q: Vec::with_capacity(n * n_actions),
         v: Vec::with_capacity(n),
         r: Vec::with_capacity(n),
+        f_shift: 0.0,
     };
     for start in (0..n).step_by(chunk) {
         let end = (start + chunk).min(n);
@@ -132,6 +136,53 @@ pub fn extract(
     out
 }
 
+/// Ends episodes at `terminal` states (a no-op without any): their value is 0, so their reward
+/// is f itself (f = r + gamma V with V = 0), for every VR family.
+///
+/// The likelihood sees f only up to a constant c (Q + c gives the same policy). Without
+/// terminal states c moves every reward by (1 - gamma) c and changes nothing that matters; with
+/// them it moves terminal rewards by c and the others by (1 - gamma) c, so the level of the
+/// terminal rewards against the others is not identified by the data. Of that family of
+/// equally likely answers this reports the least-norm reward (the c minimising the sum of
+/// squared rewards, in closed form), and shifts f, Q and the non-terminal V with it, so that
+/// the outputs stay one consistent solution. For a backup that does not commute with shifts
+/// (pnorm) V(f + c) is not V(f) + c: there only the terminal values are set.
+pub fn end_episodes(ex: &mut Extraction, terminal: &[u32], gamma: f64, op: Backup) {
+    if terminal.is_empty() {
+        return;
+    }
+    let mut is_terminal = vec![false; ex.f.len()];
+    for &s in terminal {
+        let s = s as usize;
+        is_terminal[s] = true;
+        ex.v[s] = 0.0;
+        ex.r[s] = ex.f[s];
+    }
+    if !op.commutes_with_shifts() {
+        return;
+    }
+    // minimise sum_t (r_t + c)^2 + sum_n (r_n + (1 - gamma) c)^2 over c.
+    let keep = 1.0 - gamma;
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (&r, &t) in ex.r.iter().zip(&is_terminal) {
+        let w = if t { 1.0 } else { keep };
+        num += w * r as f64;
+        den += w * w;
+    }
+    let c = -num / den;
+    for (s, &t) in is_terminal.iter().enumerate() {
+        ex.f[s] += c as f32;
+        ex.r[s] += (if t { c } else { keep * c }) as f32;
+        if !t {
+            ex.v[s] += c as f32;
+        }
+    }
+    for q in &mut ex.q {
+        *q += c as f32;
+    }
+    ex.f_shift += c as f32;
+}
+
 fn to_vec(t: Tensor<1>) -> Vec<f32> {
     t.into_data()
         .try_into_vec_as::<f32>()
@@ -156,4 +207,51 @@ fn padded_rows(t: &Transitions, range: std::ops::Range<usize>, k: usize) -> (Vec
         }
     }
     (idx, probs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three states, one action: 0 -> 1 -> 2, state 2 terminal; V = Q (one action).
+    fn chain(f: [f32; 3], gamma: f32) -> Extraction {
+        let q = vec![f[1], f[2], f[2]];
+        let v = q.clone();
+        let r = (0..3).map(|s| f[s] - gamma * v[s]).collect();
+        Extraction {
+            f: f.to_vec(),
+            q,
+            v,
+            r,
+            f_shift: 0.0,
+        }
+    }
+
+    #[test]
+    fn terminal_states_get_value_zero_and_the_least_norm_reward() {
+        let gamma = 0.9;
+        let mut ex = chain([1.0, 2.0, 5.0], gamma as f32);
+        end_episodes(&mut ex, &[2], gamma, Backup::LogSumExp);
+        assert_eq!(ex.v[2], 0.0);
+        // Still one consistent solution: R = f - gamma V everywhere (V = 0 at the terminal).
+        for s in 0..3 {
+            let r = ex.f[s] - gamma as f32 * ex.v[s];
+            assert!((ex.r[s] - r).abs() < 1e-5, "state {s}: {ex:?}");
+        }
+        assert_eq!(ex.q[1], ex.f[2]);
+        assert!((ex.f[2] - 5.0 - ex.f_shift).abs() < 1e-6);
+        // Least norm: the derivative of the squared rewards along the constant is 0.
+        let keep = (1.0 - gamma) as f32;
+        let slope = ex.r[0] * keep + ex.r[1] * keep + ex.r[2];
+        assert!(slope.abs() < 1e-5, "{ex:?}");
+        // Without terminal states nothing changes.
+        let mut same = chain([1.0, 2.0, 5.0], gamma as f32);
+        let before = same.clone();
+        end_episodes(&mut same, &[], gamma, Backup::Max);
+        assert_eq!(same, before);
+        // pnorm does not commute with shifts: only the terminal values are set.
+        let mut p = chain([1.0, 2.0, 5.0], gamma as f32);
+        end_episodes(&mut p, &[2], gamma, Backup::PNorm { k: 2.0 });
+        assert_eq!((p.v[2], p.r[2], p.f[0]), (0.0, 5.0, 1.0));
+    }
 }

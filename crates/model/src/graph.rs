@@ -96,14 +96,21 @@ pub fn rewards(
 /// At zero penalty the heads satisfy `r(s') = f(s') - gamma V(s')` with `V = backup Q`: the reward
 /// head is then exactly the reward whose Bellman equation f solves. Only the states of `batch`
 /// matter (its actions do not), so a batch built from one pair per sampled state serves.
+///
+/// `continuing` `[states]` (1 where an episode goes on, 0 at terminal states) makes the value
+/// head's target 0 at terminal states, whose value is 0 whatever their transitions say.
 pub fn consistency_penalty(
     model: &VrFunction,
     features: &Tensor<2>,
     batch: &PairBatch,
     op: Backup,
+    continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
     let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
-    let v = backup(q_values(model, features, batch), op);
+    let mut v = backup(q_values(model, features, batch), op);
+    if let Some(c) = continuing {
+        v = v * c.clone().select(0, batch.states.clone());
+    }
     let gap = v_head - v;
     Some((gap.clone() * gap).mean())
 }

@@ -164,7 +164,7 @@ fn split_heads_join_as_r_plus_gamma_v_and_report_r() {
     // The penalty, by hand: mean over the states of (V_head - logsumexp_a Q)^2.
     let all: Vec<Step> = (0..3).map(|state| Step { state, action: 0 }).collect();
     let batch = PairBatch::new(&BatchBuilder::new(3).build(&transitions(), &all), &dev);
-    let penalty = graph::consistency_penalty(&model, &table, &batch, Backup::LogSumExp)
+    let penalty = graph::consistency_penalty(&model, &table, &batch, Backup::LogSumExp, None)
         .unwrap()
         .into_scalar::<f64>();
     let t = transitions();
@@ -180,5 +180,5 @@ fn split_heads_join_as_r_plus_gamma_v_and_report_r() {
     );
     // A family without a value head has no penalty and reports f - gamma V.
     let linear = VrFunctionConfig::Linear(LinearVrConfig::new(3)).init(&dev);
-    assert!(graph::consistency_penalty(&linear, &table, &batch, Backup::Max).is_none());
+    assert!(graph::consistency_penalty(&linear, &table, &batch, Backup::Max, None).is_none());
 }

@@ -164,9 +164,11 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
 
 #[pymethods]
 impl Dataset {
-    /// `Dataset(features, transitions, demos, gamma, reward=None, grid=None)`.
+    /// `Dataset(features, transitions, demos, gamma, reward=None, grid=None, terminal=None)`:
+    /// `terminal` lists the states where an episode ends (their value is 0).
     #[new]
-    #[pyo3(signature = (features, transitions, demos, gamma, reward=None, grid=None))]
+    #[pyo3(signature = (features, transitions, demos, gamma, reward=None, grid=None, terminal=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         features: &Bound<'_, PyAny>,
         transitions: &Bound<'_, PyAny>,
@@ -174,12 +176,23 @@ impl Dataset {
         gamma: f64,
         reward: Option<&Bound<'_, PyAny>>,
         grid: Option<(usize, usize)>,
+        terminal: Option<Vec<i64>>,
     ) -> PyResult<Self> {
         let features = feature_table(features)?;
         let states = features.states();
         let mut mdp =
             Mdp::new(gamma, self::transitions(transitions, states)?).map_err(errors::mdp)?;
         mdp.grid = grid.map(|(w, h)| [w, h]);
+        if let Some(terminal) = terminal {
+            let states = terminal
+                .iter()
+                .map(|&s| {
+                    u32::try_from(s).map_err(|_| bad(format!("terminal: state {s} is negative")))
+                })
+                .collect::<PyResult<Vec<u32>>>()?;
+            mdp.set_terminal(states)
+                .map_err(|e| bad(format!("terminal: {e}")))?;
+        }
         let reward = match reward {
             None => None,
             Some(r) => {
@@ -198,7 +211,8 @@ impl Dataset {
     /// A Gymnasium toy-text environment (FrozenLake, CliffWalking, Taxi) as a dataset, from its
     /// transition table `env.unwrapped.P[s][a] = [(prob, next_state, reward, terminated), ...]`.
     ///
-    /// States reached with `terminated` become absorbing (every action stays). `features`
+    /// States reached with `terminated` are terminal: an episode ends there (their value is 0)
+    /// and, as the table has no moves out of them, they are absorbing. `features`
     /// defaults to a one-hot of the state. The ground-truth `reward` (fairl's reward of arriving
     /// in a state) is filled when the environment's reward depends on the next state alone
     /// (FrozenLake); otherwise (CliffWalking's cliff, Taxi) it is None. `demos` as in the
@@ -281,7 +295,18 @@ impl Dataset {
                 features.states()
             )));
         }
-        let mdp = Mdp::new(gamma, transitions).map_err(errors::mdp)?;
+        let mut mdp = Mdp::new(gamma, transitions).map_err(errors::mdp)?;
+        let ends = (0..states).filter(|&s| terminal[s]).map(|s| s as u32);
+        mdp.set_terminal(ends.collect()).map_err(errors::mdp)?;
+        // FrozenLake (nrow x ncol) and CliffWalking (shape) lie on a grid of row-major states.
+        let rows_cols: Option<(usize, usize)> = unwrapped
+            .getattr("nrow")
+            .and_then(|r| Ok((r.extract()?, unwrapped.getattr("ncol")?.extract()?)))
+            .or_else(|_| unwrapped.getattr("shape").and_then(|s| s.extract()))
+            .ok();
+        mdp.grid = rows_cols
+            .filter(|(r, c)| r * c == states)
+            .map(|(r, c)| [c, r]);
         let reward = consistent.then(|| reward.iter().map(|r| r.unwrap_or(0.0)).collect());
         let inner = MdpDataset::new(mdp, features, demonstrations(demos)?, reward, None)
             .map_err(errors::mdp)?;
@@ -327,6 +352,18 @@ impl Dataset {
     #[getter]
     fn feature_names(&self) -> Vec<String> {
         self.inner.features.names().to_vec()
+    }
+
+    /// The terminal states, ascending (empty for a continuing MDP).
+    #[getter]
+    fn terminal<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
+        PyArray1::from_slice(py, self.inner.mdp.terminal())
+    }
+
+    /// The grid `(width, height)` of the states (index x + y * width), or None.
+    #[getter]
+    fn grid(&self) -> Option<(usize, usize)> {
+        self.inner.mdp.grid.map(|[w, h]| (w, h))
     }
 
     /// The true reward `[states]`, or None.

@@ -4,7 +4,9 @@ use fairl_mdp::MdpError;
 use fairl_trainer::error::TrainError;
 use std::io::ErrorKind;
 
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{
+    PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyValueError,
+};
 use pyo3::PyErr;
 
 pyo3::create_exception!(
@@ -16,8 +18,8 @@ pyo3::create_exception!(
 );
 
 /// A [`TrainError`] as the Python exception a caller expects: files are `OSError`, a run
-/// directory another process writes is `RuntimeError`, everything else is bad input
-/// (`FairlError`, a `ValueError`).
+/// directory another process writes is `RuntimeError`, an interrupted run `KeyboardInterrupt`,
+/// everything else is bad input (`FairlError`, a `ValueError`).
 pub fn train(e: TrainError) -> PyErr {
     let message = e.to_string();
     match e {
@@ -26,6 +28,7 @@ pub fn train(e: TrainError) -> PyErr {
         }
         TrainError::Io { .. } => PyOSError::new_err(message),
         TrainError::InUse { .. } | TrainError::Diverged { .. } => PyRuntimeError::new_err(message),
+        TrainError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
         TrainError::Data(inner) => mdp(inner),
         _ => FairlError::new_err(message),
     }

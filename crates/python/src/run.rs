@@ -1,13 +1,19 @@
 //! `fairl.train` and `fairl.Run`: the command line's training and run directories from Python.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
+use fairl_trainer::checkpoint::TrainState;
+use fairl_trainer::metrics::EpochRecord;
 use fairl_trainer::output::Summary;
+use fairl_trainer::progress::Progress;
+use fairl_trainer::reward_plot;
 use fairl_trainer::run::{self, SUMMARY_FILE};
-use fairl_trainer::train::Silent;
+use fairl_trainer::train::Observer;
 use fairl_trainer::{evaluate, ExperimentConfig, TrainError};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::PyTypeError;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -113,18 +119,22 @@ fn experiment(
     Ok((config, origin))
 }
 
-/// `fairl.train(data=None, config=None, set=None, out=None)`: trains as `fairl train` does and
-/// returns the [`Run`]. `data`: a `Dataset`, a dataset directory, or None (the config's
-/// `[data]`); `out`: the run directory to create (then `fairl resume` and `evaluate` read it), or
-/// None for a temporary one that lives as long as the returned `Run`.
+/// `fairl.train(data=None, config=None, set=None, out=None, progress=False)`: trains as
+/// `fairl train` does and returns the [`Run`]. `data`: a `Dataset`, a dataset directory, or None
+/// (the config's `[data]`); `out`: the run directory to create (then `fairl resume` and
+/// `evaluate` read it), or None for a temporary one that lives as long as the returned `Run`;
+/// `progress`: the command line's progress output. Training runs on its own thread without the
+/// GIL; Ctrl-C stops it at the next epoch boundary with a checkpoint, and raises
+/// `KeyboardInterrupt` naming the run directory that `fairl resume` continues.
 #[pyfunction]
-#[pyo3(signature = (data=None, config=None, set=None, out=None))]
+#[pyo3(signature = (data=None, config=None, set=None, out=None, progress=false))]
 pub fn train(
     py: Python<'_>,
     data: Option<&Bound<'_, PyAny>>,
     config: Option<&Bound<'_, PyAny>>,
     set: Option<&Bound<'_, PyDict>>,
     out: Option<PathBuf>,
+    progress: bool,
 ) -> PyResult<Run> {
     let set = overrides(set)?;
     let (config, origin) = experiment(config, &set, data.is_some())?;
@@ -137,11 +147,6 @@ pub fn train(
         }
     };
     let base = origin.parent().unwrap_or(Path::new(".")).to_path_buf();
-    enum Source {
-        Memory(Box<fairl_mdp::Dataset>),
-        /// A dataset directory, or None for the config's `[data]`.
-        Files(Option<PathBuf>),
-    }
     let source = match data {
         None => Source::Files(None),
         Some(d) => match d.extract::<PyRef<'_, Dataset>>() {
@@ -151,20 +156,95 @@ pub fn train(
             })?)),
         },
     };
-    // Training releases the GIL: other Python threads go on meanwhile.
-    py.detach(|| -> Result<Summary, TrainError> {
-        match source {
-            Source::Memory(dataset) => {
-                run::train_in_memory(config, *dataset, &dir, false, &mut Silent)
-            }
-            Source::Files(data_dir) => {
-                let prepared = run::prepare_config(config, &base, data_dir.as_deref())?;
-                run::train(prepared, &dir, false, &mut Silent)
+    let stop = AtomicBool::new(false);
+    let mut observer = Interruptible {
+        progress: Progress::new(!progress),
+        stop: &stop,
+    };
+    let mut interrupt: Option<PyErr> = None;
+    let outcome = std::thread::scope(|scope| {
+        let worker = scope.spawn(|| -> Result<Summary, TrainError> {
+            let summary = match source {
+                Source::Memory(dataset) => {
+                    run::train_in_memory(config, *dataset, &dir, false, &mut observer)?
+                }
+                Source::Files(data_dir) => {
+                    let prepared = run::prepare_config(config, &base, data_dir.as_deref())?;
+                    run::train(prepared, &dir, false, &mut observer)?
+                }
+            };
+            reward_plot::write(&dir)?;
+            Ok(summary)
+        });
+        // Python runs signal handlers on its main thread only: this thread waits without the
+        // GIL and, between waits, lets a pending Ctrl-C raise; the worker then stops at the
+        // next epoch boundary.
+        while !worker.is_finished() {
+            py.detach(|| std::thread::sleep(Duration::from_millis(20)));
+            if interrupt.is_none() {
+                if let Err(e) = py.check_signals() {
+                    stop.store(true, Ordering::SeqCst);
+                    interrupt = Some(e);
+                }
             }
         }
-    })
-    .map_err(errors::train)?;
-    Ok(Run { dir, _tmp: tmp })
+        worker.join()
+    });
+    match outcome {
+        Err(panic) => Err(PyRuntimeError::new_err(format!(
+            "fairl: training panicked (a bug; please report it): {}",
+            panic_message(&panic)
+        ))),
+        Ok(Err(e)) => Err(errors::train(e)),
+        // A Ctrl-C that came as the run finished is not swallowed.
+        Ok(Ok(_)) => match interrupt {
+            Some(e) => Err(e),
+            None => Ok(Run { dir, _tmp: tmp }),
+        },
+    }
+}
+
+/// Where `train` reads its data from.
+enum Source {
+    Memory(Box<fairl_mdp::Dataset>),
+    /// A dataset directory, or None for the config's `[data]`.
+    Files(Option<PathBuf>),
+}
+
+/// The progress output, and the flag the main thread sets on Ctrl-C.
+struct Interruptible<'a> {
+    progress: Progress,
+    stop: &'a AtomicBool,
+}
+
+impl Observer for Interruptible<'_> {
+    fn start(&mut self, total_epochs: usize, completed: usize) {
+        self.progress.start(total_epochs, completed)
+    }
+    fn epoch(&mut self, record: &EpochRecord, state: &TrainState) {
+        self.progress.epoch(record, state)
+    }
+    fn note(&mut self, message: &str) {
+        self.progress.note(message)
+    }
+    fn warn(&mut self, message: &str) {
+        self.progress.warn(message)
+    }
+    fn finish(&mut self) {
+        self.progress.finish()
+    }
+    fn interrupted(&mut self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+}
+
+/// The text of a panic's payload.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "no message".into())
 }
 
 /// A finished run directory, read into numpy arrays.
@@ -295,7 +375,8 @@ impl Run {
     }
 
     /// f of the trained VR function on feature rows `[n, d]` (in the dataset's units; the run's
-    /// scaling is applied): `[n]`.
+    /// scaling is applied): `[n]`. With terminal states the run's reward, value and q are those
+    /// of f + `summary["f_shift"]`.
     fn vr<'py>(
         &self,
         py: Python<'py>,

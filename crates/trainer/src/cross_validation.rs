@@ -65,7 +65,7 @@ pub fn epochs(
         observer.note(&format!(
             "choosing the epoch count by {folds}-fold cross-validation"
         ));
-        let curves = train_folds(session, config, folds)?;
+        let curves = train_folds(session, config, folds, run_dir, observer)?;
         write_atomic(&path, render(&curves).as_bytes())?;
         curves
     };
@@ -115,11 +115,14 @@ fn best(curves: &Curves, min_delta: f64) -> Option<(usize, f64)> {
 }
 
 /// Trains the `folds` fold models in lockstep until `train.epochs`, or until the mean held-out objective
-/// has not improved for `patience` epochs.
+/// has not improved for `patience` epochs. An interruption ([`Observer::interrupted`]) ends the
+/// phase without a trace: a resumed run repeats it.
 fn train_folds(
     session: &Session,
     config: &ExperimentConfig,
     folds: usize,
+    run_dir: &Path,
+    observer: &mut dyn Observer,
 ) -> Result<Curves, TrainError> {
     let t = &config.train;
     let demos = &session.dataset.demos;
@@ -164,6 +167,12 @@ fn train_folds(
         }
         if t.early_stopping.patience > 0 && since_best >= t.early_stopping.patience {
             break;
+        }
+        if observer.interrupted() {
+            return Err(TrainError::Interrupted {
+                dir: run_dir.to_path_buf(),
+                at: format!("epoch {epoch} of the cross-validation (resume repeats it)"),
+            });
         }
     }
     Ok(curves)

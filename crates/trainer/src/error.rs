@@ -22,6 +22,11 @@ pub enum TrainError {
     InUse { dir: PathBuf, pid: String },
     #[error("{0}")]
     Checkpoint(String),
+    /// The observer asked to stop ([`crate::train::Observer::interrupted`], e.g. Ctrl-C in
+    /// Python) at an epoch boundary; the run directory holds a checkpoint of that epoch.
+    /// `at` says where: "epoch 12", or a fold phase's epoch (which resume repeats).
+    #[error("{}: interrupted at {at}; `fairl resume {}` continues it", dir.display(), dir.display())]
+    Interrupted { dir: PathBuf, at: String },
     #[error("training diverged at epoch {epoch}: the loss is {loss}; the last good checkpoint is kept (try a smaller train.learning_rate or set train.grad_clip)")]
     Diverged { epoch: usize, loss: f64 },
     #[error("{0}")]

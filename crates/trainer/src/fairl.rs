@@ -2,7 +2,7 @@
 //! Q of a VR function.
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
-use burn::tensor::Tensor;
+use burn::tensor::{Tensor, TensorData};
 use fairl_mdp::{Backup, Step};
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::{graph, Extraction, VrFunction};
@@ -38,6 +38,8 @@ struct Consistency {
     states: usize,
     /// The batch of every state, built once, when the MDP has at most `states` states.
     all: Option<PairBatch>,
+    /// 1 where an episode goes on, 0 at terminal states `[states]`; `None` without terminals.
+    continuing: Option<Tensor<1>>,
 }
 
 /// FAIRL over a [`Session`].
@@ -69,6 +71,10 @@ impl<'a> Fairl<'a> {
             backup: session.backup,
             states: irl.consistency_states,
             all: None,
+            continuing: session.dataset.mdp.terminal_mask().map(|mask| {
+                let ones: Vec<f32> = mask.iter().map(|&t| if t { 0.0 } else { 1.0 }).collect();
+                Tensor::from_data(TensorData::new(ones, [mask.len()]), &session.ad)
+            }),
         });
         Self {
             table_ad: session.table(&session.ad),
@@ -121,7 +127,10 @@ impl<'a> Fairl<'a> {
             &drawn
         };
         let consistency = (c.weight > 0.0)
-            .then(|| graph::consistency_penalty(model, &self.table_ad, batch, c.backup))
+            .then(|| {
+                let continuing = c.continuing.as_ref();
+                graph::consistency_penalty(model, &self.table_ad, batch, c.backup, continuing)
+            })
             .flatten()
             .map(|p| p.mul_scalar(c.weight));
         let prior = (c.reward_l2 > 0.0)
@@ -216,7 +225,7 @@ impl Method for Fairl<'_> {
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {
         let s = self.session;
-        fairl_model::extract(
+        let mut ex = fairl_model::extract(
             model,
             &s.dataset.features,
             &s.dataset.mdp.transitions,
@@ -224,6 +233,8 @@ impl Method for Fairl<'_> {
             s.backup,
             &s.device,
             fairl_model::extract::DEFAULT_CHUNK,
-        )
+        );
+        fairl_model::extract::end_episodes(&mut ex, s.dataset.mdp.terminal(), s.gamma, s.backup);
+        ex
     }
 }

@@ -32,6 +32,8 @@ pub mod metrics;
 pub mod output;
 pub mod overrides;
 pub mod plot;
+pub mod progress;
+pub mod reward_plot;
 pub mod run;
 pub mod session;
 pub mod sweep;

@@ -42,6 +42,36 @@ pub fn write_extraction(
     write_atomic(&dir.join("q.csv"), q.as_bytes())
 }
 
+/// The second column of a `state,<name>` file written by [`write_extraction`] (`reward.csv`,
+/// `value.csv`), checking that it has one row per state in order; errors name the line.
+pub fn read_state_column(path: &Path, states: usize) -> Result<Vec<f64>, TrainError> {
+    let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+    let bad =
+        |line: usize, what: &str| TrainError::Invalid(format!("{}:{line}: {what}", path.display()));
+    let mut values = Vec::with_capacity(states);
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let (state, value) = line
+            .split_once(',')
+            .ok_or_else(|| bad(i + 1, "expected `state,value`"))?;
+        if state.trim().parse::<usize>().ok() != Some(values.len()) {
+            return Err(bad(i + 1, &format!("expected state {}", values.len())));
+        }
+        let value: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| bad(i + 1, &format!("{value:?} is not a number")))?;
+        values.push(value);
+    }
+    if values.len() != states {
+        return Err(TrainError::Invalid(format!(
+            "{}: {} rows for {states} states",
+            path.display(),
+            values.len()
+        )));
+    }
+    Ok(values)
+}
+
 /// `summary.json`: the headline numbers of a run. Its presence marks the run as finished.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -73,6 +103,11 @@ pub struct Summary {
     /// The fold phase of `train.early_stopping.folds`; absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cross_validation: Option<crate::cross_validation::CrossValidation>,
+    /// With terminal states, the constant added to the model's f to report the least-norm
+    /// reward ([`fairl_model::extract::end_episodes`]): reward, value and Q are those of
+    /// f + f_shift. Absent without terminal states.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f_shift: Option<f64>,
 }
 
 impl Summary {

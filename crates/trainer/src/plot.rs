@@ -1,4 +1,4 @@
-//! SVG line plots (plotters) for benchmarks and sweep reports.
+//! SVG line plots (plotters) for benchmarks and sweep reports, and the palettes of every plot.
 
 use std::path::Path;
 
@@ -32,6 +32,27 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
+
+/// Viridis, by linear interpolation between five stops; `t` in [0, 1].
+pub fn viridis(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    } * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
 
 /// Writes a line plot of `series` to `path` (SVG, 800 x 500).
 pub fn line_plot(
@@ -149,7 +170,7 @@ pub fn line_plot(
 }
 
 /// A tick label: at most 4 significant digits, no trailing zeros (`10`, not `10.0`; `0.0025`).
-fn tick(v: f64) -> String {
+pub(crate) fn tick(v: f64) -> String {
     // A linear axis's tick at zero can come out as -5.6e-17 from the step arithmetic; no plotted
     // quantity (a correlation, a value difference, seconds) has ticks that small.
     if v.abs() < 1e-12 {

@@ -28,6 +28,12 @@ pub trait Observer: Send {
         eprintln!("fairl: warning: {message}");
     }
     fn finish(&mut self) {}
+    /// Asked after every epoch: `true` stops the run there with a checkpoint of that epoch
+    /// ([`TrainError::Interrupted`]), so that `fairl resume` continues it. A fold phase of
+    /// cross-validation that is interrupted is repeated on resume (it is deterministic).
+    fn interrupted(&mut self) -> bool {
+        false
+    }
 }
 
 /// An observer that ignores everything.
@@ -136,7 +142,8 @@ fn train_in_pool(
         state.epoch = epoch;
         state.train_seconds += seconds;
         state.pending.push(record.clone());
-        if epoch % t.checkpoint_every == 0 || state.stopped {
+        let interrupted = !state.stopped && observer.interrupted();
+        if epoch % t.checkpoint_every == 0 || state.stopped || interrupted {
             // The checkpoint's epochs reach metrics.csv before the checkpoint does, so the file
             // always covers the state a resumed run continues from.
             append_metrics(&metrics_path, &state.pending, truth.is_some())?;
@@ -145,6 +152,13 @@ fn train_in_pool(
             ck.save(&model, &optim, &state, t.keep_checkpoints)?;
         }
         observer.epoch(&record, &state);
+        if interrupted {
+            observer.finish();
+            return Err(TrainError::Interrupted {
+                dir: run_dir.to_path_buf(),
+                at: format!("epoch {epoch}"),
+            });
+        }
     }
     observer.finish();
     finish(
@@ -229,6 +243,7 @@ fn finish(
         backup: session.backup.to_string(),
         motion: session.motion.to_string(),
         cross_validation: cv,
+        f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
     };
     summary.write(&run_dir.join("summary.json"))?;
     Ok(summary)

@@ -1,7 +1,8 @@
 //! The dataset directory of SPEC section 4, the interchange format of fairl:
 //!
 //! ```text
-//! mdp.toml         states, actions, gamma, optional name, optional grid = [width, height]
+//! mdp.toml         states, actions, gamma, optional name, optional grid = [width, height],
+//!                  optional terminal = [states where an episode ends (their value is 0)]
 //! features.csv     header of feature names; row i is state i (no state column)
 //! transitions.csv  state,action,next_state,prob  (every (s,a) present; each group sums to 1)
 //! demos.csv        trajectory,step,state,action
@@ -75,6 +76,8 @@ pub(crate) struct MdpHeader {
     pub name: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grid: Option<[usize; 2]>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub terminal: Vec<u32>,
 }
 
 impl Dataset {

@@ -44,12 +44,12 @@ impl Dataset {
         let demos = read_demos(&dir.join(DEMOS_FILE), states, actions)?;
         let reward = read_reward(&dir.join(REWARD_FILE), states)?;
         let objects = read_objects(&dir.join(OBJECTS_FILE), header.grid)?;
-        let mdp = Mdp {
-            gamma: header.gamma,
-            transitions,
-            grid: header.grid,
-            name: header.name,
-        };
+        let mut mdp = Mdp::new(header.gamma, transitions)
+            .map_err(|e| MdpError::dataset(dir.join(MDP_FILE), None, e.to_string()))?;
+        mdp.grid = header.grid;
+        mdp.name = header.name;
+        mdp.set_terminal(header.terminal)
+            .map_err(|e| MdpError::dataset(dir.join(MDP_FILE), None, e.to_string()))?;
         Ok(Dataset {
             mdp,
             features,
@@ -116,6 +116,19 @@ fn read_header(path: &Path) -> Result<MdpHeader, MdpError> {
         return Err(err(
             "gamma",
             format!("gamma = {} must lie in [0, 1)", header.gamma),
+        ));
+    }
+    if let Some(&s) = header
+        .terminal
+        .iter()
+        .find(|&&s| s as usize >= header.states)
+    {
+        return Err(err(
+            "terminal",
+            format!(
+                "terminal state {s} is out of range (states = {})",
+                header.states
+            ),
         ));
     }
     if let Some([w, h]) = header.grid {

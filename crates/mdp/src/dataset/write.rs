@@ -54,6 +54,7 @@ impl Dataset {
             gamma: self.mdp.gamma,
             name: self.mdp.name.clone(),
             grid: self.mdp.grid,
+            terminal: self.mdp.terminal().to_vec(),
         };
         let text = toml::to_string(&header)
             .map_err(|e| MdpError::invalid(format!("cannot encode {MDP_FILE}: {e}")))?;

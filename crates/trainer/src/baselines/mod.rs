@@ -334,6 +334,7 @@ impl Method for Baseline<'_> {
             q: narrow(&q),
             v: narrow(&values),
             r: narrow(&reward),
+            f_shift: 0.0,
         }
     }
 }

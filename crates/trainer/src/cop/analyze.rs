@@ -385,20 +385,8 @@ fn write_dataset(data: &Dataset, dir: &Path, shared: Option<&Path>) -> Result<()
 
 /// A run's `reward.csv` (`state,reward`, states in order).
 fn read_reward(path: &Path, states: usize) -> Result<Vec<f32>, TrainError> {
-    let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-    let reward: Vec<f32> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split_once(',')?.1.trim().parse().ok())
-        .collect();
-    if reward.len() != states {
-        return Err(TrainError::Invalid(format!(
-            "{}: {} rewards for {states} states",
-            path.display(),
-            reward.len()
-        )));
-    }
-    Ok(reward)
+    let reward = crate::output::read_state_column(path, states)?;
+    Ok(reward.into_iter().map(|r| r as f32).collect())
 }
 
 fn segments_csv(reports: &[SegmentReport]) -> String {

@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use super::read::Recording;
 use super::segments::GridMap;
 use crate::error::TrainError;
-use crate::plot::PALETTE;
+use crate::plot::{viridis, PALETTE};
 
 /// Grey for samples without an instruction; instructions take the shared palette in Table I
 /// order, skipping its grey.
@@ -24,27 +24,6 @@ fn colour(label: Option<Instruction>) -> RGBColor {
         Some(i) => INSTRUCTION_COLOURS[Instruction::ALL.iter().position(|&j| j == i).unwrap_or(0)],
         None => NO_INSTRUCTION,
     }
-}
-
-/// Viridis, by linear interpolation between five stops; `t` in [0, 1].
-fn viridis(t: f64) -> RGBColor {
-    const STOPS: [(f64, f64, f64); 5] = [
-        (68.0, 1.0, 84.0),
-        (59.0, 82.0, 139.0),
-        (33.0, 145.0, 140.0),
-        (94.0, 201.0, 98.0),
-        (253.0, 231.0, 37.0),
-    ];
-    let t = if t.is_finite() {
-        t.clamp(0.0, 1.0)
-    } else {
-        0.0
-    } * 4.0;
-    let i = (t.floor() as usize).min(3);
-    let f = t - i as f64;
-    let (a, b) = (STOPS[i], STOPS[i + 1]);
-    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> TrainError {

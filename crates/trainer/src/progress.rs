@@ -1,19 +1,26 @@
-//! Training progress: an indicatif bar on a terminal, plain lines otherwise, nothing with --quiet.
+//! Training progress as the command line shows it (and Python's `train(progress=True)`): an
+//! indicatif bar on a terminal, plain lines otherwise, nothing when quiet.
 
 use std::io::IsTerminal;
 
-use fairl_trainer::checkpoint::TrainState;
-use fairl_trainer::metrics::EpochRecord;
-use fairl_trainer::train::Observer;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::checkpoint::TrainState;
+use crate::metrics::EpochRecord;
+use crate::train::Observer;
+
+/// An [`Observer`] that reports every epoch.
 pub enum Progress {
+    /// A bar with the epoch, its NLLs and an ETA (standard output is a terminal).
     Bar(ProgressBar),
+    /// One line per epoch (logs, pipes).
     Lines,
+    /// Nothing but warnings.
     Quiet,
 }
 
 impl Progress {
+    /// The bar when standard output is a terminal, lines otherwise; `Quiet` when `quiet`.
     pub fn new(quiet: bool) -> Self {
         if quiet {
             Progress::Quiet
