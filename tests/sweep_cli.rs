@@ -353,7 +353,7 @@ fn the_repository_sweeps_expand() {
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 500, 5),
-        ("tuning", 5600, 4),
+        ("tuning", 6400, 4),
         ("second-family", 100, 5),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

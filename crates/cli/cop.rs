@@ -5,9 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
+use fairl_clinical::analyze::{self, AnalyzeLog};
+use fairl_clinical::{CopConfig, SimulateConfig};
 use fairl_mdp::env::pose::Instruction;
-use fairl_trainer::cop::analyze::{self, AnalyzeLog};
-use fairl_trainer::cop::{CopConfig, SimulateConfig};
 use fairl_trainer::train::Observer;
 
 use fairl_trainer::progress::Progress;

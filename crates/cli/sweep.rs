@@ -9,9 +9,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
+use fairl_experiments::sweep::{self, CellState, Planned, Shard, Sweep};
 use fairl_trainer::error::TrainError;
 use fairl_trainer::output::Summary;
-use fairl_trainer::sweep::{self, CellState, Planned, Shard, Sweep};
 use fairl_trainer::train::Silent;
 use indicatif::ProgressBar;
 
@@ -76,7 +76,7 @@ fn describe(s: &Summary) -> String {
     line.push_str(&format!(
         "{} epochs  {}/epoch",
         s.epochs,
-        fairl_trainer::bench::format_seconds(s.seconds_per_epoch)
+        fairl_experiments::bench::format_seconds(s.seconds_per_epoch)
     ));
     line
 }

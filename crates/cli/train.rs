@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
+use fairl_experiments::reward_plot::{self, Drawn};
 use fairl_trainer::output::Summary;
-use fairl_trainer::reward_plot::{self, Drawn};
 use fairl_trainer::run::{self, Resumed};
 
 use fairl_trainer::progress::Progress;
@@ -79,7 +79,7 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     line.push_str(&format!(
         "  valid nll {:.4}  {}/epoch",
         s.valid_nll,
-        fairl_trainer::bench::format_seconds(s.seconds_per_epoch)
+        fairl_experiments::bench::format_seconds(s.seconds_per_epoch)
     ));
     println!("{line}");
     let folds = if s.cross_validation.is_some() {

@@ -21,6 +21,7 @@ pub mod features;
 pub mod io;
 pub mod mdp;
 pub mod metrics;
+pub mod objects;
 pub mod operators;
 pub mod planning;
 pub mod sampling;

@@ -399,7 +399,7 @@ pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Datase
     if let Some(flags) = flags {
         for (key, value) in flags.iter() {
             let key: String = key.extract()?;
-            let value = crate::run::toml_value(&value)
+            let value = crate::convert::toml_value(&value)
                 .map_err(|e| bad(format!("generate({env:?}, {key}=...): {e}")))?;
             table.insert(key, value);
         }

@@ -6,6 +6,7 @@
 //! with the library's message (`ValueError` for bad input, `OSError` for files); nothing panics
 //! across the boundary.
 
+mod convert;
 mod dataset;
 mod errors;
 mod run;

@@ -4,68 +4,25 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use fairl_experiments::reward_plot;
 use fairl_trainer::checkpoint::TrainState;
 use fairl_trainer::metrics::EpochRecord;
 use fairl_trainer::output::Summary;
 use fairl_trainer::progress::Progress;
-use fairl_trainer::reward_plot;
 use fairl_trainer::run::{self, SUMMARY_FILE};
 use fairl_trainer::train::Observer;
 use fairl_trainer::{evaluate, ExperimentConfig, TrainError};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use pyo3::types::PyDict;
 
+use crate::convert::toml_value;
 use crate::dataset::Dataset;
 use crate::errors;
 
-/// A Python value as TOML (bool, int, float, str, list or tuple, dict).
-pub fn toml_value(v: &Bound<'_, PyAny>) -> Result<toml::Value, String> {
-    if v.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(
-            v.extract::<bool>().map_err(|e| e.to_string())?,
-        ));
-    }
-    if v.is_instance_of::<PyInt>() {
-        return Ok(toml::Value::Integer(
-            v.extract::<i64>().map_err(|e| e.to_string())?,
-        ));
-    }
-    if v.is_instance_of::<PyFloat>() {
-        return Ok(toml::Value::Float(
-            v.extract::<f64>().map_err(|e| e.to_string())?,
-        ));
-    }
-    if v.is_instance_of::<PyString>() {
-        return Ok(toml::Value::String(
-            v.extract::<String>().map_err(|e| e.to_string())?,
-        ));
-    }
-    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
-        let mut items = Vec::new();
-        for item in v.try_iter().map_err(|e| e.to_string())? {
-            items.push(toml_value(&item.map_err(|e| e.to_string())?)?);
-        }
-        return Ok(toml::Value::Array(items));
-    }
-    if let Ok(d) = v.cast::<PyDict>() {
-        let mut table = toml::Table::new();
-        for (k, v) in d.iter() {
-            let k: String = k
-                .extract()
-                .map_err(|_| "dictionary keys must be strings".to_string())?;
-            table.insert(k, toml_value(&v)?);
-        }
-        return Ok(toml::Value::Table(table));
-    }
-    Err(format!(
-        "cannot be written as TOML: {}",
-        v.get_type().name().map_err(|e| e.to_string())?
-    ))
-}
-
-/// The `set` dictionary as the command line's `--set section.key=value` arguments.
+/// The `set` dictionary as the command line's `--set section.key=value` arguments; a value of
+/// None removes the key (`--set section.key=`), so that its default applies.
 fn overrides(set: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
     let mut out = Vec::new();
     if let Some(set) = set {
@@ -73,6 +30,10 @@ fn overrides(set: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
             let k: String = k.extract().map_err(|_| {
                 PyTypeError::new_err("set: keys are strings such as \"train.epochs\"")
             })?;
+            if v.is_none() {
+                out.push(format!("{k}="));
+                continue;
+            }
             let v = toml_value(&v)
                 .map_err(|e| crate::errors::FairlError::new_err(format!("set[{k:?}]: {e}")))?;
             out.push(format!("{k}={v}"));

@@ -118,7 +118,7 @@ def test_vr_is_f_on_any_feature_rows():
     # The paper's single network: R = f - gamma V, so f = R + gamma V on the run's own states.
     ds = small_world()
     run = fairl.train(data=ds, config=CONFIG, set={
-        **SHORT, "model.heads": "joint", "irl.consistency": 0.0})
+        **SHORT, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None})
     f = run.vr(ds.features)
     assert f.shape == (36,)
     np.testing.assert_allclose(f, run.reward + ds.gamma * run.value, rtol=1e-4, atol=1e-4)
@@ -198,7 +198,8 @@ def numpy_f(tensors, meta, x, prefix=""):
 def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
     from safetensors import safe_open
     ds = small_world()
-    sets = dict(SHORT) if heads == "split" else {**SHORT, "model.heads": "joint", "irl.consistency": 0.0}
+    sets = dict(SHORT) if heads == "split" else {
+        **SHORT, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None}
     run = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "run")
     run.export_safetensors(tmp_path / "f.safetensors")
     tensors = safetensors_numpy.load_file(tmp_path / "f.safetensors")
@@ -206,6 +207,8 @@ def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
         meta = f.metadata()
     assert (meta["kind"], meta["heads"], meta["activation"]) == ("mlp", heads, "tanh")
     assert json.loads(meta["hidden"]) == [16, 16]
+    if heads == "split":
+        assert json.loads(meta["reward_hidden"]) == [8]
     x = ds.features.astype(np.float64)
     if heads == "split":
         f = numpy_f(tensors, meta, x, "reward.") + float(meta["gamma"]) * numpy_f(tensors, meta, x, "value.")
@@ -228,6 +231,6 @@ def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
 def test_a_gp_run_is_not_exported(tmp_path):
     run = fairl.train(data=small_world(), config=CONFIG, set={
         **SHORT, "model.kind": "gp", "model.heads": "joint", "irl.consistency": 0.0,
-        "model.inducing": 8})
+        "model.inducing": 8, "model.reward_hidden": None})
     with pytest.raises(fairl.FairlError, match="GP"):
         run.export_safetensors(tmp_path / "gp.safetensors")

@@ -21,7 +21,7 @@ use std::time::Instant;
 use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
 use fairl_mdp::Dataset;
 use fairl_trainer::session::{optimizer, Session};
-use fairl_trainer::{method, ExperimentConfig};
+use fairl_trainer::{methods, ExperimentConfig};
 
 /// `[method]`, `[model]` and `[irl]` of each benchmarked method.
 fn method_toml(name: &str) -> Option<&'static str> {
@@ -106,7 +106,7 @@ fn time_method(name: &str, dataset: &Dataset, iterations: usize) -> Result<f64, 
     let config =
         ExperimentConfig::parse(&text, Path::new("bench"), &[]).map_err(|e| e.to_string())?;
     let session = Session::new(&config, dataset.clone(), None).map_err(|e| e.to_string())?;
-    let mut m = method::build(&session, &config).map_err(|e| e.to_string())?;
+    let mut m = methods::build(&session, &config).map_err(|e| e.to_string())?;
     session.ad.seed(0);
     let mut model = session.vr_config.init(&session.ad);
     let mut optim = optimizer(&config.train);

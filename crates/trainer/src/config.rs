@@ -1,7 +1,7 @@
 //! The experiment configuration: one TOML file (plus `--set` overrides) is a complete,
 //! reproducible experiment. Unknown keys are refused.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use fairl_mdp::env::gridworld::GridworldConfig;
 use fairl_mdp::env::objectworld::ObjectworldConfig;
@@ -9,10 +9,7 @@ use fairl_mdp::{Backup, MotionModel};
 use fairl_model::vr::{Activation, KernelPrior};
 use serde::{Deserialize, Serialize};
 
-use crate::error::TrainError;
 use crate::inducing::InducingMethod;
-use crate::method::MethodName;
-use crate::overrides;
 
 /// The whole experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,6 +53,42 @@ pub struct DataConfig {
 pub enum GenerateConfig {
     Objectworld(ObjectworldConfig),
     Gridworld(GridworldConfig),
+}
+
+/// `[method] name`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodName {
+    /// Li & Burdick's function-approximation IRL (this project's method).
+    #[default]
+    Fairl,
+    /// MaxEnt IRL (Ziebart et al. 2008): a linear reward, visitation-frequency gradient.
+    Maxent,
+    /// Deep MaxEnt IRL (Wulfmeier et al. 2015): the MaxEnt gradient through an MLP reward.
+    DeepMaxent,
+    /// Bellman Gradient Iteration (Li & Burdick 2017): Boltzmann-Q likelihood, pnorm or gsoft.
+    Bgi,
+}
+
+impl MethodName {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            MethodName::Fairl => "fairl",
+            MethodName::Maxent => "maxent",
+            MethodName::DeepMaxent => "deep-maxent",
+            MethodName::Bgi => "bgi",
+        }
+    }
+}
+
+impl std::str::FromStr for MethodName {
+    type Err = String;
+    /// Parses the config spelling (`fairl`, `maxent`, ...).
+    fn from_str(s: &str) -> Result<Self, String> {
+        use serde::de::value::{Error, StrDeserializer};
+        MethodName::deserialize(StrDeserializer::<Error>::new(s))
+            .map_err(|e| format!("method: {e}"))
+    }
 }
 
 /// The VR function family.
@@ -108,6 +141,10 @@ pub struct ModelConfig {
     pub heads: VrHeads,
     /// Hidden layer sizes of the MLP.
     pub hidden: Vec<usize>,
+    /// Split heads: the reward head's hidden layer sizes, when they differ from `hidden` (`[]`
+    /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reward_hidden: Option<Vec<usize>>,
     pub activation: Activation,
     /// Standardise every feature column to zero mean and unit variance (statistics of the training
     /// MDP, stored in the run directory and reused on transfer).
@@ -141,6 +178,7 @@ impl Default for ModelConfig {
             // configs/objectworld.toml picks tanh, which recovers objectworld rewards better
             // there (configs/sweeps/defaults.toml).
             hidden: vec![64, 64],
+            reward_hidden: None,
             activation: Activation::Relu,
             normalize_features: true,
             inducing: 64,
@@ -321,56 +359,9 @@ impl Default for BackendConfig {
 }
 
 impl ExperimentConfig {
-    /// Reads `path`, applies `overrides` (`section.key=value`) and validates the result.
-    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, TrainError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-        Self::parse(&text, path, overrides)
-    }
-
-    /// Parses `text` (from `origin`, named in errors), applies `overrides` and validates.
-    pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, TrainError> {
-        let config_err = |message: String| TrainError::Config {
-            file: origin.to_path_buf(),
-            message,
-        };
-        let sweep_hint = |e: toml::de::Error| {
-            let mut message = e.to_string();
-            if e.message().starts_with("unknown field `base`") {
-                message.push_str(&format!(
-                    "\nthis is a sweep file: run it with `fairl sweep --config {}`",
-                    origin.display()
-                ));
-            }
-            config_err(message)
-        };
-        let config: ExperimentConfig = if overrides.is_empty() {
-            toml::from_str(text).map_err(sweep_hint)?
-        } else {
-            let mut table: toml::Table =
-                toml::from_str(text).map_err(|e| config_err(e.to_string()))?;
-            for o in overrides {
-                overrides::apply(&mut table, o)
-                    .map_err(|m| config_err(format!("--set {o}: {m}")))?;
-            }
-            // Re-parse the merged document so that errors quote the offending key.
-            let merged = toml::to_string(&table).map_err(|e| config_err(e.to_string()))?;
-            match toml::from_str(&merged) {
-                Ok(config) => config,
-                Err(e) => {
-                    // A line of the merged document means nothing to the user: name the
-                    // override that broke it instead.
-                    let message = crate::overrides::culprit::<ExperimentConfig>(text, overrides)
-                        .unwrap_or_else(|| format!("after the --set overrides: {e}"));
-                    return Err(config_err(message));
-                }
-            }
-        };
-        config.validate().map_err(config_err)?;
-        Ok(config)
-    }
-
-    /// Range and consistency checks; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    /// The range and consistency checks of the sections themselves; the message names the key.
+    /// [`ExperimentConfig::validate`] adds the method's and the backend's.
+    pub fn validate_sections(&self) -> Result<(), String> {
         match (&self.data.dir, &self.data.generate) {
             (Some(_), Some(_)) => {
                 return Err("[data]: give either `dir` or `[data.generate]`, not both".into())
@@ -390,12 +381,22 @@ impl ExperimentConfig {
         if self.model.kind == ModelKind::Mlp && self.model.hidden.contains(&0) {
             return Err("model.hidden: layer sizes must be positive".into());
         }
+        if let Some(sizes) = &self.model.reward_hidden {
+            if self.model.kind != ModelKind::Mlp || self.model.heads != VrHeads::Split {
+                return Err(
+                    "model.reward_hidden: only split heads have a reward head (model.kind = \"mlp\", model.heads = \"split\")"
+                        .into(),
+                );
+            }
+            if sizes.contains(&0) {
+                return Err("model.reward_hidden: layer sizes must be positive".into());
+            }
+        }
         if self.model.kind == ModelKind::Gp {
             self.model.validate_gp()?;
         }
         self.irl.backup().map_err(|e| format!("irl.backup: {e}"))?;
         self.irl.motion().map_err(|e| format!("irl.motion: {e}"))?;
-        crate::baselines::validate_config(self)?;
         if let Some(g) = self.irl.gamma {
             if !(0.0..1.0).contains(&g) {
                 return Err(format!("irl.gamma = {g} must lie in [0, 1)"));
@@ -448,8 +449,6 @@ impl ExperimentConfig {
             }
             _ => {}
         }
-        crate::backend::check_device_name(&self.backend.device)
-            .map_err(|e| format!("backend.device: {e}"))?;
         Ok(())
     }
 

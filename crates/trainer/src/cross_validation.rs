@@ -19,32 +19,17 @@ use std::path::Path;
 
 use burn::module::Module;
 use fairl_model::VrFunction;
-use serde::{Deserialize, Serialize};
 
 use crate::config::ExperimentConfig;
 use crate::error::TrainError;
-use crate::method;
+use crate::methods;
+use crate::observer::Observer;
 use crate::output::write_atomic;
+pub use crate::output::CrossValidation;
 use crate::session::{optimizer, Session};
-use crate::train::Observer;
 
 /// The file of a run directory with the fold phase's curves.
 pub const FILE: &str = "cross-validation.csv";
-
-/// The outcome of the fold phase, part of `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CrossValidation {
-    /// The folds used: `train.early_stopping.folds`, or the number of trajectories if smaller.
-    pub folds: usize,
-    /// Epochs the fold models ran (fewer than `train.epochs` when patience stopped them).
-    pub fold_epochs: usize,
-    /// Whether patience stopped the fold phase before `train.epochs`.
-    pub stopped_early: bool,
-    /// The chosen epoch count: the minimum of the mean held-out objective.
-    pub epochs: usize,
-    /// The mean held-out objective over the folds at `epochs`.
-    pub nll: f64,
-}
 
 /// The held-out objective of every fold at every epoch: `curves[epoch - 1][fold]`.
 type Curves = Vec<Vec<f64>>;
@@ -134,7 +119,7 @@ fn train_folds(
         .collect::<Result<Vec<_>, _>>()?;
     let mut methods = sessions
         .iter()
-        .map(|s| method::build(s, config))
+        .map(|s| methods::build(s, config))
         .collect::<Result<Vec<_>, _>>()?;
     let mut models: Vec<Option<VrFunction>> = sessions
         .iter()

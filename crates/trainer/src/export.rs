@@ -6,7 +6,7 @@
 //! store `reward.layer{i}.*` and `value.layer{i}.*` with f = r + gamma V. With
 //! `model.normalize_features`, `feature_mean` and `feature_std` `[d]` give z = (x - mean) / std;
 //! without, z = x. Metadata: `kind` (mlp | linear), `heads` (joint | split), `activation`,
-//! `hidden` (a JSON list), `gamma` (split heads), `features` (the column names, comma-joined).
+//! `hidden` (a JSON list), `reward_hidden` (split heads whose reward head differs), `gamma` (split heads), `features` (the column names, comma-joined).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -92,6 +92,12 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         "hidden".into(),
         serde_json::to_string(&hidden).expect("a list of sizes serialises"),
     );
+    if let Some(reward_hidden) = &model_config.reward_hidden {
+        metadata.insert(
+            "reward_hidden".into(),
+            serde_json::to_string(reward_hidden).expect("a list of sizes serialises"),
+        );
+    }
     metadata.insert("features".into(), opened.scaling.names.join(","));
     for (name, shape, values) in &tensors {
         if shape.iter().product::<usize>() != values.len() {

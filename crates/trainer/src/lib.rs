@@ -15,10 +15,8 @@
 
 pub mod backend;
 pub mod baselines;
-pub mod bench;
 pub mod checkpoint;
 pub mod config;
-pub mod cop;
 pub mod cross_validation;
 pub mod data;
 pub mod error;
@@ -26,17 +24,17 @@ pub mod evaluate;
 pub mod export;
 pub mod fairl;
 pub mod inducing;
+mod loading;
 pub mod lock;
 pub mod method;
+pub mod methods;
 pub mod metrics;
+pub mod observer;
 pub mod output;
 pub mod overrides;
-pub mod plot;
 pub mod progress;
-pub mod reward_plot;
 pub mod run;
 pub mod session;
-pub mod sweep;
 pub mod train;
 
 pub use config::ExperimentConfig;

@@ -7,38 +7,9 @@
 use burn::optim::ModuleOptimizer;
 use fairl_mdp::Step;
 use fairl_model::{Extraction, VrFunction};
-use serde::{Deserialize, Serialize};
 
-use crate::config::ExperimentConfig;
+pub use crate::config::MethodName;
 use crate::error::TrainError;
-use crate::fairl::Fairl;
-use crate::session::Session;
-
-/// `[method] name`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MethodName {
-    /// Li & Burdick's function-approximation IRL (this project's method).
-    #[default]
-    Fairl,
-    /// MaxEnt IRL (Ziebart et al. 2008): a linear reward, visitation-frequency gradient.
-    Maxent,
-    /// Deep MaxEnt IRL (Wulfmeier et al. 2015): the MaxEnt gradient through an MLP reward.
-    DeepMaxent,
-    /// Bellman Gradient Iteration (Li & Burdick 2017): Boltzmann-Q likelihood, pnorm or gsoft.
-    Bgi,
-}
-
-impl MethodName {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            MethodName::Fairl => "fairl",
-            MethodName::Maxent => "maxent",
-            MethodName::DeepMaxent => "deep-maxent",
-            MethodName::Bgi => "bgi",
-        }
-    }
-}
 
 /// One IRL method, trained by [`crate::train::run`].
 pub trait Method: Send {
@@ -73,27 +44,4 @@ pub trait Method: Send {
 
     /// Restores [`Method::warm_start`] from a checkpoint.
     fn set_warm_start(&mut self, _state: &[f64]) {}
-}
-
-/// The method `config` names, over `session`.
-pub fn build<'a>(
-    session: &'a Session,
-    config: &ExperimentConfig,
-) -> Result<Box<dyn Method + 'a>, TrainError> {
-    match config.method.name {
-        MethodName::Fairl => Ok(Box::new(Fairl::new(session, config))),
-        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => {
-            crate::baselines::build(session, config)
-        }
-    }
-}
-
-impl std::str::FromStr for MethodName {
-    type Err = String;
-    /// Parses the config spelling (`fairl`, `maxent`, ...).
-    fn from_str(s: &str) -> Result<Self, String> {
-        use serde::de::value::{Error, StrDeserializer};
-        MethodName::deserialize(StrDeserializer::<Error>::new(s))
-            .map_err(|e| format!("method: {e}"))
-    }
 }

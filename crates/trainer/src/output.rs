@@ -72,6 +72,21 @@ pub fn read_state_column(path: &Path, states: usize) -> Result<Vec<f64>, TrainEr
     Ok(values)
 }
 
+/// The outcome of the fold phase, part of `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CrossValidation {
+    /// The folds used: `train.early_stopping.folds`, or the number of trajectories if smaller.
+    pub folds: usize,
+    /// Epochs the fold models ran (fewer than `train.epochs` when patience stopped them).
+    pub fold_epochs: usize,
+    /// Whether patience stopped the fold phase before `train.epochs`.
+    pub stopped_early: bool,
+    /// The chosen epoch count: the minimum of the mean held-out objective.
+    pub epochs: usize,
+    /// The mean held-out objective over the folds at `epochs`.
+    pub nll: f64,
+}
+
 /// `summary.json`: the headline numbers of a run. Its presence marks the run as finished.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -102,7 +117,7 @@ pub struct Summary {
     pub motion: String,
     /// The fold phase of `train.early_stopping.folds`; absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cross_validation: Option<crate::cross_validation::CrossValidation>,
+    pub cross_validation: Option<CrossValidation>,
     /// With terminal states, the constant added to the model's f to report the least-norm
     /// reward ([`fairl_model::extract::end_episodes`]): reward, value and Q are those of
     /// f + f_shift. Absent without terminal states.

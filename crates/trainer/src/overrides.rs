@@ -2,6 +2,9 @@
 
 /// Sets the dotted `key` of `table` to `value`. The value is read as TOML (`50`, `0.1`, `true`,
 /// `[64, 64]`, `"max"`), and as a plain string when it is not valid TOML (`--set irl.backup=gsoft`).
+/// An empty value (`--set model.reward_hidden=`) removes the key, so that its default applies: a
+/// base config's key that another setting makes meaningless (a reward head's size under joint
+/// heads) can be taken out instead of being refused.
 pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
     let (key, raw) = assignment
         .split_once('=')
@@ -10,9 +13,21 @@ pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
     if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
         return Err(format!("`{key}` is not a dotted key such as train.epochs"));
     }
-    let value = parse_value(raw.trim());
     let mut parts: Vec<&str> = key.split('.').map(str::trim).collect();
     let last = parts.pop().expect("split yields at least one part");
+    if raw.trim().is_empty() {
+        let mut at = Some(table);
+        for p in parts {
+            at = at
+                .and_then(|t| t.get_mut(p))
+                .and_then(toml::Value::as_table_mut);
+        }
+        if let Some(t) = at {
+            t.remove(last);
+        }
+        return Ok(());
+    }
+    let value = parse_value(raw.trim());
     let mut at = table;
     for p in parts {
         at = at

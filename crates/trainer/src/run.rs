@@ -164,8 +164,9 @@ pub fn train_in_memory(
 /// The folder of a run that holds its in-memory dataset ([`train_in_memory`]).
 pub const DATA_DIR: &str = "data";
 
-/// [`train`], under `lock` when the caller holds the run directory's lock already.
-pub(crate) fn train_with(
+/// [`train`], under `lock` when the caller holds the run directory's lock already (a sweep
+/// cell, which locks before it reads the cell's state).
+pub fn train_with(
     prepared: Prepared,
     run_dir: &Path,
     force: bool,
@@ -238,7 +239,7 @@ pub fn resume(run_dir: &Path, observer: &mut dyn Observer) -> Result<Resumed, Tr
 }
 
 /// [`resume`], under `lock` when the caller holds the run directory's lock already.
-pub(crate) fn resume_with(
+pub fn resume_with(
     run_dir: &Path,
     observer: &mut dyn Observer,
     lock: Option<&RunLock>,

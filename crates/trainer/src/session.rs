@@ -198,6 +198,7 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
         ModelKind::Mlp if model.heads == VrHeads::Split => VrFunctionConfig::Split(
             SplitVrConfig::new(d_input)
                 .with_hidden(model.hidden.clone())
+                .with_reward_hidden(model.reward_hidden.clone())
                 .with_activation(model.activation)
                 .with_gamma(gamma),
         ),

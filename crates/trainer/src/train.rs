@@ -11,34 +11,12 @@ use crate::checkpoint::{Checkpoints, TrainState};
 use crate::config::ExperimentConfig;
 use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
-use crate::method::{self, Method};
+use crate::method::Method;
+use crate::methods;
 use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord};
+pub use crate::observer::{Observer, Silent};
 use crate::output::{write_extraction, Summary};
 use crate::session::{optimizer, Session};
-
-/// Receives progress; the command line draws a progress bar with it.
-pub trait Observer: Send {
-    /// Called once before the first epoch that runs, with the epoch to start from (0-based).
-    fn start(&mut self, _total_epochs: usize, _completed: usize) {}
-    fn epoch(&mut self, _record: &EpochRecord, _state: &TrainState) {}
-    fn note(&mut self, _message: &str) {}
-    /// Something the user should know even when nothing else is shown (a damaged checkpoint
-    /// skipped on resume); printed to standard error unless overridden.
-    fn warn(&mut self, message: &str) {
-        eprintln!("fairl: warning: {message}");
-    }
-    fn finish(&mut self) {}
-    /// Asked after every epoch: `true` stops the run there with a checkpoint of that epoch
-    /// ([`TrainError::Interrupted`]), so that `fairl resume` continues it. A fold phase of
-    /// cross-validation that is interrupted is repeated on resume (it is deterministic).
-    fn interrupted(&mut self) -> bool {
-        false
-    }
-}
-
-/// An observer that ignores everything.
-pub struct Silent;
-impl Observer for Silent {}
 
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
 /// the outputs of the run. Continues from the newest checkpoint when there is one. With
@@ -86,7 +64,7 @@ fn train_in_pool(
     // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
     truncate_metrics(&metrics_path, state.epoch)?;
     let truth = session.dataset.reward.as_deref();
-    let mut method = method::build(session, config)?;
+    let mut method = methods::build(session, config)?;
     method.set_warm_start(&state.warm_start);
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {

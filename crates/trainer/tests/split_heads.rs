@@ -134,3 +134,36 @@ fn a_pnorm_backup_that_does_not_contract_is_refused_naming_k_and_gamma() {
     let shorter = ["irl.backup=pnorm", "irl.k=10.0", "irl.gamma=0.8"];
     train(&config, &tmp.path().join("short"), &shorter);
 }
+
+#[test]
+fn a_reward_head_of_its_own_size_trains_and_is_refused_without_split_heads() {
+    let tmp = tempfile::tempdir().unwrap();
+    let with_small_head = SPLIT.replace("hidden = [8, 8]", "hidden = [8, 8]\nreward_hidden = [4]");
+    let config = write_config(tmp.path(), &with_small_head);
+    let out = tmp.path().join("run");
+    let small = train(&config, &out, &[]);
+    let resolved = read(&out.join("config.toml"));
+    assert!(resolved.contains("reward_hidden = [4]"), "{resolved}");
+    // A different reward head is a different model.
+    let same = train(
+        &config,
+        &tmp.path().join("same"),
+        &["model.reward_hidden=[8, 8]"],
+    );
+    assert_ne!(small.train_nll, same.train_nll);
+    // Without split heads there is no reward head: the key is refused, naming it ...
+    let err = config_error(&with_small_head, &["model.heads=joint"]);
+    assert!(err.contains("model.reward_hidden"), "{err}");
+    // ... unless an empty override takes it out of the base config.
+    let joint = train(
+        &config,
+        &tmp.path().join("joint"),
+        &[
+            "model.heads=joint",
+            "irl.consistency=0.0",
+            "model.reward_hidden=",
+        ],
+    );
+    assert!(joint.train_nll.is_finite());
+    assert!(!read(&tmp.path().join("joint/config.toml")).contains("reward_hidden"));
+}

@@ -28,10 +28,10 @@ use serde::{Deserialize, Serialize};
 pub use summary::{DatasetSummary, RewardSummary};
 
 use crate::demos::Demonstrations;
-use crate::env::objectworld::Object;
 use crate::error::MdpError;
 use crate::features::Features;
 use crate::mdp::Mdp;
+use crate::objects::Object;
 
 /// File names inside a dataset directory.
 pub const MDP_FILE: &str = "mdp.toml";

@@ -10,10 +10,10 @@ use super::{
     TRANSITIONS_FILE,
 };
 use crate::demos::{Demonstrations, Step, Trajectory};
-use crate::env::objectworld::Object;
 use crate::error::MdpError;
 use crate::features::Features;
 use crate::mdp::Mdp;
+use crate::objects::Object;
 
 impl Dataset {
     /// Reads a dataset directory (SPEC section 4), validating everything.

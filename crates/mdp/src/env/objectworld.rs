@@ -14,18 +14,7 @@ use crate::error::MdpError;
 use crate::features::Features;
 use crate::mdp::Mdp;
 
-/// An object on the grid: its cell and its inner and outer colours.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub struct Object {
-    /// Column of the cell, 0..N.
-    pub x: usize,
-    /// Row of the cell, 0..N (state index x + y N).
-    pub y: usize,
-    /// Inner colour, 0..C.
-    pub inner: usize,
-    /// Outer colour, 0..C (the reward looks at outer colours 0 and 1).
-    pub outer: usize,
-}
+pub use crate::objects::Object;
 
 /// The objectworld feature encoding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -14,13 +14,17 @@ use burn::tensor::{Device, Tensor};
 
 use super::mlp::{Activation, MlpVr, MlpVrConfig};
 
-/// Configuration of [`SplitVr`]: two MLPs of the same shape (`hidden`, `activation`) on
-/// `d_input` features, joined by the discount `gamma`.
+/// Configuration of [`SplitVr`]: two MLPs (`hidden`, `activation`; the reward head's hidden
+/// layers `reward_hidden` when given) on `d_input` features, joined by the discount `gamma`.
 #[derive(Config, Debug)]
 pub struct SplitVrConfig {
     pub d_input: usize,
     #[config(default = "vec![32, 32]")]
     pub hidden: Vec<usize>,
+    /// The reward head's hidden layer sizes, when they differ from `hidden` (`Some(vec![])`: r
+    /// is linear in the features).
+    #[config(default = "None")]
+    pub reward_hidden: Option<Vec<usize>>,
     #[config(default = "Activation::Tanh")]
     pub activation: Activation,
     /// The discount that joins the heads: f = r + gamma V.
@@ -40,12 +44,15 @@ pub struct SplitVr {
 impl SplitVrConfig {
     /// Initialises the reward head, then the value head (a fixed order, so a seed fixes both).
     pub fn init(&self, device: &Device) -> SplitVr {
-        let head = MlpVrConfig::new(self.d_input)
-            .with_hidden(self.hidden.clone())
-            .with_activation(self.activation);
+        let head = |hidden: &[usize]| {
+            MlpVrConfig::new(self.d_input)
+                .with_hidden(hidden.to_vec())
+                .with_activation(self.activation)
+        };
+        let reward_hidden = self.reward_hidden.as_deref().unwrap_or(&self.hidden);
         SplitVr {
-            reward: head.init(device),
-            value: head.init(device),
+            reward: head(reward_hidden).init(device),
+            value: head(&self.hidden).init(device),
             gamma: self.gamma,
         }
     }

@@ -196,7 +196,7 @@ impl<'a> Baseline<'a> {
             }
             MethodName::Fairl => {
                 return Err(TrainError::Invalid(
-                    "fairl is not a baseline; use method::build".into(),
+                    "fairl is not a baseline; use methods::build".into(),
                 ))
             }
         };
@@ -339,7 +339,7 @@ impl Method for Baseline<'_> {
     }
 }
 
-/// The baseline `config` names, boxed for [`crate::method::build`].
+/// The baseline `config` names, boxed for [`crate::methods::build`].
 pub fn build<'a>(
     session: &'a Session,
     config: &ExperimentConfig,

@@ -8,8 +8,8 @@ use csv::{ReaderBuilder, StringRecord, Trim};
 use fairl_mdp::env::pose::Instruction;
 use fairl_mdp::MdpError;
 
-use super::config::{is_ignored, InputConfig};
-use crate::error::TrainError;
+use crate::config::{is_ignored, InputConfig};
+use fairl_trainer::error::TrainError;
 
 /// One COP sample, in the patient frame (right, forward).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,9 +8,9 @@ use fairl_mdp::env::pose::{direction_of, line_steps, Instruction, PoseMdp};
 use fairl_mdp::{Step, Trajectory};
 use serde::{Deserialize, Serialize};
 
-use super::config::{Centre, GridConfig};
-use super::read::Recording;
-use crate::error::TrainError;
+use crate::config::{Centre, GridConfig};
+use crate::read::Recording;
+use fairl_trainer::error::TrainError;
 
 /// The map from patient-frame COP coordinates to grid cells.
 ///
@@ -96,7 +96,7 @@ impl GridMap {
 
 /// The grid map of every recording under `[grid] bounds`: one shared map, or one per session.
 pub fn grid_maps(config: &GridConfig, recordings: &[Recording]) -> Vec<GridMap> {
-    use super::config::Bounds;
+    use crate::config::Bounds;
     let points = |r: &Recording| r.samples.iter().map(|s| s.pos).collect::<Vec<_>>();
     match &config.bounds {
         Bounds::Fixed(b) => vec![GridMap::fixed(config.size, *b); recordings.len()],

@@ -5,9 +5,9 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fairl_clinical::analyze::{analyze, AnalyzeLog, QuietLog};
+use fairl_clinical::{CopConfig, SimulateConfig};
 use fairl_mdp::env::pose::Instruction;
-use fairl_trainer::cop::analyze::{analyze, AnalyzeLog, QuietLog};
-use fairl_trainer::cop::{CopConfig, SimulateConfig};
 
 /// The defaults with a coarse grid and a short training.
 fn coarse(iterations: usize, learning_rate: f64) -> CopConfig {

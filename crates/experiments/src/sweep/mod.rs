@@ -19,7 +19,7 @@
 //!
 //! ```no_run
 //! use std::path::Path;
-//! use fairl_trainer::sweep::{self, Shard, Sweep};
+//! use fairl_experiments::sweep::{self, Shard, Sweep};
 //! let sweep = Sweep::load(Path::new("configs/sweeps/accuracy.toml"), true)?;
 //! let out = Path::new("runs/sweeps/accuracy-quick");
 //! let planned = sweep::plan(&sweep, out, Shard::ALL)?;
@@ -33,6 +33,8 @@
 //! ```
 
 pub mod cells;
+mod load;
+pub mod plot_spec;
 pub mod plots;
 pub mod report;
 pub mod shard;

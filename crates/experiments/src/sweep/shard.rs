@@ -2,8 +2,6 @@
 
 use std::str::FromStr;
 
-use super::spec::Cell;
-
 /// `--shard I/N`: the cells whose index is `I - 1` modulo `N`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
@@ -16,8 +14,9 @@ impl Shard {
     /// Every cell.
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
-    pub fn contains(&self, cell: &Cell) -> bool {
-        cell.index % self.count == self.index - 1
+    /// Whether the cell with 0-based position `index` in the sweep belongs to this shard.
+    pub fn contains(&self, index: usize) -> bool {
+        index % self.count == self.index - 1
     }
 }
 

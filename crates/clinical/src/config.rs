@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 use fairl_model::vr::Activation;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{
+use fairl_trainer::config::{
     BackendConfig, DataConfig, EarlyStoppingConfig, ExperimentConfig, IrlConfig, ModelConfig,
     ModelKind, OptimizerKind,
 };
-use crate::error::TrainError;
-use crate::overrides;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::overrides;
 
 /// The whole clinical-pipeline configuration.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::plots::{default_plots, PlotSpec};
+use super::plot_spec::PlotSpec;
 pub use super::shard::Shard;
-use crate::config::ExperimentConfig;
-use crate::error::TrainError;
-use crate::overrides;
+use fairl_trainer::config::ExperimentConfig;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::overrides;
 
 /// The sweep file as written.
 #[derive(Debug, Deserialize)]
@@ -100,16 +100,14 @@ pub struct Sweep {
 }
 
 impl Sweep {
-    /// Reads and expands the sweep file at `path` (with its `[quick]` table when `quick`) and
-    /// validates every cell's config.
-    pub fn load(path: &Path, quick: bool) -> Result<Self, TrainError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
-        Self::parse(&text, path, quick)
-    }
-
-    /// As [`Sweep::load`] for the sweep text `text` located at `path` (the base config is found
-    /// relative to its folder).
-    pub fn parse(text: &str, path: &Path, quick: bool) -> Result<Self, TrainError> {
+    /// The sweep of the sweep text `text` located at `path`, every cell's config validated,
+    /// without its plots (`plots` is empty), and the `[[plot]]` tables as written; see
+    /// [`Sweep::parse`].
+    pub(super) fn expand(
+        text: &str,
+        path: &Path,
+        quick: bool,
+    ) -> Result<(Self, Vec<PlotSpec>), TrainError> {
         let err = |message: String| TrainError::Config {
             file: path.to_path_buf(),
             message,
@@ -204,7 +202,7 @@ impl Sweep {
             ExperimentConfig::parse(&base_text, &base, &cell.overrides)
                 .map_err(|e| err(format!("cell {}: {e}", cell.slug)))?;
         }
-        let mut sweep = Sweep {
+        let sweep = Sweep {
             name,
             file: absolute(path),
             base,
@@ -213,24 +211,7 @@ impl Sweep {
             plots: Vec::new(),
             cells,
         };
-        let plots = if file.plots.is_empty() {
-            default_plots(&sweep)
-        } else {
-            file.plots
-        };
-        sweep.plots = plots
-            .into_iter()
-            .map(|p| p.resolve(&sweep))
-            .collect::<Result<_, _>>()
-            .map_err(&err)?;
-        let mut files = HashSet::new();
-        for p in &sweep.plots {
-            let f = p.file.clone().unwrap_or_default();
-            if !files.insert(f.clone()) {
-                return Err(err(format!("two plots write {f}; give one a `file`")));
-            }
-        }
-        Ok(sweep)
+        Ok((sweep, file.plots))
     }
 
     /// The results' columns: the fields of every axis, in order, with whether each is a seed.
@@ -243,7 +224,7 @@ impl Sweep {
 
     /// The cells of `shard`, in order.
     pub fn shard(&self, shard: Shard) -> impl Iterator<Item = &Cell> {
-        self.cells.iter().filter(move |c| shard.contains(c))
+        self.cells.iter().filter(move |c| shard.contains(c.index))
     }
 
     /// The cell with folder name `slug`.
@@ -286,6 +267,15 @@ fn grid_order(text: &str) -> Result<HashMap<String, usize>, String> {
         walk("", grid, &mut out);
     }
     Ok(out)
+}
+
+/// The override `key=value` of a variant's entry; the empty string `""` removes the key (see
+/// [`fairl_trainer::overrides::apply`]).
+fn assignment(key: &str, value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) if s.is_empty() => format!("{key}="),
+        v => format!("{key}={v}"),
+    }
 }
 
 fn join(prefix: &str, key: &str) -> String {
@@ -388,7 +378,7 @@ fn build_axis(
             }
             axis.values.push(AxisValue {
                 labels: vec![l.to_string()],
-                overrides: sets.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+                overrides: sets.iter().map(|(k, v)| assignment(k, v)).collect(),
                 slug: slug_value(v),
             });
         }

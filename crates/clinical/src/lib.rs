@@ -1,10 +1,12 @@
+//! # fairl-clinical
+//!
 //! The clinical pipeline (paper section IV-C, SPEC section 2 "Pose MDP"): force-plate
 //! centre-of-pressure recordings to the pose MDP, one FAIRL reward per (session, instruction)
 //! segment, scores against the ideal reward, the table of the paper's Table I, and plots.
 //!
 //! ```no_run
 //! use std::path::{Path, PathBuf};
-//! use fairl_trainer::cop::{analyze, config::CopConfig, simulate::SimulateConfig};
+//! use fairl_clinical::{analyze, config::CopConfig, simulate::SimulateConfig};
 //! let sim = SimulateConfig { patients: 2, ..Default::default() }.run(Path::new("data/cop"))?;
 //! let config = CopConfig::load(Path::new("configs/cop.toml"), &[])?;
 //! let analysis = analyze::analyze(&config, &sim.files, Path::new("runs/cop"), false, &mut analyze::QuietLog)?;

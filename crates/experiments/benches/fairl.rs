@@ -20,12 +20,12 @@ use std::time::{Duration, Instant};
 
 use burn::module::Module;
 use criterion::{criterion_group, criterion_main, Criterion};
+use fairl_experiments::bench::{scaling_world, BUILTIN_CONFIG};
 use fairl_mdp::env::pose::PoseMdp;
 use fairl_mdp::{Demonstrations, Step, Trajectory};
 use fairl_model::vr::Activation;
-use fairl_trainer::bench::{scaling_world, BUILTIN_CONFIG};
 use fairl_trainer::config::GenerateConfig;
-use fairl_trainer::method;
+use fairl_trainer::methods;
 use fairl_trainer::session::{optimizer, Session};
 use fairl_trainer::ExperimentConfig;
 
@@ -47,7 +47,7 @@ fn epochs(config: &ExperimentConfig, grid: usize, c: &mut Criterion, name: &str)
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, world.generate().unwrap(), None).unwrap();
     let steps = session.train_pairs.len().div_ceil(config.train.batch_size) as u32;
-    let mut method = method::build(&session, &config).unwrap();
+    let mut method = methods::build(&session, &config).unwrap();
     let mut model = Some(session.init_model(&session.ad, config.train.seed));
     let mut optim = optimizer(&config.train);
     let mut epoch = 0;
@@ -103,7 +103,7 @@ fn extract(c: &mut Criterion) {
     config.irl.backup = "max".into();
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, pose.dataset(0.9, demos).unwrap(), None).unwrap();
-    let mut method = method::build(&session, &config).unwrap();
+    let mut method = methods::build(&session, &config).unwrap();
     let model = session.init_model(&session.device, 0).valid();
     c.bench_function("extract/pose-80000", |b| {
         b.iter(|| session.in_pool(|| std::hint::black_box(method.extract(&model))))

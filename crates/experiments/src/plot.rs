@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::error::TrainError;
+use fairl_trainer::error::TrainError;
 
 /// One named line of (x, y) points.
 pub struct Series {

@@ -17,8 +17,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::TrainError;
-use crate::output::write_atomic;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::output::write_atomic;
 
 /// Settings of a simulation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,10 +6,10 @@ use std::path::Path;
 use fairl_mdp::env::pose::{direction_of, Instruction, PoseMdp, DIRECTIONS};
 use plotters::prelude::*;
 
-use super::read::Recording;
-use super::segments::GridMap;
-use crate::error::TrainError;
-use crate::plot::{viridis, PALETTE};
+use crate::read::Recording;
+use crate::segments::GridMap;
+use fairl_experiments::plot::{viridis, PALETTE};
+use fairl_trainer::error::TrainError;
 
 /// Grey for samples without an instruction; instructions take the shared palette in Table I
 /// order, skipping its grey.

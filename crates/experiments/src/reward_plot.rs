@@ -7,11 +7,11 @@ use std::path::{Path, PathBuf};
 use fairl_mdp::Dataset;
 use plotters::prelude::*;
 
-use crate::data;
-use crate::error::TrainError;
-use crate::output::{read_state_column, write_atomic, Summary};
 use crate::plot::viridis;
-use crate::run::{self, SUMMARY_FILE};
+use fairl_trainer::data;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::output::{read_state_column, write_atomic, Summary};
+use fairl_trainer::run::{self, SUMMARY_FILE};
 
 /// The file a run's reward picture is written to.
 pub const FILE: &str = "reward.svg";

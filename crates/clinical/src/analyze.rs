@@ -21,15 +21,15 @@ use fairl_mdp::env::pose::{Instruction, PoseMdp};
 use fairl_mdp::{Dataset, Demonstrations};
 use serde::Serialize;
 
-use super::config::CopConfig;
-use super::plot::{self, RewardPanel};
-use super::read::{read_recordings, Recording};
-use super::score::{csv_field, score, Cell, ScoreTable};
-use super::segments::{self, GridMap, Segment};
-use crate::error::TrainError;
-use crate::output::write_atomic;
-use crate::run::{self, Prepared};
-use crate::train::{Observer, Silent};
+use crate::config::CopConfig;
+use crate::plot::{self, RewardPanel};
+use crate::read::{read_recordings, Recording};
+use crate::score::{csv_field, score, Cell, ScoreTable};
+use crate::segments::{self, GridMap, Segment};
+use fairl_trainer::error::TrainError;
+use fairl_trainer::output::write_atomic;
+use fairl_trainer::run::{self, Prepared};
+use fairl_trainer::train::{Observer, Silent};
 
 /// Where progress and warnings go while an analysis runs.
 pub trait AnalyzeLog {
@@ -385,7 +385,7 @@ fn write_dataset(data: &Dataset, dir: &Path, shared: Option<&Path>) -> Result<()
 
 /// A run's `reward.csv` (`state,reward`, states in order).
 fn read_reward(path: &Path, states: usize) -> Result<Vec<f32>, TrainError> {
-    let reward = crate::output::read_state_column(path, states)?;
+    let reward = fairl_trainer::output::read_state_column(path, states)?;
     Ok(reward.into_iter().map(|r| r as f32).collect())
 }
 

@@ -7,14 +7,14 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::spec::{absolute, Cell, Shard, Sweep};
-use crate::checkpoint::TrainState;
-use crate::config::ExperimentConfig;
-use crate::error::TrainError;
-use crate::lock;
-use crate::metrics::EpochRecord;
-use crate::output::{write_atomic, Summary};
-use crate::run::{self, Resumed, CONFIG_FILE, SCALING_FILE, SUMMARY_FILE};
-use crate::train::Observer;
+use fairl_trainer::checkpoint::TrainState;
+use fairl_trainer::config::ExperimentConfig;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::lock;
+use fairl_trainer::metrics::EpochRecord;
+use fairl_trainer::output::{write_atomic, Summary};
+use fairl_trainer::run::{self, Resumed, CONFIG_FILE, SCALING_FILE, SUMMARY_FILE};
+use fairl_trainer::train::Observer;
 
 /// The manifest of an output folder: the expanded [`Sweep`] as JSON.
 pub const MANIFEST_FILE: &str = "sweep.json";

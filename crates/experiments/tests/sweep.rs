@@ -5,7 +5,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use fairl_trainer::sweep::{self, CellState, Shard, Sweep};
+use fairl_experiments::sweep::{self, CellState, Shard, Sweep};
 use fairl_trainer::train::Silent;
 
 /// burn's seeding may be process-global, so tests that train take turns.

@@ -11,10 +11,11 @@ use fairl_mdp::env::objectworld::ObjectworldConfig;
 use fairl_mdp::Dataset;
 use serde::Serialize;
 
-use crate::config::{ExperimentConfig, GenerateConfig, ModelKind};
-use crate::error::TrainError;
-use crate::method::{self, MethodName};
-use crate::session::{optimizer, Session};
+use fairl_trainer::config::{ExperimentConfig, GenerateConfig, ModelKind};
+use fairl_trainer::error::TrainError;
+use fairl_trainer::method::MethodName;
+use fairl_trainer::methods;
+use fairl_trainer::session::{optimizer, Session};
 
 /// The config of `fairl bench` without `--config` (and of the criterion benches): the built-in
 /// defaults; every benchmark replaces its `[data]`.
@@ -64,7 +65,7 @@ fn time_epochs(
     config: &ExperimentConfig,
     repeats: usize,
 ) -> Result<Vec<f64>, TrainError> {
-    let mut method = method::build(session, config)?;
+    let mut method = methods::build(session, config)?;
     // In the session's pool, as `train::run` trains.
     session.in_pool(|| {
         let mut model = session.init_model(&session.ad, config.train.seed);
@@ -137,6 +138,8 @@ pub fn method_config(base: &ExperimentConfig, name: MethodName) -> ExperimentCon
     match name {
         MethodName::Fairl => {}
         MethodName::Maxent | MethodName::DeepMaxent => {
+            // A baseline's reward network has no heads (FAIRL's split heads have a reward head).
+            config.model.reward_hidden = None;
             config.model.kind = if name == MethodName::Maxent {
                 ModelKind::Linear
             } else {
@@ -184,7 +187,7 @@ pub fn extraction(
     repeats: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let mut method = method::build(&session, config)?;
+    let mut method = methods::build(&session, config)?;
     let model = session
         .init_model(&session.device, config.train.seed)
         .valid();

@@ -12,11 +12,11 @@ use super::cells::{
 use super::plots::{metric, PlotSpec};
 use super::spec::{Cell, Sweep};
 use crate::bench::format_seconds;
-use crate::config::ExperimentConfig;
-use crate::error::TrainError;
-use crate::output::{write_atomic, Summary};
 use crate::plot::{line_plot, Series};
-use crate::run::{CONFIG_FILE, SUMMARY_FILE};
+use fairl_trainer::config::ExperimentConfig;
+use fairl_trainer::error::TrainError;
+use fairl_trainer::output::{write_atomic, Summary};
+use fairl_trainer::run::{CONFIG_FILE, SUMMARY_FILE};
 
 /// A finished cell and its summary.
 #[derive(Debug, Clone)]

@@ -4,11 +4,11 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fairl_clinical::config::{Axis, CopConfig, InputConfig, PlateConfig};
+use fairl_clinical::read::{read_file, read_recordings, Recording, Sample};
+use fairl_clinical::score::{score, Cell, ScoreTable};
+use fairl_clinical::segments::{moves, segments, smoothed, GridMap};
 use fairl_mdp::env::pose::{Instruction, PoseMdp};
-use fairl_trainer::cop::config::{Axis, CopConfig, InputConfig, PlateConfig};
-use fairl_trainer::cop::read::{read_file, read_recordings, Recording, Sample};
-use fairl_trainer::cop::score::{score, Cell, ScoreTable};
-use fairl_trainer::cop::segments::{moves, segments, smoothed, GridMap};
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);

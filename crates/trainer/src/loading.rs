@@ -1,0 +1,67 @@
+//! Reading an experiment config: the TOML, the `--set` overrides, and every check, those of the
+//! sections ([`ExperimentConfig::validate_sections`]), of the method
+//! ([`crate::methods::validate`]) and of the backend. Apart from `config.rs`, which knows neither
+//! methods nor backends, so that they can depend on the config types.
+
+use std::path::Path;
+
+use crate::config::ExperimentConfig;
+use crate::error::TrainError;
+
+impl ExperimentConfig {
+    /// Reads `path`, applies `overrides` (`section.key=value`) and validates the result.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        Self::parse(&text, path, overrides)
+    }
+
+    /// Parses `text` (from `origin`, named in errors), applies `overrides` and validates.
+    pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, TrainError> {
+        let config_err = |message: String| TrainError::Config {
+            file: origin.to_path_buf(),
+            message,
+        };
+        let sweep_hint = |e: toml::de::Error| {
+            let mut message = e.to_string();
+            if e.message().starts_with("unknown field `base`") {
+                message.push_str(&format!(
+                    "\nthis is a sweep file: run it with `fairl sweep --config {}`",
+                    origin.display()
+                ));
+            }
+            config_err(message)
+        };
+        let config: ExperimentConfig = if overrides.is_empty() {
+            toml::from_str(text).map_err(sweep_hint)?
+        } else {
+            let mut table: toml::Table =
+                toml::from_str(text).map_err(|e| config_err(e.to_string()))?;
+            for o in overrides {
+                crate::overrides::apply(&mut table, o)
+                    .map_err(|m| config_err(format!("--set {o}: {m}")))?;
+            }
+            // Re-parse the merged document so that errors quote the offending key.
+            let merged = toml::to_string(&table).map_err(|e| config_err(e.to_string()))?;
+            match toml::from_str(&merged) {
+                Ok(config) => config,
+                Err(e) => {
+                    // A line of the merged document means nothing to the user: name the
+                    // override that broke it instead.
+                    let message = crate::overrides::culprit::<ExperimentConfig>(text, overrides)
+                        .unwrap_or_else(|| format!("after the --set overrides: {e}"));
+                    return Err(config_err(message));
+                }
+            }
+        };
+        config.validate().map_err(config_err)?;
+        Ok(config)
+    }
+
+    /// Every check of a parsed config; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        self.validate_sections()?;
+        crate::methods::validate(self)?;
+        crate::backend::check_device_name(&self.backend.device)
+            .map_err(|e| format!("backend.device: {e}"))
+    }
+}
