@@ -1,0 +1,89 @@
+#!/usr/bin/env python3
+"""The README's accuracy tables (pearson and evd, mean ± sd) from the sweeps' results.csv files.
+
+    python3 scripts/readme_tables.py defaults scripts/results/defaults/results.csv
+    python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
+    python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv
+"""
+
+import csv
+import statistics as st
+import sys
+from collections import defaultdict
+
+METHODS = {
+    "defaults": [
+        ("fairl", "FAIRL, split heads + 5-fold epochs (default)"),
+        ("fairl-paper", "FAIRL, the paper's VR function"),
+        ("fairl-paper-gamma0.5", "the same, reported at γ = 0.5 (option)"),
+        ("maxent", "MaxEnt"),
+        ("deep-maxent", "Deep MaxEnt"),
+    ],
+    "accuracy": [
+        ("fairl-nn", "FAIRL-NN"),
+        ("fairl-nn-short", "FAIRL-NN at γ = 0.5"),
+        ("fairl-split", "FAIRL split"),
+        ("fairl-gp", "FAIRL-GP"),
+        ("maxent", "MaxEnt"),
+        ("deep-maxent", "Deep MaxEnt"),
+        ("bgi-pnorm", "BGI pnorm"),
+        ("bgi-gsoft", "BGI gsoft"),
+    ],
+}
+WORLDS = [
+    ("10-continuous", "10×10 continuous"),
+    ("10-discrete", "10×10 discrete"),
+    ("16-continuous", "16×16 continuous"),
+    ("16-discrete", "16×16 discrete"),
+    ("16-continuous-long", "16×16 continuous, 32 × 48 steps"),
+]
+
+
+def cell(values):
+    if not values:
+        return "-"
+    sd = st.stdev(values) if len(values) > 1 else 0.0
+    return f"{st.mean(values):.3f} ± {sd:.3f}"
+
+
+def table(first, rows, methods):
+    print(f"| {first} | " + " | ".join(title for _, title in methods) + " |")
+    print("|---|" + "---|" * len(methods))
+    for label, pick in rows:
+        print(f"| {label} | " + " | ".join(cell(pick(m)) for m, _ in methods) + " |")
+    print()
+
+
+def main(kind, path):
+    rows = list(csv.DictReader(open(path)))
+    by = defaultdict(list)
+    for r in rows:
+        by[r["method"]].append(r)
+    methods = METHODS["accuracy" if kind == "accuracy" else "defaults"]
+    for metric in ("pearson", "evd"):
+        def values(method, keep=lambda r: True):
+            return [float(r[metric]) for r in by[method] if keep(r) and r[metric] not in ("", "nan")]
+
+        if kind == "defaults":
+            print(f"{metric} (mean ± sd over 20 seeds per family):\n")
+            lines = [(title, lambda m, w=w: values(m, lambda r: r["world"] == w)) for w, title in WORLDS]
+            lines.append(("all 100 worlds", lambda m: values(m)))
+            table("worlds", lines, methods)
+        elif kind == "second-family":
+            if metric == "pearson":
+                print("| metric | " + " | ".join(t for _, t in methods) + " |")
+                print("|---|" + "---|" * len(methods))
+            print(f"| {metric} | " + " | ".join(cell(values(m)) for m, _ in methods) + " |")
+        else:
+            key = "data.generate.trajectories" if "data.generate.trajectories" in rows[0] else "trajectories"
+            counts = sorted({int(r[key]) for r in rows})
+            print(f"5×5 {metric}:\n")
+            lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
+            lines.append(("16-64", lambda m: values(m, lambda r: int(r[key]) >= 16)))
+            table("trajectories", lines, methods)
+    if kind == "second-family":
+        print()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2])
