@@ -70,6 +70,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // `fairl sweep --list | head` closes the pipe early: end quietly, as other command-line tools
+    // do, instead of panicking in `println!` on the broken pipe. Rust ignores SIGPIPE by default.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of one signal, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Generate(cmd) => generate::run(cmd),

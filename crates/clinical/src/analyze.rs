@@ -52,17 +52,28 @@ impl AnalyzeLog for QuietLog {
 /// One row of `segments.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SegmentReport {
+    /// Session id (`1u`, `1s`, ...).
     pub session: String,
+    /// The instruction the segment's moves were made under.
     pub instruction: Instruction,
+    /// The file of the recording the segment comes from.
     pub file: PathBuf,
+    /// First line of the samples behind the segment's moves (1-based, as in the file).
     pub first_line: usize,
+    /// Last line of the samples behind the segment's moves.
     pub last_line: usize,
+    /// Number of trajectories: runs of consecutive moves under the instruction.
     pub trajectories: usize,
+    /// Number of (state, action) pairs over all the trajectories.
     pub pairs: usize,
+    /// Number of distinct states the moves reached, the states the score is computed over.
     pub visited_states: usize,
+    /// The Pearson correlation with the ideal reward; `None` when the segment was skipped or the
+    /// correlation is undefined (see `status`).
     pub score: Option<f64>,
     /// `scored`, `undefined` (the correlation is undefined) or `skipped` (too few pairs).
     pub status: String,
+    /// Wall-clock seconds the segment's training took (0 when it was skipped).
     pub train_seconds: f64,
     /// The segment's run directory, relative to the output folder.
     pub run: Option<PathBuf>,
@@ -71,13 +82,22 @@ pub struct SegmentReport {
 /// Everything an analysis produced (also written to `analysis.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct Analysis {
+    /// The output folder the analysis wrote to.
     pub out: PathBuf,
+    /// Number of states of the pose MDP (G x G x 8).
     pub states: usize,
     /// Session id and its grid box.
     pub grids: Vec<(String, GridMap)>,
+    /// One report per segment, sessions in the order read and instructions in the column order of
+    /// Table I (as in `segments.csv`).
     pub segments: Vec<SegmentReport>,
+    /// Every warning given during the analysis, in order (clamped samples, skipped segments,
+    /// undefined scores).
     pub warnings: Vec<String>,
+    /// Wall-clock seconds the whole analysis took.
     pub seconds: f64,
+    /// The scores of every session and instruction (`scores.csv`, `scores.md`); not in
+    /// `analysis.json`.
     #[serde(skip)]
     pub table: ScoreTable,
 }

@@ -18,19 +18,25 @@ use fairl_trainer::overrides;
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CopConfig {
+    /// `[input]`: the columns of the recordings.
     #[serde(default)]
     pub input: InputConfig,
+    /// `[grid]`: the discretisation into the pose MDP.
     #[serde(default)]
     pub grid: GridConfig,
+    /// `[model]`: the VR function of every segment.
     #[serde(default)]
     pub model: CopModelConfig,
     /// Backup, motion model and discount, as in `fairl train` (`gamma` defaults to 0.9 here).
     #[serde(default)]
     pub irl: IrlConfig,
+    /// `[train]`: the optimisation of every segment.
     #[serde(default)]
     pub train: CopTrainConfig,
+    /// `[backend]`: device and threads, as in `fairl train`.
     #[serde(default)]
     pub backend: BackendConfig,
+    /// `[plot]`: the SVG plots.
     #[serde(default)]
     pub plot: PlotConfig,
 }
@@ -43,6 +49,7 @@ pub struct InputConfig {
     pub time: String,
     /// COP columns (ignored when `[input.plate]` is given).
     pub x: String,
+    /// The y COP column (ignored, like `x`, when `[input.plate]` is given).
     pub y: String,
     /// Instruction label column; an empty cell means no instruction is in force.
     pub instruction: String,
@@ -56,6 +63,7 @@ pub struct InputConfig {
     pub skip_lines: usize,
     /// Which signed COP axis points to the patient's right and which forwards.
     pub right: Axis,
+    /// The signed COP axis that points forwards (see `right`).
     pub forward: Axis,
     /// Extra labels: `"links" = "left"`; the value `"none"` ignores a label (no instruction).
     /// Built in: case, `-`/`_`/space, word order of diagonals, front/top/back/bottom,
@@ -87,12 +95,16 @@ impl Default for InputConfig {
 /// A signed COP axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Axis {
+    /// `"+x"`: the export's x axis as it is.
     #[serde(rename = "+x")]
     PlusX,
+    /// `"-x"`: the export's x axis reversed.
     #[serde(rename = "-x")]
     MinusX,
+    /// `"+y"`: the export's y axis as it is.
     #[serde(rename = "+y")]
     PlusY,
+    /// `"-y"`: the export's y axis reversed.
     #[serde(rename = "-y")]
     MinusY,
 }
@@ -116,10 +128,15 @@ impl Axis {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlateConfig {
+    /// Column of the force Fx.
     pub fx: String,
+    /// Column of the force Fy.
     pub fy: String,
+    /// Column of the vertical force Fz.
     pub fz: String,
+    /// Column of the moment Mx.
     pub mx: String,
+    /// Column of the moment My.
     pub my: String,
     /// Height h of the contact surface above the plate's origin, in the moments' length unit.
     pub height: f64,
@@ -177,7 +194,9 @@ impl Default for GridConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Bounds {
+    /// `"all"` or `"session"`: a square box taken from the data.
     Named(String),
+    /// `[right_min, right_max, forward_min, forward_max]` in COP units.
     Fixed([f64; 4]),
 }
 
@@ -185,7 +204,9 @@ pub enum Bounds {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Centre {
+    /// `"start"`, `"grid"` or `"zero"`.
     Named(String),
+    /// `[right, forward]` in COP units.
     Fixed([f64; 2]),
 }
 
@@ -193,9 +214,14 @@ pub enum Centre {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CopModelConfig {
+    /// The VR function family (`mlp`, `linear` or `gp`), as in `fairl train`.
     pub kind: ModelKind,
+    /// Hidden layer sizes of the MLP, input side first.
     pub hidden: Vec<usize>,
+    /// The non-linearity after every hidden layer.
     pub activation: Activation,
+    /// Standardise every feature column to zero mean and unit variance (statistics of the pose
+    /// MDP) before training.
     pub normalize_features: bool,
 }
 
@@ -217,11 +243,15 @@ impl Default for CopModelConfig {
 pub struct CopTrainConfig {
     /// Passes over a segment's pairs; with the default full batch, one pass is one gradient step.
     pub iterations: usize,
+    /// Step size of the optimiser.
     pub learning_rate: f64,
+    /// The gradient optimiser, `adam` (the default) or `sgd`.
     pub optimizer: OptimizerKind,
     /// Pairs per gradient step; 0 = all pairs of the segment (full batch).
     pub batch_size: usize,
+    /// L2 penalty on the parameters.
     pub weight_decay: f64,
+    /// Largest gradient norm; no clipping when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
     /// Seed of the initial parameters, shared by every segment.

@@ -15,8 +15,10 @@
 //! ```
 //!
 //! Modules: [`config`] (`configs/cop.toml`), [`read`] (CSV reading and validation),
-//! [`segments`] (grid, moves, segments), [`score`] (scores and the table), [`analyze`] (the
+//! [`segments`] (grid, moves, segments), [`score`] (scores and the table), [`mod@analyze`] (the
 //! pipeline), [`plot`] (SVG), [`simulate`] (synthetic patients).
+
+#![warn(missing_docs)]
 
 pub mod analyze;
 pub mod config;

@@ -107,11 +107,14 @@ pub fn trajectory(path: &Path, rec: &Recording, map: &GridMap) -> Result<(), Tra
 
 /// One panel of [`rewards`].
 pub struct RewardPanel<'a> {
+    /// The instruction of the segment, named in the panel's caption.
     pub instruction: Instruction,
     /// The learned reward of every state.
     pub reward: &'a [f32],
     /// The states visited under the instruction (drawn as dots).
     pub visited: &'a [u32],
+    /// The segment's score, shown in the caption (`score n/a` when it is not finite, such as the
+    /// NaN of an undefined score).
     pub score: f64,
 }
 

@@ -16,6 +16,7 @@ use fairl_trainer::error::TrainError;
 pub struct Sample {
     /// 1-based line in the file (the header is line `skip_lines + 1`).
     pub line: usize,
+    /// Time stamp, in the unit of the time column (it never decreases within a session).
     pub time: f64,
     /// (right, forward) COP coordinates.
     pub pos: [f64; 2],
@@ -26,9 +27,11 @@ pub struct Sample {
 /// The samples of one session, in file order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recording {
+    /// The file the samples were read from.
     pub file: PathBuf,
     /// Session id (`1u`, `1s`, ...).
     pub session: String,
+    /// The samples, in file order.
     pub samples: Vec<Sample>,
 }
 

@@ -33,6 +33,7 @@ pub fn score(
 /// One cell of the table: an instruction that was given, with its score when there is one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Cell {
+    /// The Pearson correlation of the learned and the ideal reward over the visited states.
     Score(f64),
     /// Given, but skipped (too few moves) or with an undefined correlation.
     Missing,
@@ -68,6 +69,7 @@ impl ScoreTable {
         self.cells.entry(session.to_string()).or_default();
     }
 
+    /// Sets the cell of (`session`, `instruction`), replacing any earlier one.
     pub fn set(&mut self, session: &str, instruction: Instruction, cell: Cell) {
         self.cells
             .entry(session.to_string())
@@ -75,6 +77,8 @@ impl ScoreTable {
             .insert(instruction, cell);
     }
 
+    /// The cell of (`session`, `instruction`); `None` when the instruction was not given in that
+    /// session.
     pub fn get(&self, session: &str, instruction: Instruction) -> Option<Cell> {
         self.cells.get(session)?.get(&instruction).copied()
     }

@@ -115,9 +115,13 @@ pub fn grid_maps(config: &GridConfig, recordings: &[Recording]) -> Vec<GridMap> 
 /// of the sample where it was observed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Move {
+    /// The cell the move reaches, `[x, y]` on the grid.
     pub cell: [usize; 2],
+    /// The direction of the move, an index into [`fairl_mdp::env::pose::STEPS`].
     pub dir: usize,
+    /// The instruction in force at the sample where the move was observed; `None` when none was.
     pub label: Option<Instruction>,
+    /// The 1-based line of that sample in its file.
     pub line: usize,
 }
 
@@ -196,8 +200,11 @@ pub fn moves(rec: &Recording, positions: &[[f64; 2]], map: &GridMap) -> (Vec<Mov
 /// The demonstrations of one (session, instruction).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
+    /// The file of the recording the segment comes from.
     pub file: PathBuf,
+    /// Session id (`1u`, `1s`, ...).
     pub session: String,
+    /// The instruction every pair of the segment was made under.
     pub instruction: Instruction,
     /// Runs of consecutive pairs under this instruction, ids 0, 1, ...
     pub trajectories: Vec<Trajectory>,

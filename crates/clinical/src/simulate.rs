@@ -24,7 +24,10 @@ use fairl_trainer::output::write_atomic;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimulateConfig {
+    /// Number of patients P; each gets an unstimulated session `Pu` and a stimulated one `Ps`.
     pub patients: usize,
+    /// Seed of every random choice (impaired direction, noise); the same settings and seed write
+    /// the same files.
     pub seed: u64,
     /// 4 (forward, backward, left, right) or 8 (plus the diagonals).
     pub directions: usize,

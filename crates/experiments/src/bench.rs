@@ -37,11 +37,16 @@ pub fn scaling_world(grid: usize, seed: u64) -> ObjectworldConfig {
 /// One measured figure.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchRow {
+    /// The method's config spelling (`fairl`, `maxent`, ...), or `extract` for [`extraction`].
     pub method: String,
+    /// States of the benchmarked MDP.
     pub states: usize,
+    /// (state, action) pairs of one timed iteration: every training pair, a minibatch's for
+    /// [`minibatch_step`], 0 for [`extraction`].
     pub pairs: usize,
     /// Median seconds of one iteration.
     pub seconds: f64,
+    /// Seconds of the fastest timed run (per step for [`minibatch_step`]).
     pub min_seconds: f64,
 }
 

@@ -8,14 +8,19 @@ use fairl_trainer::error::TrainError;
 
 /// One named line of (x, y) points.
 pub struct Series {
+    /// The line's label in the legend.
     pub name: String,
+    /// (x, y) points in drawing order; those with a non-finite y (and on a log axis, y <= 0) are
+    /// not drawn.
     pub points: Vec<(f64, f64)>,
 }
 
 /// Axis scaling of a plot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scale {
+    /// A linear axis; [`line_plot`] pads the y range by 5 %.
     Linear,
+    /// A logarithmic axis; [`line_plot`] leaves out points with y <= 0.
     Log,
 }
 

@@ -20,7 +20,7 @@ pub const FILE: &str = "reward.svg";
 /// blocks of cells so that the picture stays readable (and the file small).
 const MAX_BLOCKS: usize = 100;
 
-/// What [`write`] did.
+/// What [`write()`] did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Drawn {
     /// The picture, at this path.

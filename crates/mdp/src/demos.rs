@@ -7,24 +7,30 @@ use rand_chacha::ChaCha8Rng;
 /// One observed (state, action) pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Step {
+    /// The state index, below the MDP's number of states.
     pub state: u32,
+    /// The action taken in `state`, below the MDP's number of actions.
     pub action: u32,
 }
 
 /// A trajectory: its id (as in `demos.csv`) and its steps in order.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Trajectory {
+    /// The trajectory's id (the `trajectory` column of `demos.csv`), unique within a dataset.
     pub id: u64,
+    /// The (state, action) pairs in the order they were observed (`step` 0, 1, ...).
     pub steps: Vec<Step>,
 }
 
 /// A set of trajectories.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Demonstrations {
+    /// The trajectories, in the order they are stored (that of `demos.csv`).
     pub trajectories: Vec<Trajectory>,
 }
 
 impl Demonstrations {
+    /// Wraps `trajectories` as given; [`crate::Dataset`] validates them against an MDP.
     pub fn new(trajectories: Vec<Trajectory>) -> Self {
         Self { trajectories }
     }
@@ -32,9 +38,11 @@ impl Demonstrations {
     pub fn steps(&self) -> usize {
         self.trajectories.iter().map(|t| t.steps.len()).sum()
     }
+    /// Number of trajectories (for the number of pairs see [`Demonstrations::steps`]).
     pub fn len(&self) -> usize {
         self.trajectories.len()
     }
+    /// Whether there are no trajectories.
     pub fn is_empty(&self) -> bool {
         self.trajectories.is_empty()
     }

@@ -32,12 +32,15 @@ impl Features {
         }
         Ok(Self { names, data })
     }
+    /// Number of feature columns.
     pub fn dim(&self) -> usize {
         self.names.len()
     }
+    /// Number of states, that is rows.
     pub fn states(&self) -> usize {
         self.data.len() / self.names.len()
     }
+    /// The column names, [`Features::dim`] of them.
     pub fn names(&self) -> &[String] {
         &self.names
     }
@@ -45,6 +48,7 @@ impl Features {
     pub fn data(&self) -> &[f32] {
         &self.data
     }
+    /// The `dim` features of state `s`; panics if `s` is not below [`Features::states`].
     pub fn row(&self, s: usize) -> &[f32] {
         let d = self.dim();
         &self.data[s * d..(s + 1) * d]

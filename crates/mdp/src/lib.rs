@@ -13,6 +13,8 @@
 //! assert_eq!(data, back);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod dataset;
 pub mod demos;
 pub mod env;

@@ -109,9 +109,11 @@ impl Transitions {
         Self::new(states, actions, offsets, next_states, probs)
     }
 
+    /// Number of states.
     pub fn states(&self) -> usize {
         self.states
     }
+    /// Number of actions, the same in every state.
     pub fn actions(&self) -> usize {
         self.actions
     }
@@ -192,6 +194,7 @@ pub struct Mdp {
 }
 
 impl Mdp {
+    /// A continuing MDP (no grid, name or terminal states); an error unless `gamma` lies in [0, 1).
     pub fn new(gamma: f64, transitions: Transitions) -> Result<Self, MdpError> {
         if !(0.0..1.0).contains(&gamma) {
             return Err(MdpError::invalid(format!(
@@ -238,9 +241,11 @@ impl Mdp {
         }
         Some(mask)
     }
+    /// Number of states.
     pub fn states(&self) -> usize {
         self.transitions.states()
     }
+    /// Number of actions, the same in every state.
     pub fn actions(&self) -> usize {
         self.transitions.actions()
     }

@@ -15,9 +15,15 @@ pub enum Backup {
     /// log sum_a exp Q (maximum-entropy methods).
     LogSumExp,
     /// (1/k) log sum_a exp(k Q) (Bellman Gradient Iteration).
-    GSoft { k: f64 },
+    GSoft {
+        /// Sharpness, k > 0: the larger k, the closer gsoft comes to max.
+        k: f64,
+    },
     /// (sum_a Q^k)^(1/k) (Bellman Gradient Iteration), with the guard of [`pnorm`].
-    PNorm { k: f64 },
+    PNorm {
+        /// Exponent, k >= 1: the larger k, the closer pnorm comes to max (for values >= 1).
+        k: f64,
+    },
 }
 
 impl Backup {
@@ -51,6 +57,7 @@ impl Backup {
         Ok(backup)
     }
 
+    /// The name [`Backup::from_name`] parses (`max`, `logsumexp`, `gsoft`, `pnorm`), without k.
     pub fn name(&self) -> &'static str {
         match self {
             Backup::Max => "max",
@@ -198,7 +205,10 @@ impl FromStr for Backup {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MotionModel {
     /// log p(a|s) = b Q(s,a) - log sum_a' exp(b Q(s,a')) (the paper's choice).
-    BoltzmannQ { confidence: f64 },
+    BoltzmannQ {
+        /// Rationality b > 0: how sharply the demonstrator prefers actions of high Q.
+        confidence: f64,
+    },
     /// log p(a|s) = Q(s,a) - V(s) with V = logsumexp Q (Ziebart).
     MaxEntReward,
     /// Todorov's linearly solvable MDP with desirability z = exp(f) and uniform passive dynamics.
@@ -206,6 +216,8 @@ pub enum MotionModel {
 }
 
 impl MotionModel {
+    /// Parses a name (`boltzmann-q`, `maxent-reward`, `lmdp-value`); `confidence` is used by
+    /// `boltzmann-q` only, which needs it finite and positive.
     pub fn from_name(name: &str, confidence: f64) -> Result<Self, String> {
         match name {
             "boltzmann-q" => {
@@ -221,6 +233,7 @@ impl MotionModel {
             )),
         }
     }
+    /// The name [`MotionModel::from_name`] parses (`boltzmann-q`, `maxent-reward`, `lmdp-value`).
     pub fn name(&self) -> &'static str {
         match self {
             MotionModel::BoltzmannQ { .. } => "boltzmann-q",

@@ -30,7 +30,9 @@ pub struct PairBatchData {
     pub probs: Vec<f32>,
     /// Observed action per pair: `[batch]`.
     pub actions: Vec<i32>,
+    /// Number of pairs: the length of `pair_rows` and `actions`.
     pub batch: usize,
+    /// Number of actions of the MDP: the middle axis of the `[rows, actions, k]` layout.
     pub n_actions: usize,
     /// Padded number of successors per (state, action): the largest in the batch.
     pub k: usize,
@@ -52,6 +54,7 @@ pub struct BatchBuilder {
 }
 
 impl BatchBuilder {
+    /// A builder for an MDP of `states` states (its tables take two `u32` per state).
     pub fn new(states: usize) -> Self {
         Self {
             successor_slot: vec![u32::MAX; states],
@@ -138,13 +141,19 @@ pub struct PairBatch {
     pub probs: Tensor<3>,
     /// Observed actions: `[batch, 1]`.
     pub actions: Tensor<2, Int>,
+    /// Number of pairs: the length of `pair_rows` and the first axis of `actions`.
     pub batch: usize,
+    /// Number of distinct states of the pairs: the length of `states`, the first axis of `probs`.
     pub rows: usize,
+    /// Number of actions of the MDP: the second axis of `probs`.
     pub n_actions: usize,
+    /// Padded number of successors per (state, action): the last axis of `probs`.
     pub k: usize,
 }
 
 impl PairBatch {
+    /// Copies `data` to `device`, shaping `probs` as `[rows, actions, k]` and `actions` as
+    /// `[batch, 1]`.
     pub fn new(data: &PairBatchData, device: &Device) -> Self {
         let (b, r, a, k) = (data.batch, data.rows(), data.n_actions, data.k);
         let int1 =

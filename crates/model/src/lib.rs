@@ -26,8 +26,10 @@
 //! ```
 //!
 //! Modules: [`vr`] (the function families), [`batch`] (minibatches with distinct successors),
-//! [`graph`] (Q and the likelihood), [`backup`] and [`motion`] (the operators), [`extract`] (the
+//! [`graph`] (Q and the likelihood), [`backup`] and [`motion`] (the operators), [`mod@extract`] (the
 //! full-state pass).
+
+#![warn(missing_docs)]
 
 pub mod activation;
 pub mod backup;

@@ -17,6 +17,8 @@ pub fn device_names() -> Vec<&'static str> {
     names
 }
 
+/// `Ok` when this build offers the device `name` ([`device_names`]); otherwise a message that
+/// lists the ones it offers and, for `wgpu` and `cuda`, the cargo feature to rebuild with.
 pub fn check_device_name(name: &str) -> Result<(), String> {
     if device_names().contains(&name) {
         return Ok(());

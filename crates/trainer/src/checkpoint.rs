@@ -28,9 +28,13 @@ pub struct TrainState {
     /// without a validation set.
     #[serde(deserialize_with = "crate::output::infinite_if_null")]
     pub best_valid_nll: f64,
+    /// Epochs since the validation NLL last improved by more than `train.early_stopping.min_delta`;
+    /// early stopping ends the run when it reaches `patience`.
     pub epochs_since_best: usize,
     /// True once early stopping fired or the last epoch ran.
     pub stopped: bool,
+    /// Wall-clock seconds of optimisation summed over the epochs so far, across resumes (the
+    /// [`EpochRecord::seconds`] of each).
     pub train_seconds: f64,
     /// The epochs since the last checkpoint, not yet appended to `metrics.csv`; not saved
     /// (a checkpoint's epochs are in `metrics.csv` by the time it is written, so checkpoints do
@@ -43,6 +47,8 @@ pub struct TrainState {
 }
 
 impl TrainState {
+    /// The state before the first epoch: no epoch run, no best epoch, a best validation NLL of
+    /// +infinity.
     pub fn new() -> Self {
         Self {
             epoch: 0,
@@ -74,12 +80,15 @@ fn ck_err(path: &Path, what: impl std::fmt::Display) -> TrainError {
 }
 
 impl Checkpoints {
+    /// The checkpoints of the run in `run_dir`, in `run_dir/checkpoints/`; the folder is created by
+    /// the first save.
     pub fn new(run_dir: &Path) -> Self {
         Self {
             dir: run_dir.join("checkpoints"),
         }
     }
 
+    /// The `checkpoints/` folder itself.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
@@ -88,6 +97,8 @@ impl Checkpoints {
         self.dir.join(format!("epoch-{epoch:06}"))
     }
 
+    /// The best-model file of `epoch`: `best-epoch-NNNNNN.bpk`, the epoch zero-padded to six
+    /// digits.
     pub fn best_file(&self, epoch: usize) -> PathBuf {
         self.dir.join(format!("best-epoch-{epoch:06}.bpk"))
     }

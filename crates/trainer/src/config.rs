@@ -18,14 +18,20 @@ pub struct ExperimentConfig {
     /// Required in practice; defaulted so that a missing `[data]` gets the error of `validate`.
     #[serde(default)]
     pub data: DataConfig,
+    /// `[model]`: the VR function family (for the baselines, the reward's) and its settings.
     #[serde(default)]
     pub model: ModelConfig,
+    /// `[irl]`: the backup operator, the motion model, the discount and the split-head penalties.
     #[serde(default)]
     pub irl: IrlConfig,
+    /// `[train]`: the optimiser, the epochs, the validation split, early stopping, checkpoints and
+    /// the seed.
     #[serde(default)]
     pub train: TrainConfig,
+    /// `[backend]`: the burn device and the CPU thread count.
     #[serde(default)]
     pub backend: BackendConfig,
+    /// `[method]`: the IRL method; FAIRL when absent.
     #[serde(default)]
     pub method: MethodConfig,
 }
@@ -34,6 +40,7 @@ pub struct ExperimentConfig {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MethodConfig {
+    /// The method: `fairl` (default), `maxent`, `deep-maxent` or `bgi`.
     pub name: MethodName,
 }
 
@@ -41,8 +48,12 @@ pub struct MethodConfig {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DataConfig {
+    /// A dataset directory to read; a relative path is taken from the config file's folder. Give
+    /// either this or `generate`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dir: Option<PathBuf>,
+    /// `[data.generate]`: generate the dataset in memory instead of reading one. Give either this
+    /// or `dir`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generate: Option<GenerateConfig>,
 }
@@ -51,7 +62,9 @@ pub struct DataConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "env", rename_all = "lowercase")]
 pub enum GenerateConfig {
+    /// `env = "objectworld"`: an objectworld dataset ([`ObjectworldConfig`]).
     Objectworld(ObjectworldConfig),
+    /// `env = "gridworld"`: a gridworld dataset ([`GridworldConfig`]).
     Gridworld(GridworldConfig),
 }
 
@@ -71,6 +84,7 @@ pub enum MethodName {
 }
 
 impl MethodName {
+    /// The config spelling of `[method] name`: `fairl`, `maxent`, `deep-maxent` or `bgi`.
     pub fn as_str(&self) -> &'static str {
         match self {
             MethodName::Fairl => "fairl",
@@ -95,13 +109,17 @@ impl std::str::FromStr for MethodName {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelKind {
+    /// A multilayer perceptron over the features (`hidden`, `activation`), with one or two heads
+    /// (`heads`).
     Mlp,
+    /// f linear in the state's features (MaxEnt's reward family).
     Linear,
     /// Sparse Gaussian process (the `inducing`, `jitter` and prior keys).
     Gp,
 }
 
 impl ModelKind {
+    /// The config spelling of `model.kind`: `mlp`, `linear` or `gp`.
     pub fn name(&self) -> &'static str {
         match self {
             ModelKind::Mlp => "mlp",
@@ -124,6 +142,7 @@ pub enum VrHeads {
 }
 
 impl VrHeads {
+    /// The config spelling of `model.heads`: `joint` or `split`.
     pub fn name(&self) -> &'static str {
         match self {
             VrHeads::Joint => "joint",
@@ -136,6 +155,7 @@ impl VrHeads {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
+    /// The function family: `mlp` (default), `linear` or `gp`.
     pub kind: ModelKind,
     /// MLP: one network for f (`joint`, the paper) or a reward and a value head (`split`).
     pub heads: VrHeads,
@@ -145,6 +165,7 @@ pub struct ModelConfig {
     /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reward_hidden: Option<Vec<usize>>,
+    /// MLP: the non-linearity between hidden layers, `relu` (default), `tanh` or `elu`.
     pub activation: Activation,
     /// Standardise every feature column to zero mean and unit variance (statistics of the training
     /// MDP, stored in the run directory and reused on transfer).
@@ -238,18 +259,24 @@ impl Default for IrlConfig {
 }
 
 impl IrlConfig {
+    /// `irl.backup` with its parameter `irl.k`, parsed; an error when either is not accepted.
     pub fn backup(&self) -> Result<Backup, String> {
         Backup::from_name(&self.backup, self.k)
     }
+    /// `irl.motion` with its confidence `irl.confidence`, parsed; an error when either is not
+    /// accepted.
     pub fn motion(&self) -> Result<MotionModel, String> {
         MotionModel::from_name(&self.motion, self.confidence)
     }
 }
 
+/// `train.optimizer`: the gradient optimiser.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerKind {
+    /// Adam (the default).
     Adam,
+    /// Stochastic gradient descent.
     Sgd,
 }
 
@@ -257,13 +284,18 @@ pub enum OptimizerKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
+    /// The optimiser, `adam` (default) or `sgd`; either applies `weight_decay` and `grad_clip`.
     pub optimizer: OptimizerKind,
+    /// Step size of the optimiser; must be positive.
     pub learning_rate: f64,
     /// Observed (state, action) pairs per gradient step.
     pub batch_size: usize,
+    /// Most epochs to train (for FAIRL one pass over the training pairs in minibatches, for the
+    /// baselines one full-batch gradient step); early stopping may end the run sooner.
     pub epochs: usize,
     /// Share of the trajectories held out for the validation NLL.
     pub validation_fraction: f64,
+    /// `[train.early_stopping]`: patience, restoring the best epoch, cross-validated epoch count.
     pub early_stopping: EarlyStoppingConfig,
     /// L2 penalty on the parameters.
     pub weight_decay: f64,
@@ -283,6 +315,9 @@ pub struct TrainConfig {
     /// Write `q.csv` (one row per state and action) besides `reward.csv` and `value.csv`; a
     /// pose MDP's is 640,000 rows.
     pub write_q: bool,
+    /// Seeds every random choice of the run: the validation split and cross-validation folds, the
+    /// initial parameters, the minibatch order, the GP's supporting states and the consistency
+    /// penalty's states.
     pub seed: u64,
 }
 
@@ -313,6 +348,7 @@ impl Default for TrainConfig {
 pub struct EarlyStoppingConfig {
     /// Stop after this many epochs without an improvement of at least `min_delta`; 0 disables.
     pub patience: usize,
+    /// Smallest decrease of the validation NLL that counts as an improvement (0: any decrease).
     pub min_delta: f64,
     /// Restore the parameters of the best validation epoch at the end.
     pub restore_best: bool,

@@ -40,8 +40,12 @@ pub fn load(
 /// another MDP with the same feature space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FeatureScaling {
+    /// The feature column names, in order; features to scale must have exactly these.
     pub names: Vec<String>,
+    /// Per column, the mean subtracted (0 without normalisation).
     pub mean: Vec<f32>,
+    /// Per column, the standard deviation divided by after the mean is subtracted (1 without
+    /// normalisation, and for a constant column).
     pub std: Vec<f32>,
 }
 

@@ -18,15 +18,21 @@ use crate::session::Session;
 pub struct Evaluation {
     /// Where the data came from: the run's own data or the `--data` folder.
     pub data: String,
+    /// States of the MDP evaluated on.
     pub states: usize,
+    /// Demonstrated (state, action) pairs of the dataset, over every trajectory.
     pub pairs: usize,
     /// Mean NLL over every demonstrated pair of the dataset.
     pub nll: f64,
     /// Mean NLL of the held-out split (the run's own data only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub valid_nll: Option<f64>,
+    /// Pearson correlation of the extracted reward with the dataset's ground-truth reward; absent
+    /// when the dataset has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pearson: Option<f64>,
+    /// Expected value difference from the ground-truth reward; absent without one or with
+    /// `train.evd = false`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub evd: Option<f64>,
 }
@@ -34,8 +40,11 @@ pub struct Evaluation {
 /// A finished run opened for inference: its config and scaling, a session on its data (or on
 /// `data_dir`), and its final model.
 pub struct FinishedRun {
+    /// The run's config and feature scaling.
     pub run: run::OpenRun,
+    /// A session on the run's data (or on `data_dir`), scaled with the run's scaling.
     pub session: Session,
+    /// The final model (`model.bpk`) on the session's inference device.
     pub model: VrFunction,
 }
 

@@ -61,6 +61,8 @@ pub struct Fairl<'a> {
 }
 
 impl<'a> Fairl<'a> {
+    /// FAIRL over `session`, with the batch size, learning rate and seed of `[train]` and, for
+    /// split heads, the penalties of `[irl]`.
     pub fn new(session: &'a Session, config: &ExperimentConfig) -> Self {
         let (train, irl) = (&config.train, &config.irl);
         let split = config.model.heads == VrHeads::Split;
@@ -164,6 +166,21 @@ impl<'a> Fairl<'a> {
         }
         Ok((loss, nll))
     }
+
+    /// One gradient step on `batch` (gradient step `step` of `epoch`): the loss, its gradient
+    /// and the optimiser's update. Returns the updated model and the batch's mean NLL.
+    fn step(
+        &mut self,
+        model: VrFunction,
+        optim: &mut ModuleOptimizer,
+        batch: &PairBatch,
+        epoch: usize,
+        step: usize,
+    ) -> Result<(VrFunction, f64), TrainError> {
+        let (loss, nll) = self.step_loss(&model, batch, epoch, step)?;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        Ok((optim.step(self.learning_rate, model, grads), nll))
+    }
 }
 
 impl Method for Fairl<'_> {
@@ -180,11 +197,9 @@ impl Method for Fairl<'_> {
                 Some(batch) => batch,
                 None => PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad),
             };
-            let result = self.step_loss(&model, &batch, epoch, 0);
+            let result = self.step(model, optim, &batch, epoch, 0);
             self.full_batch = Some(batch);
-            let (loss, nll) = result?;
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            return Ok((optim.step(self.learning_rate, model, grads), nll));
+            return result;
         }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
@@ -193,12 +208,11 @@ impl Method for Fairl<'_> {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));
             let batch = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
-            let (loss, nll) = self.step_loss(&model, &batch, epoch, step)?;
+            let (stepped, nll) = self.step(model, optim, &batch, epoch, step)?;
+            model = stepped;
             // Report the likelihood alone; the prior and the penalty are in the gradient, not in
             // the figure.
             total += nll * pairs.len() as f64;
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(self.learning_rate, model, grads);
         }
         Ok((model, total / s.train_pairs.len() as f64))
     }

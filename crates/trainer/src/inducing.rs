@@ -32,6 +32,8 @@ pub enum InducingMethod {
 }
 
 impl InducingMethod {
+    /// The config spelling of `model.inducing_method`: `random`, `kmeans`, `demonstrated` or
+    /// `explicit`.
     pub fn name(&self) -> &'static str {
         match self {
             InducingMethod::Random => "random",
@@ -49,10 +51,12 @@ pub struct Inducing {
     pub states: Option<Vec<usize>>,
     /// Their features, row-major: `[rows * dim]`.
     pub features: Vec<f32>,
+    /// Feature columns per row.
     pub dim: usize,
 }
 
 impl Inducing {
+    /// Number of supporting inputs: `features.len() / dim`.
     pub fn rows(&self) -> usize {
         self.features.len() / self.dim.max(1)
     }

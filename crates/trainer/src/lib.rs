@@ -13,6 +13,8 @@
 //! # Ok::<(), fairl_trainer::error::TrainError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod baselines;
 pub mod checkpoint;

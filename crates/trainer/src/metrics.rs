@@ -14,6 +14,8 @@ use crate::output::write_atomic;
 pub struct EpochRecord {
     /// 1-based epoch.
     pub epoch: usize,
+    /// Mean training NLL seen during the epoch's optimisation, each minibatch scored with the
+    /// parameters before its step ([`crate::method::Method::train_epoch`]).
     pub train_nll: f64,
     /// Mean NLL of the held-out trajectories (NaN, `null` in a checkpoint's JSON, without a
     /// validation set).
@@ -21,8 +23,11 @@ pub struct EpochRecord {
     pub valid_nll: f64,
     /// Wall-clock seconds of this epoch's optimisation (not of its evaluation).
     pub seconds: f64,
+    /// Pearson correlation of the extracted reward with the ground truth, on the epochs that
+    /// `train.ground_truth_every` selects; absent on the others and without a ground truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pearson: Option<f64>,
+    /// Expected value difference from the ground truth, on the same epochs when `train.evd` is on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub evd: Option<f64>,
 }
@@ -30,6 +35,7 @@ pub struct EpochRecord {
 /// Ground-truth metrics of a learned reward.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GroundTruth {
+    /// Pearson correlation of the learned reward with the true one over every state.
     pub pearson: f64,
     /// None when not computed (`train.evd = false`).
     pub evd: Option<f64>,

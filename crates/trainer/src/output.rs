@@ -90,9 +90,13 @@ pub struct CrossValidation {
 /// `summary.json`: the headline numbers of a run. Its presence marks the run as finished.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// `[method] name` of the run: `fairl`, `maxent`, `deep-maxent` or `bgi`.
     pub method: String,
+    /// Pearson correlation of the final reward with the ground truth; absent without one.
     #[serde(default)]
     pub pearson: Option<f64>,
+    /// Expected value difference of the final reward; absent without a ground truth or with
+    /// `train.evd = false`.
     #[serde(default)]
     pub evd: Option<f64>,
     /// The held-out NLL: on the validation pairs, NaN (written as `null` in JSON) without them;
@@ -100,20 +104,35 @@ pub struct Summary {
     /// count (for MaxEnt, its objective on the held-out trajectories).
     #[serde(deserialize_with = "nan_if_null")]
     pub valid_nll: f64,
+    /// Mean NLL of the training pairs under the final model.
     #[serde(deserialize_with = "nan_if_null")]
     pub train_nll: f64,
+    /// The epoch of the reported model: the best validation epoch with `restore_best` and a
+    /// validation set, otherwise the last one.
     pub best_epoch: usize,
     /// Epochs run.
     pub epochs: usize,
+    /// Whether patience ended training before `train.epochs` (with cross-validation, the fold
+    /// phase).
     pub stopped_early: bool,
+    /// Wall-clock seconds of optimisation over every epoch run, across resumes, without the
+    /// per-epoch evaluation (with cross-validation, of the final training only).
     pub train_seconds: f64,
+    /// `train_seconds / epochs`.
     pub seconds_per_epoch: f64,
+    /// The `[backend] device` the run trained on.
     pub device: String,
+    /// States of the training MDP.
     pub states: usize,
+    /// Actions of the training MDP.
     pub actions: usize,
+    /// (state, action) pairs of the training split.
     pub train_pairs: usize,
+    /// (state, action) pairs of the validation split; 0 without one.
     pub valid_pairs: usize,
+    /// The backup operator with its parameter, e.g. `max` or `pnorm(k=10)`.
     pub backup: String,
+    /// The motion model with its parameter, e.g. `boltzmann-q(b=1)`.
     pub motion: String,
     /// The fold phase of `train.early_stopping.folds`; absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -126,11 +145,14 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// Reads the `summary.json` at `path`; [`TrainError::Io`] when it cannot be read,
+    /// [`TrainError::Invalid`] when it is not a summary.
     pub fn read(path: &Path) -> Result<Self, TrainError> {
         let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
         serde_json::from_str(&text)
             .map_err(|e| TrainError::Invalid(format!("{}: {e}", path.display())))
     }
+    /// Writes this to `path` as pretty-printed JSON, atomically.
     pub fn write(&self, path: &Path) -> Result<(), TrainError> {
         let json = serde_json::to_string_pretty(self).expect("summary serialises");
         write_atomic(path, json.as_bytes())

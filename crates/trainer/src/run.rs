@@ -25,8 +25,11 @@ use crate::output::{write_atomic, Summary};
 use crate::session::Session;
 use crate::train::{self, Observer};
 
+/// The run's resolved config, with every default written out: enough to repeat the run.
 pub const CONFIG_FILE: &str = "config.toml";
+/// The feature scaling the run's model was trained with ([`FeatureScaling`] as JSON).
 pub const SCALING_FILE: &str = "scaling.json";
+/// The run's [`Summary`], written last: a run directory holding it has finished.
 pub const SUMMARY_FILE: &str = "summary.json";
 
 /// A new run directory: refuses a non-empty existing folder unless `force` (which empties it).
@@ -74,7 +77,9 @@ pub fn default_run_dir(config_path: &Path) -> PathBuf {
 
 /// Everything `fairl train` needs, validated before anything is written.
 pub struct Prepared {
+    /// The validated config; [`prepare`] makes its `[data] dir` absolute.
     pub config: ExperimentConfig,
+    /// The loaded (or generated) dataset, features not yet scaled.
     pub dataset: Dataset,
     /// Write the dataset into the run directory and name it in the resolved config
     /// ([`train_in_memory`]); `prepare` leaves the data where the config says.
@@ -143,7 +148,7 @@ pub fn train(
     train_with(prepared, run_dir, force, observer, None)
 }
 
-/// [`train`] on a dataset that lives only in memory (the Python `train(data=Dataset)`): it is
+/// [`train()`] on a dataset that lives only in memory (the Python `train(data=Dataset)`): it is
 /// written into `RUN/data/` and the resolved config names that folder, so that `fairl resume`
 /// and `fairl evaluate` find it like any other run's data.
 pub fn train_in_memory(
@@ -164,7 +169,7 @@ pub fn train_in_memory(
 /// The folder of a run that holds its in-memory dataset ([`train_in_memory`]).
 pub const DATA_DIR: &str = "data";
 
-/// [`train`], under `lock` when the caller holds the run directory's lock already (a sweep
+/// [`train()`], under `lock` when the caller holds the run directory's lock already (a sweep
 /// cell, which locks before it reads the cell's state).
 pub fn train_with(
     prepared: Prepared,
@@ -210,7 +215,9 @@ pub enum Resumed {
 
 /// An existing run: its config, its scaling, and its dataset (or `data_dir` instead).
 pub struct OpenRun {
+    /// The run's `config.toml`, loaded and validated.
     pub config: ExperimentConfig,
+    /// The run's `scaling.json`: the feature scaling its model was trained with.
     pub scaling: FeatureScaling,
 }
 

@@ -18,22 +18,32 @@ use crate::error::TrainError;
 
 /// A dataset made ready for FAIRL: scaled features, split pairs, operators, devices.
 pub struct Session {
+    /// The dataset, its features scaled with `scaling`.
     pub dataset: Dataset,
+    /// The feature scaling applied: an existing run's, or one fitted on this dataset.
     pub scaling: FeatureScaling,
     /// The training trajectories (MaxEnt's objective needs whole trajectories) and their pairs.
     pub train_demos: Demonstrations,
+    /// Every (state, action) pair of `train_demos`, in order.
     pub train_pairs: Vec<Step>,
     /// The held-out trajectories of early stopping (empty without validation) and their pairs.
     pub valid_demos: Demonstrations,
+    /// Every (state, action) pair of `valid_demos`, in order.
     pub valid_pairs: Vec<Step>,
+    /// The backup operator of `irl.backup` and `irl.k`.
     pub backup: Backup,
+    /// The motion model of `irl.motion` and `irl.confidence`.
     pub motion: MotionModel,
+    /// The discount of the reward: `irl.gamma`, or the dataset's.
     pub gamma: f64,
+    /// The VR function of `[model]` for the dataset's features (for the GP, with supporting inputs
+    /// chosen from the data where that succeeds; a checkpoint restores its own).
     pub vr_config: VrFunctionConfig,
     /// Inference device.
     pub device: Device,
     /// Training (autodiff) device.
     pub ad: Device,
+    /// The `[backend] device` name, reported in the summary.
     pub device_name: String,
     /// The `[backend] threads` that the session's work runs on ([`Session::in_pool`]).
     /// Shared by the sessions of one run's cross-validation folds ([`Session::with_split`]).
@@ -127,6 +137,7 @@ impl Session {
         })
     }
 
+    /// States of the dataset's MDP.
     pub fn states(&self) -> usize {
         self.dataset.mdp.states()
     }

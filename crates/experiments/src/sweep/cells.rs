@@ -35,6 +35,7 @@ pub enum CellState {
 }
 
 impl CellState {
+    /// The state's name as plans print it: `new`, `interrupted` or `finished`.
     pub fn as_str(&self) -> &'static str {
         match self {
             CellState::New => "new",
@@ -63,15 +64,20 @@ pub fn cell_dir(out: &Path, cell: &Cell) -> PathBuf {
 /// `cell.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CellRecord {
+    /// [`Sweep::name`] of the sweep the cell belongs to.
     pub sweep: String,
+    /// The cell's [`Cell::index`] in that sweep.
     pub index: usize,
+    /// The cell's [`Cell::slug`], its folder name.
     pub slug: String,
     /// (field, label) pairs.
     pub labels: Vec<(String, String)>,
+    /// The cell's [`Cell::overrides`] of the base config.
     pub overrides: Vec<String>,
 }
 
 impl CellRecord {
+    /// The record of `cell` of `sweep`, its labels paired with the sweep's fields.
     pub fn new(sweep: &Sweep, cell: &Cell) -> Self {
         let fields = sweep.fields();
         Self {
@@ -87,6 +93,8 @@ impl CellRecord {
         }
     }
 
+    /// Reads the `cell.json` at `path`; [`TrainError::Io`] when it cannot be read,
+    /// [`TrainError::Invalid`] when it is not a cell record.
     pub fn read(path: &Path) -> Result<Self, TrainError> {
         let text = fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
         serde_json::from_str(&text)
@@ -152,8 +160,11 @@ fn first_difference(found: &ExperimentConfig, expected: &ExperimentConfig) -> St
 /// A cell of the shard, with its folder and state.
 #[derive(Debug, Clone)]
 pub struct Planned<'a> {
+    /// The cell of the sweep.
     pub cell: &'a Cell,
+    /// Its run directory, `OUT/cells/<slug>`.
     pub dir: PathBuf,
+    /// Where its run stood when the folder was checked.
     pub state: CellState,
 }
 

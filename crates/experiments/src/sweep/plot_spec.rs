@@ -24,8 +24,10 @@ pub const SUMMARY_X: &[&str] = &["states", "pairs", "train_pairs"];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PlotScale {
+    /// A linear y axis (the default).
     #[default]
     Linear,
+    /// A logarithmic y axis; points with a value <= 0 are left out.
     Log,
 }
 
@@ -56,15 +58,21 @@ pub struct PlotSpec {
     /// stay readable.
     #[serde(default)]
     pub split: Option<String>,
+    /// The y axis's scaling: `linear` (default) or `log`.
     #[serde(default)]
     pub scale: PlotScale,
+    /// The plot's title; default `<sweep name>: <y> vs <x>` (x's last key segment), with ` [quick]`
+    /// appended in a quick sweep.
     #[serde(default)]
     pub title: Option<String>,
     /// SVG file name in the output folder; default `<y>-vs-<x>.svg`.
     #[serde(default)]
     pub file: Option<String>,
+    /// The x axis label; default the last segment of `x` (`trajectories` for
+    /// `data.generate.trajectories`).
     #[serde(default)]
     pub x_label: Option<String>,
+    /// The y axis label; default `y`.
     #[serde(default)]
     pub y_label: Option<String>,
 }

@@ -21,7 +21,9 @@ use fairl_trainer::run::{CONFIG_FILE, SUMMARY_FILE};
 /// A finished cell and its summary.
 #[derive(Debug, Clone)]
 pub struct CellResult {
+    /// The finished cell.
     pub cell: Cell,
+    /// Its run's `summary.json`.
     pub summary: Summary,
 }
 

@@ -7,6 +7,7 @@ use std::str::FromStr;
 pub struct Shard {
     /// 1-based.
     pub index: usize,
+    /// Number of parts the sweep is split into (`N`).
     pub count: usize,
 }
 

@@ -61,11 +61,13 @@ pub struct AxisValue {
 pub struct Axis {
     /// The grid key as written.
     pub name: String,
+    /// How the axis sets config keys: one key, several that change together, or named variants.
     pub kind: AxisKind,
     /// The results' columns this axis fills: its config keys, or its name for variants.
     pub fields: Vec<String>,
     /// Every config key the axis sets.
     pub keys: Vec<String>,
+    /// The axis's values, each a set of overrides.
     pub values: Vec<AxisValue>,
     /// Results are averaged over seed axes (mean and standard deviation).
     pub seed: bool,
@@ -88,14 +90,20 @@ pub struct Cell {
 /// An expanded, validated sweep. It is also the manifest `sweep.json` of an output folder.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sweep {
+    /// The sweep file's `name`, or its file stem; with `-quick` appended in a quick sweep.
     pub name: String,
     /// The sweep file and the base config it names (absolute).
     pub file: PathBuf,
+    /// The base config that every cell's overrides apply to (absolute).
     pub base: PathBuf,
     /// Expanded with the `[quick]` table.
     pub quick: bool,
+    /// The grid's dimensions; the cells are their cartesian product, the first axis outermost.
     pub axes: Vec<Axis>,
+    /// The `[[plot]]` tables (or the default plots when there are none), resolved against the axes:
+    /// series, file names, titles and labels filled in.
     pub plots: Vec<PlotSpec>,
+    /// Every cell of the grid, in [`Cell::index`] order.
     pub cells: Vec<Cell>,
 }
 

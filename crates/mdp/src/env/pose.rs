@@ -97,14 +97,23 @@ pub fn line_steps(from: [usize; 2], to: [usize; 2]) -> Vec<([usize; 2], usize)> 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Instruction {
+    /// Move the centre of pressure forwards (+y, [`STEPS`] index 2).
     Forward,
+    /// Move backwards (-y, index 6).
     Backward,
+    /// Move to the patient's left (-x, index 4).
     Left,
+    /// Move to the patient's right (+x, index 0).
     Right,
+    /// Move forwards and to the left (index 3).
     ForwardLeft,
+    /// Move forwards and to the right (index 1).
     ForwardRight,
+    /// Move backwards and to the left (index 5).
     BackwardLeft,
+    /// Move backwards and to the right (index 7).
     BackwardRight,
+    /// Return to the centre; the one instruction with no direction.
     Origin,
 }
 

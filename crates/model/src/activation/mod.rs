@@ -9,8 +9,8 @@
 //! Why not `burn::tensor::activation::tanh`: burn-flex evaluates it with one scalar libm call per
 //! element, and burn's autodiff keeps the input and evaluates tanh again in the backward pass. On
 //! the 80 x 80 objectworld step (`fairl bench --kind step`) those two passes were 60% of the time.
-//! Here flex computes tanh with a rational approximation the compiler vectorises ([`flex`]), and
-//! the backward pass reads the saved output, grad (1 - y^2) ([`autodiff`]). The other backends
+//! Here flex computes tanh with a rational approximation the compiler vectorises (`flex.rs`), and
+//! the backward pass reads the saved output, grad (1 - y^2) (`autodiff.rs`). The other backends
 //! keep their own tanh and get the same backward from the default bodies below, so every device
 //! runs the same graph.
 

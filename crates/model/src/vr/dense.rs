@@ -9,9 +9,13 @@ use super::{Activation, LinearVr, MlpVr, SplitVr, VrFunction};
 /// One `Linear` layer: y = x W + b with `weight` row-major `[d_in, d_out]` and `bias` `[d_out]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DenseLayer {
+    /// Number of inputs.
     pub d_in: usize,
+    /// Number of outputs (1 for the last layer of a [`DenseNet`]).
     pub d_out: usize,
+    /// The weights W, row-major `[d_in, d_out]`.
     pub weight: Vec<f32>,
+    /// The bias b, `[d_out]` (zeros for a layer without a bias).
     pub bias: Vec<f32>,
 }
 
@@ -19,6 +23,7 @@ pub struct DenseLayer {
 /// value): f(x) = L_n(act(... act(L_0(x)))).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DenseNet {
+    /// The layers from the input side to the output, which has one value.
     pub layers: Vec<DenseLayer>,
     /// `None` for a single linear layer.
     pub activation: Option<Activation>,
@@ -27,10 +32,15 @@ pub struct DenseNet {
 /// The dense form of a VR function: one network, or the split heads with f = r + gamma V.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DenseVr {
+    /// One network for f (the MLP and linear families).
     Single(DenseNet),
+    /// Split heads: f = r + gamma V, with r the reported reward.
     Split {
+        /// The reward head r.
         reward: DenseNet,
+        /// The value head V.
         value: DenseNet,
+        /// The discount that joins the heads.
         gamma: f64,
     },
 }
@@ -70,6 +80,7 @@ impl MlpVr {
 }
 
 impl LinearVr {
+    /// The single layer, with no activation.
     pub fn dense(&self) -> DenseNet {
         DenseNet {
             layers: vec![dense(&self.linear)],
@@ -79,6 +90,7 @@ impl LinearVr {
 }
 
 impl SplitVr {
+    /// Both heads and the discount that joins them.
     pub fn dense(&self) -> DenseVr {
         DenseVr::Split {
             reward: self.reward.dense(),

@@ -56,10 +56,20 @@ pub enum KernelPrior {
     /// Flat in log theta: scale-free and uninformative (the paper's choice); adds nothing.
     None,
     /// log theta ~ Normal(mean, std^2): the density of the learned log-parameter.
-    LogNormal { mean: f64, std: f64 },
+    LogNormal {
+        /// Mean of log theta; finite.
+        mean: f64,
+        /// Standard deviation of log theta; positive.
+        std: f64,
+    },
     /// theta ~ Gamma(shape, rate): (shape - 1) log theta - rate theta, up to a constant (the
     /// density of theta itself, as in GPIRL; no Jacobian of the log transform).
-    Gamma { shape: f64, rate: f64 },
+    Gamma {
+        /// Shape of the Gamma distribution; positive.
+        shape: f64,
+        /// Rate (inverse scale) of the Gamma distribution; positive.
+        rate: f64,
+    },
 }
 
 impl KernelPrior {
@@ -117,6 +127,7 @@ impl KernelPrior {
 /// the right shapes for loading a checkpoint (which restores the inputs) but computes f = 0.
 #[derive(Config, Debug)]
 pub struct GpVrConfig {
+    /// Number d of input features.
     pub d_input: usize,
     /// Number m of supporting rows in the module (its parameter shapes).
     #[config(default = 64)]
@@ -135,8 +146,10 @@ pub struct GpVrConfig {
     /// exponent is of order one for standardised features.
     #[config(default = "None")]
     pub lambda_init: Option<f64>,
+    /// Prior on the signal variance beta.
     #[config(default = "KernelPrior::None")]
     pub beta_prior: KernelPrior,
+    /// Prior on each inverse squared length scale lambda_i (summed over the features).
     #[config(default = "KernelPrior::None")]
     pub lambda_prior: KernelPrior,
     /// Compute the kernel matrices and the factorisation in f64 on devices that support it

@@ -8,6 +8,7 @@ use burn::tensor::{Device, Tensor};
 /// Configuration of [`LinearVr`]: f(s) = w . x(s) + c.
 #[derive(Config, Debug)]
 pub struct LinearVrConfig {
+    /// Number of input features: the length of w.
     pub d_input: usize,
 }
 

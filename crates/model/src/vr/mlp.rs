@@ -11,8 +11,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Activation {
+    /// max(0, x).
     Relu,
+    /// tanh x (the paper's choice), fused and vectorised on flex.
     Tanh,
+    /// x for x > 0, exp(x) - 1 otherwise.
     Elu,
 }
 
@@ -25,6 +28,7 @@ impl Activation {
             Activation::Elu => activation::elu(x, 1.0),
         }
     }
+    /// The lowercase name that parsing accepts (`relu`, `tanh`, `elu`).
     pub fn name(&self) -> &'static str {
         match self {
             Activation::Relu => "relu",
@@ -53,9 +57,12 @@ impl std::str::FromStr for Activation {
 /// data and four layers as wide as the features for objectworld.
 #[derive(Config, Debug)]
 pub struct MlpVrConfig {
+    /// Number of input features.
     pub d_input: usize,
+    /// Hidden layer sizes, input side first (`[]`: f is linear in the features).
     #[config(default = "vec![64, 64]")]
     pub hidden: Vec<usize>,
+    /// The non-linearity after every hidden layer.
     #[config(default = "Activation::Tanh")]
     pub activation: Activation,
 }
@@ -70,6 +77,8 @@ pub struct MlpVr {
 }
 
 impl MlpVrConfig {
+    /// Initialises the hidden layers, input side first, then the output layer, with burn's default
+    /// `Linear` initialiser (so a seeded device gives the same network).
     pub fn init(&self, device: &Device) -> MlpVr {
         let mut layers = Vec::with_capacity(self.hidden.len());
         let mut d = self.d_input;

@@ -20,8 +20,11 @@ use burn::tensor::{Device, Tensor};
 /// Which VR function to build.
 #[derive(Config, Debug)]
 pub enum VrFunctionConfig {
+    /// A multi-layer perceptron for f (`model.kind = "mlp"`, `model.heads = "joint"`).
     Mlp(MlpVrConfig),
+    /// f linear in the features (`model.kind = "linear"`).
     Linear(LinearVrConfig),
+    /// A sparse Gaussian process (`model.kind = "gp"`).
     Gp(GpVrConfig),
     /// An MLP reward head and an MLP value head (`model.heads = "split"`).
     Split(SplitVrConfig),
@@ -33,9 +36,13 @@ pub enum VrFunctionConfig {
 #[allow(clippy::large_enum_variant)]
 #[derive(Module, Debug)]
 pub enum VrFunction {
+    /// A multi-layer perceptron; see [`MlpVr`].
     Mlp(MlpVr),
+    /// Linear in the features; see [`LinearVr`].
     Linear(LinearVr),
+    /// A sparse Gaussian process; see [`GpVr`].
     Gp(GpVr),
+    /// A reward head and a value head; see [`SplitVr`].
     Split(SplitVr),
 }
 

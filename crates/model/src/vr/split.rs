@@ -18,13 +18,17 @@ use super::mlp::{Activation, MlpVr, MlpVrConfig};
 /// layers `reward_hidden` when given) on `d_input` features, joined by the discount `gamma`.
 #[derive(Config, Debug)]
 pub struct SplitVrConfig {
+    /// Number of input features, the same for both heads.
     pub d_input: usize,
+    /// Hidden layer sizes of the value head, and of the reward head unless `reward_hidden` is
+    /// given.
     #[config(default = "vec![32, 32]")]
     pub hidden: Vec<usize>,
     /// The reward head's hidden layer sizes, when they differ from `hidden` (`Some(vec![])`: r
     /// is linear in the features).
     #[config(default = "None")]
     pub reward_hidden: Option<Vec<usize>>,
+    /// The non-linearity of both heads.
     #[config(default = "Activation::Tanh")]
     pub activation: Activation,
     /// The discount that joins the heads: f = r + gamma V.
