@@ -270,7 +270,7 @@ pub fn analyze(
             write_dataset(&dataset, &data_dir, shared_data.as_deref())?;
             shared_data.get_or_insert(data_dir.clone());
             let abs_data = fs::canonicalize(&data_dir).unwrap_or(data_dir.clone());
-            let experiment = config.experiment(&abs_data, seg.pairs())?;
+            let experiment = config.experiment(&abs_data)?;
             let run_dir = out.join(&rel).join("run");
             let mut silent = Silent;
             let observer: &mut dyn Observer = match log.observer() {

@@ -4,18 +4,17 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use fairl_model::vr::Activation;
 use serde::{Deserialize, Serialize};
 
 use fairl_trainer::config::{
-    BackendConfig, DataConfig, EarlyStoppingConfig, ExperimentConfig, IrlConfig, ModelConfig,
-    ModelKind, OptimizerKind,
+    BackendConfig, BatchSize, DataConfig, EarlyStoppingConfig, ExperimentConfig, IrlConfig,
+    ModelConfig, ModelKind, OptimizerKind,
 };
 use fairl_trainer::error::TrainError;
 use fairl_trainer::overrides;
 
 /// The whole clinical-pipeline configuration.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CopConfig {
     /// `[input]`: the columns of the recordings.
@@ -24,9 +23,10 @@ pub struct CopConfig {
     /// `[grid]`: the discretisation into the pose MDP.
     #[serde(default)]
     pub grid: GridConfig,
-    /// `[model]`: the VR function of every segment.
-    #[serde(default)]
-    pub model: CopModelConfig,
+    /// `[model]`: the VR function of every segment, as in `fairl train` (the same keys and
+    /// families), with the clinical defaults [`COP_MODEL_DEFAULTS`] for an MLP.
+    #[serde(default = "cop_model")]
+    pub model: ModelConfig,
     /// Backup, motion model and discount, as in `fairl train` (`gamma` defaults to 0.9 here).
     #[serde(default)]
     pub irl: IrlConfig,
@@ -39,6 +39,20 @@ pub struct CopConfig {
     /// `[plot]`: the SVG plots.
     #[serde(default)]
     pub plot: PlotConfig,
+}
+
+impl Default for CopConfig {
+    fn default() -> Self {
+        Self {
+            input: InputConfig::default(),
+            grid: GridConfig::default(),
+            model: cop_model(),
+            irl: IrlConfig::default(),
+            train: CopTrainConfig::default(),
+            backend: BackendConfig::default(),
+            plot: PlotConfig::default(),
+        }
+    }
 }
 
 /// `[input]`: the columns of a force-plate export.
@@ -210,29 +224,39 @@ pub enum Centre {
     Fixed([f64; 2]),
 }
 
-/// `[model]`: the VR function of every segment (the paper: tanh MLP [100, 50, 25]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CopModelConfig {
-    /// The VR function family (`mlp`, `linear` or `gp`), as in `fairl train`.
-    pub kind: ModelKind,
-    /// Hidden layer sizes of the MLP, input side first.
-    pub hidden: Vec<usize>,
-    /// The non-linearity after every hidden layer.
-    pub activation: Activation,
-    /// Standardise every feature column to zero mean and unit variance (statistics of the pose
-    /// MDP) before training.
-    pub normalize_features: bool,
+/// The clinical defaults of `[model]` (the paper: a tanh MLP [100, 50, 25]), layered under the
+/// user's `[model]` table when its family is `mlp`: every other key and family is `fairl train`'s.
+pub const COP_MODEL_DEFAULTS: &str = "hidden = [100, 50, 25]\nactivation = \"tanh\"\n";
+
+/// `[model]` when the file has none: [`COP_MODEL_DEFAULTS`] on `fairl train`'s MLP.
+pub fn cop_model() -> ModelConfig {
+    let mut table = toml::Table::new();
+    layer_model_defaults(&mut table);
+    table
+        .remove("model")
+        .expect("layered")
+        .try_into()
+        .expect("the clinical model defaults parse")
 }
 
-impl Default for CopModelConfig {
-    fn default() -> Self {
-        Self {
-            kind: ModelKind::Mlp,
-            hidden: vec![100, 50, 25],
-            activation: Activation::Tanh,
-            normalize_features: true,
-        }
+/// Fills the keys of [`COP_MODEL_DEFAULTS`] that `config`'s `[model]` lacks, when that model is
+/// an MLP (`kind` absent or `"mlp"`).
+fn layer_model_defaults(config: &mut toml::Table) {
+    let model = config
+        .entry("model")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(model) = model.as_table_mut() else {
+        return; // not a table: the parse names the key
+    };
+    let mlp = model
+        .get("kind")
+        .is_none_or(|k| k.as_str() == Some(ModelKind::Mlp.name()));
+    if !mlp {
+        return;
+    }
+    let defaults: toml::Table = toml::from_str(COP_MODEL_DEFAULTS).expect("valid TOML");
+    for (key, value) in defaults {
+        model.entry(key).or_insert(value);
     }
 }
 
@@ -247,8 +271,9 @@ pub struct CopTrainConfig {
     pub learning_rate: f64,
     /// The gradient optimiser, `adam` (the default) or `sgd`.
     pub optimizer: OptimizerKind,
-    /// Pairs per gradient step; 0 = all pairs of the segment (full batch).
-    pub batch_size: usize,
+    /// Pairs per gradient step: `"all"` (the default: every pair of the segment, full batch) or
+    /// a number.
+    pub batch_size: BatchSize,
     /// L2 penalty on the parameters.
     pub weight_decay: f64,
     /// Largest gradient norm; no clipping when absent.
@@ -266,7 +291,7 @@ impl Default for CopTrainConfig {
             iterations: 10_000,
             learning_rate: 1e-5,
             optimizer: OptimizerKind::Adam,
-            batch_size: 0,
+            batch_size: BatchSize::All,
             weight_decay: 0.0,
             grad_clip: None,
             seed: 0,
@@ -315,6 +340,7 @@ impl CopConfig {
         for o in overrides {
             overrides::apply(&mut table, o).map_err(|m| err(format!("--set {o}: {m}")))?;
         }
+        layer_model_defaults(&mut table);
         let config: CopConfig = toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| err(e.to_string()))?;
@@ -393,7 +419,7 @@ impl CopConfig {
             return Err("plot.max_cells must be at least 2".into());
         }
         // The per-segment experiment checks the rest (learning rate, model, operators, device).
-        self.experiment(Path::new("data"), 10)
+        self.experiment(Path::new("data"))
             .map(|_| ())
             .map_err(|e| match e {
                 TrainError::Config { message, .. } => message,
@@ -406,19 +432,10 @@ impl CopConfig {
         self.irl.gamma.unwrap_or(DEFAULT_GAMMA)
     }
 
-    /// The `fairl train` experiment of one segment with `pairs` pairs whose dataset is `data_dir`:
+    /// The `fairl train` experiment of one segment whose dataset is `data_dir`:
     /// no validation split, no early stopping, one checkpoint at the end, the shared seed.
-    pub fn experiment(
-        &self,
-        data_dir: &Path,
-        pairs: usize,
-    ) -> Result<ExperimentConfig, TrainError> {
+    pub fn experiment(&self, data_dir: &Path) -> Result<ExperimentConfig, TrainError> {
         let t = &self.train;
-        let batch_size = if t.batch_size == 0 {
-            pairs.max(1)
-        } else {
-            t.batch_size
-        };
         // Every section of an experiment has a serde default: starting from an empty document
         // keeps this independent of sections and keys added to `fairl train` later.
         let mut config: ExperimentConfig = toml::from_str("").expect("an empty experiment parses");
@@ -426,13 +443,7 @@ impl CopConfig {
             dir: Some(PathBuf::from(data_dir)),
             ..Default::default()
         };
-        config.model = ModelConfig {
-            kind: self.model.kind,
-            hidden: self.model.hidden.clone(),
-            activation: self.model.activation,
-            normalize_features: self.model.normalize_features,
-            ..Default::default()
-        };
+        config.model = self.model.clone();
         config.irl = IrlConfig {
             gamma: Some(self.gamma()),
             ..self.irl.clone()
@@ -441,7 +452,7 @@ impl CopConfig {
         let train = &mut config.train;
         train.optimizer = t.optimizer;
         train.learning_rate = t.learning_rate;
-        train.batch_size = batch_size;
+        train.batch_size = t.batch_size;
         train.epochs = t.iterations;
         train.validation_fraction = 0.0;
         train.early_stopping = EarlyStoppingConfig {

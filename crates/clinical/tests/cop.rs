@@ -102,7 +102,12 @@ fn an_impaired_direction_scores_low_and_stimulation_raises_it() {
         .map(|r| {
             let text = fs::read_to_string(out.join(r.run.as_ref().unwrap()).join("config.toml"));
             let c: fairl_trainer::ExperimentConfig = toml::from_str(&text.unwrap()).unwrap();
-            format!("{} {} {:?}", c.train.seed, c.train.epochs, c.model.hidden)
+            format!(
+                "{} {} {:?}",
+                c.train.seed,
+                c.train.epochs,
+                c.model.mlp().unwrap().hidden
+            )
         })
         .collect();
     assert_eq!(configs.len(), 10);

@@ -281,7 +281,7 @@ fn the_shipped_config_is_the_defaults_and_bad_keys_are_refused() {
     let config = CopConfig::load(&shipped, &[]).unwrap();
     assert_eq!(config, CopConfig::default());
     assert_eq!(config.grid.size, 100);
-    assert_eq!(config.model.hidden, [100, 50, 25]);
+    assert_eq!(config.model.mlp().unwrap().hidden, [100, 50, 25]);
     assert_eq!(config.train.iterations, 10_000);
     let o = Path::new("cop.toml");
     let set = |kv: &str| CopConfig::parse("", o, &[kv.to_string()]);
@@ -305,11 +305,35 @@ fn the_shipped_config_is_the_defaults_and_bad_keys_are_refused() {
         );
     }
     // Each segment's experiment: full batch, no validation split, the shared seed.
-    let e = config.experiment(Path::new("/d"), 123).unwrap();
-    assert_eq!(e.train.batch_size, 123);
+    let e = config.experiment(Path::new("/d")).unwrap();
+    assert_eq!(e.train.batch_size, fairl_trainer::config::BatchSize::All);
     assert_eq!(e.train.epochs, 10_000);
     assert_eq!(e.train.validation_fraction, 0.0);
     assert_eq!(e.train.early_stopping.patience, 0);
     assert_eq!(e.irl.gamma, Some(0.9));
     assert_eq!(e.data.dir.as_deref(), Some(Path::new("/d")));
+}
+
+#[test]
+fn the_model_section_is_fairl_trains_with_the_clinical_mlp_defaults() {
+    let o = Path::new("cop.toml");
+    // An MLP that names only its activation keeps the clinical layer sizes.
+    let relu = CopConfig::parse("[model]\nactivation = \"relu\"\n", o, &[]).unwrap();
+    let mlp = relu.model.mlp().unwrap();
+    assert_eq!(mlp.hidden, [100, 50, 25]);
+    assert_eq!(mlp.activation.name(), "relu");
+    // The other families and their keys are those of `fairl train`, passed on to every segment.
+    let gp = CopConfig::parse("[model]\nkind = \"gp\"\ninducing = 7\n", o, &[]).unwrap();
+    let e = gp.experiment(Path::new("/d")).unwrap();
+    assert_eq!(e.model, gp.model);
+    let fairl_trainer::config::ModelConfig::Gp(g) = &e.model else {
+        panic!("a GP: {:?}", e.model);
+    };
+    assert_eq!(g.inducing, 7);
+    let switched = CopConfig::parse("", o, &["model.kind=linear".to_string()]).unwrap();
+    assert_eq!(switched.model.kind().name(), "linear");
+    let err = CopConfig::parse("[model]\ninducing = 7\n", o, &[])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("inducing") && err.contains("\"gp\""), "{err}");
 }

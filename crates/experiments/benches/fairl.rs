@@ -24,7 +24,7 @@ use fairl_experiments::bench::{scaling_world, BUILTIN_CONFIG};
 use fairl_mdp::env::pose::PoseMdp;
 use fairl_mdp::{Demonstrations, Step, Trajectory};
 use fairl_model::vr::Activation;
-use fairl_trainer::config::GenerateConfig;
+use fairl_trainer::config::{BatchSize, GenerateConfig};
 use fairl_trainer::methods;
 use fairl_trainer::session::{optimizer, Session};
 use fairl_trainer::ExperimentConfig;
@@ -46,7 +46,7 @@ fn epochs(config: &ExperimentConfig, grid: usize, c: &mut Criterion, name: &str)
     config.data.generate = Some(GenerateConfig::Objectworld(world.clone()));
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, world.generate().unwrap(), None).unwrap();
-    let steps = session.train_pairs.len().div_ceil(config.train.batch_size) as u32;
+    let steps = config.train.batch_size.steps(session.train_pairs.len()) as u32;
     let mut method = methods::build(&session, &config).unwrap();
     let mut model = Some(session.init_model(&session.ad, config.train.seed));
     let mut optim = optimizer(&config.train);
@@ -73,9 +73,10 @@ fn step(c: &mut Criterion) {
     for grid in [32, 80] {
         for activation in [Activation::Relu, Activation::Tanh] {
             let mut config = base();
-            config.model.hidden = vec![64, 64];
-            config.model.activation = activation;
-            config.train.batch_size = 400;
+            let mlp = config.model.mlp_mut().expect("the bench config is an MLP");
+            mlp.hidden = vec![64, 64];
+            mlp.activation = activation;
+            config.train.batch_size = BatchSize::Pairs(400);
             let name = format!("step/{grid}x{grid}/{activation:?}").to_lowercase();
             epochs(&config, grid, c, &name);
         }
@@ -84,7 +85,7 @@ fn step(c: &mut Criterion) {
 
 fn iteration(c: &mut Criterion) {
     let mut config = base();
-    config.train.batch_size = usize::MAX / 2;
+    config.train.batch_size = BatchSize::All;
     epochs(&config, 95, c, "iteration/9025");
 }
 
@@ -98,8 +99,9 @@ fn extract(c: &mut Criterion) {
         }],
     }]);
     let mut config = base();
-    config.model.hidden = vec![100, 50, 25];
-    config.model.activation = Activation::Tanh;
+    let mlp = config.model.mlp_mut().expect("the bench config is an MLP");
+    mlp.hidden = vec![100, 50, 25];
+    mlp.activation = Activation::Tanh;
     config.irl.backup = "max".into();
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, pose.dataset(0.9, demos).unwrap(), None).unwrap();

@@ -11,7 +11,9 @@ use fairl_mdp::env::objectworld::ObjectworldConfig;
 use fairl_mdp::Dataset;
 use serde::Serialize;
 
-use fairl_trainer::config::{ExperimentConfig, GenerateConfig, ModelKind};
+use fairl_trainer::config::{
+    BatchSize, ExperimentConfig, GenerateConfig, LinearConfig, MlpConfig, ModelConfig, VrHeads,
+};
 use fairl_trainer::error::TrainError;
 use fairl_trainer::method::MethodName;
 use fairl_trainer::methods;
@@ -123,7 +125,7 @@ pub fn scaling(
             let mut config = method_config(base, name);
             config.data.generate = Some(GenerateConfig::Objectworld(world.clone()));
             config.data.dir = None;
-            config.train.batch_size = usize::MAX / 2;
+            config.train.batch_size = BatchSize::All;
             config.train.validation_fraction = 0.0;
             config.validate().map_err(TrainError::Invalid)?;
             let row = time_iterations(&config, dataset.clone(), repeats)?;
@@ -144,11 +146,15 @@ pub fn method_config(base: &ExperimentConfig, name: MethodName) -> ExperimentCon
         MethodName::Fairl => {}
         MethodName::Maxent | MethodName::DeepMaxent => {
             // A baseline's reward network has no heads (FAIRL's split heads have a reward head).
-            config.model.reward_hidden = None;
-            config.model.kind = if name == MethodName::Maxent {
-                ModelKind::Linear
+            let normalize_features = config.model.normalize_features();
+            config.model = if name == MethodName::Maxent {
+                ModelConfig::Linear(LinearConfig { normalize_features })
             } else {
-                ModelKind::Mlp
+                ModelConfig::Mlp(MlpConfig {
+                    heads: VrHeads::Joint,
+                    reward_hidden: None,
+                    ..config.model.mlp().cloned().unwrap_or_default()
+                })
             };
             config.irl.backup = "logsumexp".into();
             config.irl.motion = "maxent-reward".into();
@@ -171,12 +177,12 @@ pub fn minibatch_step(
     epochs: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let steps = session.train_pairs.len().div_ceil(config.train.batch_size) as f64;
+    let steps = config.train.batch_size.steps(session.train_pairs.len()) as f64;
     let times = time_epochs(&session, config, epochs)?
         .into_iter()
         .map(|t| t / steps)
         .collect();
-    let pairs = config.train.batch_size.min(session.train_pairs.len());
+    let pairs = config.train.batch_size.pairs(session.train_pairs.len());
     Ok(BenchRow::from_times(
         config.method.name.as_str(),
         session.states(),

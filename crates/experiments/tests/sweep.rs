@@ -110,13 +110,13 @@ fn variants_zipped_keys_and_nested_keys() {
     let text = r#"
 base = "base.toml"
 [grid]
-method = ["fairl", "maxent"]
+method = ["fairl", "deep-maxent"]
 "data.generate.seed,train.seed" = [3, [4, 5]]
 model.hidden = [[8, 8], [16]]
 
 [variants.method]
 fairl = { "method.name" = "fairl", "model.kind" = "mlp" }
-maxent = { method.name = "maxent", irl = { backup = "logsumexp", motion = "maxent-reward" } }
+deep-maxent = { model.kind = "mlp", method.name = "deep-maxent", irl = { backup = "logsumexp", motion = "maxent-reward" } }
 "#;
     let (_tmp, path) = setup(text);
     let s = Sweep::load(&path, false).unwrap();
@@ -127,9 +127,9 @@ maxent = { method.name = "maxent", irl = { backup = "logsumexp", motion = "maxen
     let seeds: Vec<bool> = s.axes.iter().map(|a| a.seed).collect();
     assert_eq!(seeds, [false, true, false]);
     let maxent = &s.cells[4];
-    assert_eq!(maxent.labels, ["maxent", "3", "3", "[8, 8]"]);
+    assert_eq!(maxent.labels, ["deep-maxent", "3", "3", "[8, 8]"]);
     for o in [
-        "method.name=\"maxent\"",
+        "method.name=\"deep-maxent\"",
         "irl.backup=\"logsumexp\"",
         "irl.motion=\"maxent-reward\"",
         "data.generate.seed=3",
@@ -141,16 +141,19 @@ maxent = { method.name = "maxent", irl = { backup = "logsumexp", motion = "maxen
             "{o} missing: {maxent:?}"
         );
     }
-    // maxent needs a linear model: that cell's config is checked as a whole (the variant sets
-    // no model.kind, and the base's mlp is refused).
-    let text_bad = text.replace(
-        "maxent = { method.name",
-        "maxent = { model.kind = \"mlp\", method.name",
-    );
+    // Each cell's config is checked as a whole: without its variant's model.kind, the
+    // deep-maxent cells keep the base's linear model, which has no hidden layers.
+    let text_bad = text.replace("deep-maxent = { model.kind = \"mlp\", ", "deep-maxent = { ");
     let (_tmp2, path2) = setup(&text_bad);
     let e = Sweep::load(&path2, false).unwrap_err().to_string();
-    assert!(e.contains("cell method=maxent,seed=3,hidden=8x8"), "{e}");
-    assert!(e.contains("model.kind"), "{e}");
+    assert!(
+        e.contains("cell method=deep-maxent,seed=3,hidden=8x8"),
+        "{e}"
+    );
+    assert!(
+        e.contains("model.hidden") && e.contains("model.kind"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -19,7 +19,7 @@ use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
 use fairl_mdp::{MotionModel, Step};
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::graph;
-use fairl_trainer::config::{BackendConfig, ModelConfig, ModelKind, TrainConfig};
+use fairl_trainer::config::{BackendConfig, GpConfig, ModelConfig, TrainConfig};
 use fairl_trainer::data::{self, FeatureScaling};
 use fairl_trainer::session::{optimizer, vr_config, vr_config_for};
 
@@ -63,10 +63,7 @@ fn main() {
         ds.features = scaling.apply(&ds.features).expect("scaling");
         let pairs: Vec<Step> = ds.demos.pairs().collect();
         let table = data::feature_tensor(&ds.features, &ad);
-        let gp = ModelConfig {
-            kind: ModelKind::Gp,
-            ..Default::default()
-        };
+        let gp = ModelConfig::Gp(GpConfig::default());
         let configs = [
             vr_config_for(&gp, &ds, &pairs, 0, ds.mdp.gamma).expect("inducing"),
             vr_config(&ModelConfig::default(), ds.features.dim(), ds.mdp.gamma),

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use fairl_mdp::env::gridworld::GridworldConfig;
 use fairl_mdp::env::objectworld::ObjectworldConfig;
 use fairl_mdp::{Backup, MotionModel};
-use fairl_model::vr::{Activation, KernelPrior};
 use serde::{Deserialize, Serialize};
 
-use crate::inducing::InducingMethod;
+pub use crate::batch_size::BatchSize;
+pub use crate::model_config::{GpConfig, LinearConfig, MlpConfig, ModelConfig, ModelKind, VrHeads};
 
 /// The whole experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -105,114 +105,6 @@ impl std::str::FromStr for MethodName {
     }
 }
 
-/// The VR function family.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelKind {
-    /// A multilayer perceptron over the features (`hidden`, `activation`), with one or two heads
-    /// (`heads`).
-    Mlp,
-    /// f linear in the state's features (MaxEnt's reward family).
-    Linear,
-    /// Sparse Gaussian process (the `inducing`, `jitter` and prior keys).
-    Gp,
-}
-
-impl ModelKind {
-    /// The config spelling of `model.kind`: `mlp`, `linear` or `gp`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            ModelKind::Mlp => "mlp",
-            ModelKind::Linear => "linear",
-            ModelKind::Gp => "gp",
-        }
-    }
-}
-
-/// `model.heads`: how an MLP VR function is built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum VrHeads {
-    /// One network for f, the reward R = f - gamma V (the paper).
-    #[default]
-    Joint,
-    /// A reward head r and a value head V, f = r + gamma V, the reward R = r; the heads are tied
-    /// by `irl.consistency` (a departure from the paper: see `fairl_model::vr::SplitVr`).
-    Split,
-}
-
-impl VrHeads {
-    /// The config spelling of `model.heads`: `joint` or `split`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            VrHeads::Joint => "joint",
-            VrHeads::Split => "split",
-        }
-    }
-}
-
-/// `[model]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ModelConfig {
-    /// The function family: `mlp` (default), `linear` or `gp`.
-    pub kind: ModelKind,
-    /// MLP: one network for f (`joint`, the paper) or a reward and a value head (`split`).
-    pub heads: VrHeads,
-    /// Hidden layer sizes of the MLP.
-    pub hidden: Vec<usize>,
-    /// Split heads: the reward head's hidden layer sizes, when they differ from `hidden` (`[]`
-    /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reward_hidden: Option<Vec<usize>>,
-    /// MLP: the non-linearity between hidden layers, `relu` (default), `tanh` or `elu`.
-    pub activation: Activation,
-    /// Standardise every feature column to zero mean and unit variance (statistics of the training
-    /// MDP, stored in the run directory and reused on transfer).
-    pub normalize_features: bool,
-    /// GP: number of supporting states S_u (fewer when the data offer fewer distinct ones).
-    pub inducing: usize,
-    /// GP: how S_u is chosen: random, kmeans, demonstrated or explicit (seeded by train.seed).
-    pub inducing_method: InducingMethod,
-    /// GP: the states of `inducing_method = "explicit"`.
-    pub inducing_states: Vec<usize>,
-    /// GP: jitter on the kernel matrix's diagonal, relative to beta.
-    pub jitter: f64,
-    /// GP: prior on the signal variance beta, e.g. `{ kind = "lognormal", mean = 0.0, std = 1.0 }`
-    /// or `{ kind = "gamma", shape = 2.0, rate = 1.0 }`; `{ kind = "none" }` (flat) by default.
-    pub beta_prior: KernelPrior,
-    /// GP: prior on every inverse squared length scale lambda_i (same forms as `beta_prior`).
-    pub lambda_prior: KernelPrior,
-    /// GP: learn f_u in whitened coordinates (same objective, far better conditioned for Adam);
-    /// false learns f_u itself, as the paper's algorithm states it.
-    pub whiten: bool,
-}
-
-impl Default for ModelConfig {
-    fn default() -> Self {
-        Self {
-            kind: ModelKind::Mlp,
-            heads: VrHeads::Joint,
-            // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
-            // 2 to 4 deep). relu is the library default (it was twice as fast as tanh before
-            // fairl_model::activation fused tanh; the two now step equally fast);
-            // configs/objectworld.toml picks tanh, which recovers objectworld rewards better
-            // there (configs/sweeps/defaults.toml).
-            hidden: vec![64, 64],
-            reward_hidden: None,
-            activation: Activation::Relu,
-            normalize_features: true,
-            inducing: 64,
-            inducing_method: InducingMethod::Random,
-            inducing_states: Vec::new(),
-            jitter: 1e-6,
-            beta_prior: KernelPrior::None,
-            lambda_prior: KernelPrior::None,
-            whiten: true,
-        }
-    }
-}
-
 /// `[irl]`: the backup operator and the motion model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -288,8 +180,8 @@ pub struct TrainConfig {
     pub optimizer: OptimizerKind,
     /// Step size of the optimiser; must be positive.
     pub learning_rate: f64,
-    /// Observed (state, action) pairs per gradient step.
-    pub batch_size: usize,
+    /// Observed (state, action) pairs per gradient step: a number or `"all"`.
+    pub batch_size: BatchSize,
     /// Most epochs to train (for FAIRL one pass over the training pairs in minibatches, for the
     /// baselines one full-batch gradient step); early stopping may end the run sooner.
     pub epochs: usize,
@@ -326,7 +218,7 @@ impl Default for TrainConfig {
         Self {
             optimizer: OptimizerKind::Adam,
             learning_rate: 0.01,
-            batch_size: 400,
+            batch_size: BatchSize::Pairs(400),
             epochs: 100,
             validation_fraction: 0.2,
             early_stopping: EarlyStoppingConfig::default(),
@@ -414,23 +306,7 @@ impl ExperimentConfig {
             }
             .map_err(|e| format!("[data.generate]: {e}"))?;
         }
-        if self.model.kind == ModelKind::Mlp && self.model.hidden.contains(&0) {
-            return Err("model.hidden: layer sizes must be positive".into());
-        }
-        if let Some(sizes) = &self.model.reward_hidden {
-            if self.model.kind != ModelKind::Mlp || self.model.heads != VrHeads::Split {
-                return Err(
-                    "model.reward_hidden: only split heads have a reward head (model.kind = \"mlp\", model.heads = \"split\")"
-                        .into(),
-                );
-            }
-            if sizes.contains(&0) {
-                return Err("model.reward_hidden: layer sizes must be positive".into());
-            }
-        }
-        if self.model.kind == ModelKind::Gp {
-            self.model.validate_gp()?;
-        }
+        self.model.validate()?;
         self.irl.backup().map_err(|e| format!("irl.backup: {e}"))?;
         self.irl.motion().map_err(|e| format!("irl.motion: {e}"))?;
         if let Some(g) = self.irl.gamma {
@@ -441,9 +317,6 @@ impl ExperimentConfig {
         self.validate_heads()?;
         let t = &self.train;
         positive("train.learning_rate", t.learning_rate)?;
-        if t.batch_size == 0 {
-            return Err("train.batch_size must be at least 1".into());
-        }
         if t.epochs == 0 {
             return Err("train.epochs must be at least 1".into());
         }
@@ -498,19 +371,11 @@ impl ExperimentConfig {
     /// The checks of `model.heads` and the consistency penalty; the message names the key.
     fn validate_heads(&self) -> Result<(), String> {
         let (model, irl) = (&self.model, &self.irl);
-        if model.heads == VrHeads::Split {
-            if model.kind != ModelKind::Mlp {
-                return Err(format!(
-                    "model.heads = \"split\" needs model.kind = \"mlp\" (got \"{}\")",
-                    model.kind.name()
-                ));
-            }
-            if self.method.name != MethodName::Fairl {
-                return Err(format!(
-                    "model.heads = \"split\" is a FAIRL VR function; method.name = \"{}\" learns a reward directly: remove model.heads",
-                    self.method.name.as_str()
-                ));
-            }
+        if model.heads() == VrHeads::Split && self.method.name != MethodName::Fairl {
+            return Err(format!(
+                "model.heads = \"split\" is a FAIRL VR function; method.name = \"{}\" learns a reward directly: remove model.heads",
+                self.method.name.as_str()
+            ));
         }
         if !(irl.consistency >= 0.0 && irl.consistency.is_finite()) {
             return Err(format!(
@@ -518,7 +383,7 @@ impl ExperimentConfig {
                 irl.consistency
             ));
         }
-        if irl.consistency > 0.0 && model.heads != VrHeads::Split {
+        if irl.consistency > 0.0 && model.heads() != VrHeads::Split {
             return Err(format!(
                 "irl.consistency = {} needs model.heads = \"split\" (it ties a value head to the backup of Q)",
                 irl.consistency
@@ -527,7 +392,7 @@ impl ExperimentConfig {
         if !(irl.reward_l2 >= 0.0 && irl.reward_l2.is_finite()) {
             return Err(format!("irl.reward_l2 = {} must be >= 0", irl.reward_l2));
         }
-        if irl.reward_l2 > 0.0 && model.heads != VrHeads::Split {
+        if irl.reward_l2 > 0.0 && model.heads() != VrHeads::Split {
             return Err(format!(
                 "irl.reward_l2 = {} needs model.heads = \"split\" (it is a prior on the reward head)",
                 irl.reward_l2
@@ -535,40 +400,6 @@ impl ExperimentConfig {
         }
         if irl.consistency_states == 0 {
             return Err("irl.consistency_states must be at least 1".into());
-        }
-        Ok(())
-    }
-}
-
-impl ModelConfig {
-    /// The checks of the GP keys; the message names the key.
-    fn validate_gp(&self) -> Result<(), String> {
-        if self.inducing == 0 {
-            return Err("model.inducing must be at least 1".into());
-        }
-        positive("model.jitter", self.jitter)?;
-        self.beta_prior
-            .validate()
-            .map_err(|e| format!("model.beta_prior: {e}"))?;
-        self.lambda_prior
-            .validate()
-            .map_err(|e| format!("model.lambda_prior: {e}"))?;
-        let explicit = self.inducing_method == InducingMethod::Explicit;
-        if explicit && self.inducing_states.is_empty() {
-            return Err(
-                "model.inducing_method = \"explicit\" needs a non-empty model.inducing_states"
-                    .into(),
-            );
-        }
-        if !explicit && !self.inducing_states.is_empty() {
-            return Err(format!(
-                "model.inducing_states is given but model.inducing_method = \"{}\"; set it to \"explicit\"",
-                self.inducing_method.name()
-            ));
-        }
-        let mut seen = std::collections::HashSet::new();
-        if let Some(s) = self.inducing_states.iter().find(|&&s| !seen.insert(s)) {
-            return Err(format!("model.inducing_states lists state {s} twice"));
         }
         Ok(())
     }

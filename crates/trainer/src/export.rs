@@ -65,12 +65,12 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
             reward.activation
         }
     };
-    if model_config.normalize_features {
+    if model_config.normalize_features() {
         let d = opened.scaling.mean.len();
         tensors.push(("feature_mean".into(), vec![d], opened.scaling.mean.clone()));
         tensors.push(("feature_std".into(), vec![d], opened.scaling.std.clone()));
     }
-    let kind = match model_config.kind {
+    let kind = match model_config.kind() {
         ModelKind::Linear => "linear",
         _ => "mlp",
     };
@@ -84,15 +84,13 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         "activation".into(),
         activation.map_or("none", |a| a.name()).into(),
     );
-    let hidden = match kind {
-        "linear" => Vec::new(),
-        _ => model_config.hidden.clone(),
-    };
+    let mlp = model_config.mlp();
+    let hidden = mlp.map_or_else(Vec::new, |m| m.hidden.clone());
     metadata.insert(
         "hidden".into(),
         serde_json::to_string(&hidden).expect("a list of sizes serialises"),
     );
-    if let Some(reward_hidden) = &model_config.reward_hidden {
+    if let Some(reward_hidden) = mlp.and_then(|m| m.reward_hidden.as_ref()) {
         metadata.insert(
             "reward_hidden".into(),
             serde_json::to_string(reward_hidden).expect("a list of sizes serialises"),

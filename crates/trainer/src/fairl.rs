@@ -10,7 +10,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{ExperimentConfig, VrHeads};
+use crate::config::{BatchSize, ExperimentConfig, VrHeads};
 use crate::error::TrainError;
 use crate::method::Method;
 use crate::session::Session;
@@ -49,7 +49,7 @@ pub struct Fairl<'a> {
     table_ad: Tensor<2>,
     table: Tensor<2>,
     builder: BatchBuilder,
-    batch_size: usize,
+    batch_size: BatchSize,
     learning_rate: f64,
     seed: u64,
     /// 1 / training pairs: the per-pair share of the family's log-prior.
@@ -65,7 +65,7 @@ impl<'a> Fairl<'a> {
     /// split heads, the penalties of `[irl]`.
     pub fn new(session: &'a Session, config: &ExperimentConfig) -> Self {
         let (train, irl) = (&config.train, &config.irl);
-        let split = config.model.heads == VrHeads::Split;
+        let split = config.model.heads() == VrHeads::Split;
         let penalised = irl.consistency > 0.0 || irl.reward_l2 > 0.0;
         let consistency = (split && penalised).then(|| Consistency {
             weight: irl.consistency,
@@ -192,7 +192,7 @@ impl Method for Fairl<'_> {
     ) -> Result<(VrFunction, f64), TrainError> {
         let s = self.session;
         let transitions = &s.dataset.mdp.transitions;
-        if self.batch_size >= s.train_pairs.len() {
+        if self.batch_size.is_full(s.train_pairs.len()) {
             let batch = match self.full_batch.take() {
                 Some(batch) => batch,
                 None => PairBatch::new(&self.builder.build(transitions, &s.train_pairs), &s.ad),
@@ -203,8 +203,9 @@ impl Method for Fairl<'_> {
         }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
         let mut total = 0.0;
-        let mut pairs: Vec<Step> = Vec::with_capacity(self.batch_size);
-        for (step, chunk) in order.chunks(self.batch_size).enumerate() {
+        let batch_size = self.batch_size.pairs(s.train_pairs.len());
+        let mut pairs: Vec<Step> = Vec::with_capacity(batch_size);
+        for (step, chunk) in order.chunks(batch_size).enumerate() {
             pairs.clear();
             pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));
             let batch = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);

@@ -17,6 +17,7 @@
 
 pub mod backend;
 pub mod baselines;
+pub mod batch_size;
 pub mod checkpoint;
 pub mod config;
 pub mod cross_validation;
@@ -31,6 +32,7 @@ pub mod lock;
 pub mod method;
 pub mod methods;
 pub mod metrics;
+pub mod model_config;
 pub mod observer;
 pub mod output;
 pub mod overrides;

@@ -1,10 +1,15 @@
 //! `--set section.key=value` overrides of a TOML document.
 
+use serde::Deserialize;
+
+use crate::model_config::ModelKind;
+
 /// Sets the dotted `key` of `table` to `value`. The value is read as TOML (`50`, `0.1`, `true`,
 /// `[64, 64]`, `"max"`), and as a plain string when it is not valid TOML (`--set irl.backup=gsoft`).
 /// An empty value (`--set model.reward_hidden=`) removes the key, so that its default applies: a
 /// base config's key that another setting makes meaningless (a reward head's size under joint
-/// heads) can be taken out instead of being refused.
+/// heads) can be taken out instead of being refused. Setting `model.kind` to another family drops
+/// the previous family's keys ([`ModelKind::retain_own_keys`]).
 pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
     let (key, raw) = assignment
         .split_once('=')
@@ -28,8 +33,9 @@ pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
         return Ok(());
     }
     let value = parse_value(raw.trim());
+    let family_change = switched_model_kind(table, &parts, last, &value);
     let mut at = table;
-    for p in parts {
+    for p in &parts {
         at = at
             .entry(p.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
@@ -37,7 +43,29 @@ pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
             .ok_or_else(|| format!("`{p}` in `{key}` is not a table"))?;
     }
     at.insert(last.to_string(), value);
+    if let Some(kind) = family_change {
+        kind.retain_own_keys(at);
+    }
     Ok(())
+}
+
+/// The new family when the assignment `parts.last = value` sets `model.kind` to another family
+/// than the document's (`mlp` when it has none).
+fn switched_model_kind(
+    table: &toml::Table,
+    parts: &[&str],
+    last: &str,
+    value: &toml::Value,
+) -> Option<ModelKind> {
+    if parts != ["model"] || last != "kind" {
+        return None;
+    }
+    let new = ModelKind::deserialize(value.clone()).ok()?;
+    let old = match table.get("model").and_then(|m| m.get("kind")) {
+        None => ModelKind::Mlp,
+        Some(v) => ModelKind::deserialize(v.clone()).ok()?,
+    };
+    (new != old).then_some(new)
 }
 
 fn parse_value(raw: &str) -> toml::Value {
@@ -83,7 +111,9 @@ fn explain(key: &str, message: &str) -> String {
                 format!("{section}.{name}")
             }
         };
-        let mut out = format!("unknown key {}", full(field));
+        // The family of a foreign [model] key, when model_config named it.
+        let family = rest.find(" (model.").map_or("", |at| &rest[at..]);
+        let mut out = format!("unknown key {}{family}", full(field));
         match known.iter().min_by_key(|k| edit_distance(field, k)) {
             Some(best) if edit_distance(field, best) <= 2 => {
                 out.push_str(&format!("; did you mean {}?", full(best)));

@@ -10,9 +10,7 @@ use fairl_mdp::{Backup, Dataset, Demonstrations, MotionModel, Step};
 use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig, SplitVrConfig};
 use fairl_model::VrFunctionConfig;
 
-use crate::config::{
-    ExperimentConfig, ModelConfig, ModelKind, OptimizerKind, TrainConfig, VrHeads,
-};
+use crate::config::{ExperimentConfig, GpConfig, ModelConfig, OptimizerKind, TrainConfig, VrHeads};
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 
@@ -60,7 +58,7 @@ impl Session {
     ) -> Result<Self, TrainError> {
         let scaling_given = scaling.is_some();
         let scaling = scaling.unwrap_or_else(|| {
-            FeatureScaling::fit(&dataset.features, config.model.normalize_features)
+            FeatureScaling::fit(&dataset.features, config.model.normalize_features())
         });
         dataset.features = scaling.apply(&dataset.features)?;
         let (train, valid) = dataset
@@ -205,21 +203,21 @@ pub fn check_backup_contracts(
 /// For the GP this has the right shapes for loading a checkpoint (which restores the supporting
 /// inputs) but no supporting inputs: a fresh model needs [`vr_config_for`].
 pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionConfig {
-    match model.kind {
-        ModelKind::Mlp if model.heads == VrHeads::Split => VrFunctionConfig::Split(
+    match model {
+        ModelConfig::Mlp(mlp) if mlp.heads == VrHeads::Split => VrFunctionConfig::Split(
             SplitVrConfig::new(d_input)
-                .with_hidden(model.hidden.clone())
-                .with_reward_hidden(model.reward_hidden.clone())
-                .with_activation(model.activation)
+                .with_hidden(mlp.hidden.clone())
+                .with_reward_hidden(mlp.reward_hidden.clone())
+                .with_activation(mlp.activation)
                 .with_gamma(gamma),
         ),
-        ModelKind::Mlp => VrFunctionConfig::Mlp(
+        ModelConfig::Mlp(mlp) => VrFunctionConfig::Mlp(
             MlpVrConfig::new(d_input)
-                .with_hidden(model.hidden.clone())
-                .with_activation(model.activation),
+                .with_hidden(mlp.hidden.clone())
+                .with_activation(mlp.activation),
         ),
-        ModelKind::Linear => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
-        ModelKind::Gp => VrFunctionConfig::Gp(gp_config(model, d_input)),
+        ModelConfig::Linear(_) => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
+        ModelConfig::Gp(gp) => VrFunctionConfig::Gp(gp_config(gp, d_input)),
     }
 }
 
@@ -234,36 +232,36 @@ pub fn vr_config_for(
     gamma: f64,
 ) -> Result<VrFunctionConfig, String> {
     let d_input = dataset.features.dim();
-    if model.kind != ModelKind::Gp {
+    let ModelConfig::Gp(gp) = model else {
         return Ok(vr_config(model, d_input, gamma));
-    }
+    };
     let chosen = crate::inducing::select(
-        model.inducing_method,
-        model.inducing,
-        &model.inducing_states,
+        gp.inducing_method,
+        gp.inducing,
+        &gp.inducing_states,
         &dataset.features,
         train_pairs,
         seed,
     )
     .map_err(|e| format!("model: {e}"))?;
     Ok(VrFunctionConfig::Gp(
-        gp_config(model, d_input).with_inducing_features(chosen.features),
+        gp_config(gp, d_input).with_inducing_features(chosen.features),
     ))
 }
 
 /// The GP config of `[model]` without supporting inputs. An explicit list fixes the number of
 /// rows; otherwise `inducing` does (whatever the data offer, so that checkpoints load anywhere).
-fn gp_config(model: &ModelConfig, d_input: usize) -> GpVrConfig {
-    let rows = match model.inducing_method {
-        crate::inducing::InducingMethod::Explicit => model.inducing_states.len(),
-        _ => model.inducing,
+fn gp_config(gp: &GpConfig, d_input: usize) -> GpVrConfig {
+    let rows = match gp.inducing_method {
+        crate::inducing::InducingMethod::Explicit => gp.inducing_states.len(),
+        _ => gp.inducing,
     };
     GpVrConfig::new(d_input)
         .with_inducing(rows)
-        .with_jitter(model.jitter)
-        .with_beta_prior(model.beta_prior)
-        .with_lambda_prior(model.lambda_prior)
-        .with_whiten(model.whiten)
+        .with_jitter(gp.jitter)
+        .with_beta_prior(gp.beta_prior)
+        .with_lambda_prior(gp.lambda_prior)
+        .with_whiten(gp.whiten)
 }
 
 /// A fresh optimiser of `[train]`.

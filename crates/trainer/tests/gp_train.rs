@@ -152,8 +152,11 @@ fn the_gp_keys_are_checked_and_round_trip() {
     let again =
         ExperimentConfig::parse(&parsed.to_toml(), Path::new("resolved.toml"), &[]).unwrap();
     assert_eq!(parsed, again);
+    let fairl_trainer::config::ModelConfig::Gp(gp) = &again.model else {
+        panic!("a GP config: {:?}", again.model);
+    };
     assert_eq!(
-        again.model.beta_prior,
+        gp.beta_prior,
         fairl_trainer::fairl_model::vr::KernelPrior::LogNormal {
             mean: 0.0,
             std: 2.0

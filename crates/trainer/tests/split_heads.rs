@@ -80,7 +80,14 @@ fn the_consistency_penalty_changes_the_learned_reward() {
 
 #[test]
 fn split_heads_and_the_penalty_are_refused_where_they_do_not_apply() {
+    // A linear model has no heads: switching the family drops them, and the penalty that needs
+    // them is refused.
     let e = config_error(SPLIT, &["model.kind=linear"]);
+    assert!(
+        e.contains("model.heads") && e.contains("irl.consistency"),
+        "{e}"
+    );
+    let e = config_error(SPLIT, &["model.kind=linear", "model.heads=split"]);
     assert!(e.contains("model.heads") && e.contains("model.kind"), "{e}");
     let e = config_error(
         SPLIT,

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::plot_spec::PlotSpec;
 pub use super::shard::Shard;
-use fairl_trainer::config::ExperimentConfig;
+use fairl_trainer::config::{ExperimentConfig, ModelKind};
 use fairl_trainer::error::TrainError;
 use fairl_trainer::overrides;
 
@@ -307,16 +307,37 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
 }
 
 /// Type and key checks of `overrides` on the base config: unknown keys and values of the wrong
-/// type fail; the range and consistency checks need a whole cell and come later.
+/// type fail; the range and consistency checks need a whole cell and come later. So does the
+/// check that every `[model]` key belongs to the cell's family: an axis of layer sizes is valid
+/// beside a variant that makes the model an MLP, whatever the base's family.
 fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), String> {
     let mut table = base.clone();
     for o in overrides {
         overrides::apply(&mut table, o).map_err(|m| format!("{o}: {m}"))?;
     }
+    drop_other_families_keys(&mut table);
     toml::Value::Table(table)
         .try_into::<ExperimentConfig>()
         .map(|_| ())
         .map_err(|e| format!("not a valid config key or value: {}", e.message().trim()))
+}
+
+/// Removes from `[model]` the keys that another family than the table's owns (unknown keys
+/// stay, to be refused).
+fn drop_other_families_keys(config: &mut toml::Table) {
+    let Some(model) = config.get_mut("model").and_then(toml::Value::as_table_mut) else {
+        return;
+    };
+    let kind = match model.get("kind") {
+        None => ModelKind::Mlp,
+        Some(v) => match ModelKind::deserialize(v.clone()) {
+            Ok(kind) => kind,
+            Err(_) => return, // the parse names the family
+        },
+    };
+    model.retain(|key, _| {
+        kind.keys().contains(&key) || !ModelKind::ALL.iter().any(|k| k.keys().contains(&key))
+    });
 }
 
 /// The label of a value in the results: strings bare, everything else as TOML.

@@ -366,7 +366,7 @@ pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
             } else {
                 (ModelKind::Mlp, "mlp")
             };
-            if model.kind != kind {
+            if model.kind() != kind {
                 return need("model.kind", family, &format!("learns a {family} reward"));
             }
             if irl.backup != "logsumexp" {

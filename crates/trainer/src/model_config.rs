@@ -1,0 +1,355 @@
+//! `[model]`: the VR function family and its keys, one type per family.
+//!
+//! `kind` selects the family (`mlp` when absent); every other key must belong to that family, so
+//! that a GP key on an MLP is refused instead of silently ignored, and the resolved `config.toml`
+//! of a run lists only the keys its model uses. An override that changes `model.kind`
+//! (`--set model.kind=gp`) drops the keys of the previous family ([`ModelKind::retain_own_keys`]),
+//! so that switching families from the command line or in a sweep variant needs nothing else.
+
+use fairl_model::vr::{Activation, KernelPrior};
+use serde::de::Error as _;
+use serde::{Deserialize, Deserializer, Serialize};
+
+use crate::inducing::InducingMethod;
+
+/// The VR function family (`model.kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// A multilayer perceptron over the features ([`MlpConfig`]).
+    Mlp,
+    /// f linear in the state's features, MaxEnt's reward family ([`LinearConfig`]).
+    Linear,
+    /// Sparse Gaussian process ([`GpConfig`]).
+    Gp,
+}
+
+impl ModelKind {
+    /// Every family, in the order of the documentation.
+    pub const ALL: [ModelKind; 3] = [ModelKind::Mlp, ModelKind::Linear, ModelKind::Gp];
+
+    /// The config spelling of `model.kind`: `mlp`, `linear` or `gp`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ModelKind::Mlp => "mlp",
+            ModelKind::Linear => "linear",
+            ModelKind::Gp => "gp",
+        }
+    }
+
+    /// The keys of `[model]` this family accepts besides `kind`.
+    pub fn keys(&self) -> &'static [&'static str] {
+        match self {
+            ModelKind::Mlp => &[
+                "heads",
+                "hidden",
+                "reward_hidden",
+                "activation",
+                "normalize_features",
+            ],
+            ModelKind::Linear => &["normalize_features"],
+            ModelKind::Gp => &[
+                "normalize_features",
+                "inducing",
+                "inducing_method",
+                "inducing_states",
+                "jitter",
+                "beta_prior",
+                "lambda_prior",
+                "whiten",
+            ],
+        }
+    }
+
+    /// Removes from a `[model]` table the keys that this family does not accept: what an
+    /// override switching `model.kind` to this family does to the keys of the previous one.
+    pub fn retain_own_keys(&self, model: &mut toml::Table) {
+        let own = self.keys();
+        model.retain(|key, _| key == "kind" || own.contains(&key));
+    }
+
+    /// The family that owns `key`, when another one does (for error messages).
+    fn owner_of(key: &str, not: ModelKind) -> Option<ModelKind> {
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| *k != not && k.keys().contains(&key))
+    }
+}
+
+/// `model.heads`: how an MLP VR function is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VrHeads {
+    /// One network for f, the reward R = f - gamma V (the paper).
+    #[default]
+    Joint,
+    /// A reward head r and a value head V, f = r + gamma V, the reward R = r; the heads are tied
+    /// by `irl.consistency` (a departure from the paper: see `fairl_model::vr::SplitVr`).
+    Split,
+}
+
+impl VrHeads {
+    /// The config spelling of `model.heads`: `joint` or `split`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            VrHeads::Joint => "joint",
+            VrHeads::Split => "split",
+        }
+    }
+}
+
+/// `[model]` with `kind = "mlp"` (the default family).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MlpConfig {
+    /// One network for f (`joint`, the paper) or a reward and a value head (`split`).
+    pub heads: VrHeads,
+    /// Hidden layer sizes.
+    pub hidden: Vec<usize>,
+    /// Split heads: the reward head's hidden layer sizes, when they differ from `hidden` (`[]`
+    /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reward_hidden: Option<Vec<usize>>,
+    /// The non-linearity between hidden layers, `relu` (default), `tanh` or `elu`.
+    pub activation: Activation,
+    /// Standardise every feature column (see [`ModelConfig::normalize_features`]).
+    pub normalize_features: bool,
+}
+
+impl Default for MlpConfig {
+    fn default() -> Self {
+        Self {
+            heads: VrHeads::Joint,
+            // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
+            // 2 to 4 deep). relu is the library default (it was twice as fast as tanh before
+            // fairl_model::activation fused tanh; the two now step equally fast);
+            // configs/objectworld.toml picks tanh, which recovers objectworld rewards better
+            // there (configs/sweeps/defaults.toml).
+            hidden: vec![64, 64],
+            reward_hidden: None,
+            activation: Activation::Relu,
+            normalize_features: true,
+        }
+    }
+}
+
+/// `[model]` with `kind = "linear"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinearConfig {
+    /// Standardise every feature column (see [`ModelConfig::normalize_features`]).
+    pub normalize_features: bool,
+}
+
+impl Default for LinearConfig {
+    fn default() -> Self {
+        Self {
+            normalize_features: true,
+        }
+    }
+}
+
+/// `[model]` with `kind = "gp"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GpConfig {
+    /// Standardise every feature column (see [`ModelConfig::normalize_features`]).
+    pub normalize_features: bool,
+    /// Number of supporting states S_u (fewer when the data offer fewer distinct ones).
+    pub inducing: usize,
+    /// How S_u is chosen: random, kmeans, demonstrated or explicit (seeded by train.seed).
+    pub inducing_method: InducingMethod,
+    /// The states of `inducing_method = "explicit"`.
+    pub inducing_states: Vec<usize>,
+    /// Jitter on the kernel matrix's diagonal, relative to beta.
+    pub jitter: f64,
+    /// Prior on the signal variance beta, e.g. `{ kind = "lognormal", mean = 0.0, std = 1.0 }`
+    /// or `{ kind = "gamma", shape = 2.0, rate = 1.0 }`; `{ kind = "none" }` (flat) by default.
+    pub beta_prior: KernelPrior,
+    /// Prior on every inverse squared length scale lambda_i (same forms as `beta_prior`).
+    pub lambda_prior: KernelPrior,
+    /// Learn f_u in whitened coordinates (same objective, far better conditioned for Adam);
+    /// false learns f_u itself, as the paper's algorithm states it.
+    pub whiten: bool,
+}
+
+impl Default for GpConfig {
+    fn default() -> Self {
+        Self {
+            normalize_features: true,
+            inducing: 64,
+            inducing_method: InducingMethod::Random,
+            inducing_states: Vec::new(),
+            jitter: 1e-6,
+            beta_prior: KernelPrior::None,
+            lambda_prior: KernelPrior::None,
+            whiten: true,
+        }
+    }
+}
+
+impl GpConfig {
+    /// The checks of the GP keys; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.inducing == 0 {
+            return Err("model.inducing must be at least 1".into());
+        }
+        if !(self.jitter > 0.0 && self.jitter.is_finite()) {
+            return Err(format!(
+                "model.jitter = {} must be a positive number",
+                self.jitter
+            ));
+        }
+        self.beta_prior
+            .validate()
+            .map_err(|e| format!("model.beta_prior: {e}"))?;
+        self.lambda_prior
+            .validate()
+            .map_err(|e| format!("model.lambda_prior: {e}"))?;
+        let explicit = self.inducing_method == InducingMethod::Explicit;
+        if explicit && self.inducing_states.is_empty() {
+            return Err(
+                "model.inducing_method = \"explicit\" needs a non-empty model.inducing_states"
+                    .into(),
+            );
+        }
+        if !explicit && !self.inducing_states.is_empty() {
+            return Err(format!(
+                "model.inducing_states is given but model.inducing_method = \"{}\"; set it to \"explicit\"",
+                self.inducing_method.name()
+            ));
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(s) = self.inducing_states.iter().find(|&&s| !seen.insert(s)) {
+            return Err(format!("model.inducing_states lists state {s} twice"));
+        }
+        Ok(())
+    }
+}
+
+/// `[model]`: one of the three families, tagged by `kind` (`mlp` when absent).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ModelConfig {
+    /// `kind = "mlp"`.
+    Mlp(MlpConfig),
+    /// `kind = "linear"`.
+    Linear(LinearConfig),
+    /// `kind = "gp"`.
+    Gp(GpConfig),
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig::Mlp(MlpConfig::default())
+    }
+}
+
+impl ModelConfig {
+    /// The family.
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            ModelConfig::Mlp(_) => ModelKind::Mlp,
+            ModelConfig::Linear(_) => ModelKind::Linear,
+            ModelConfig::Gp(_) => ModelKind::Gp,
+        }
+    }
+
+    /// Standardise every feature column to zero mean and unit variance (statistics of the training
+    /// MDP, stored in the run directory and reused on transfer). Every family has this key.
+    pub fn normalize_features(&self) -> bool {
+        match self {
+            ModelConfig::Mlp(c) => c.normalize_features,
+            ModelConfig::Linear(c) => c.normalize_features,
+            ModelConfig::Gp(c) => c.normalize_features,
+        }
+    }
+
+    /// The MLP's keys, when the family is `mlp`.
+    pub fn mlp(&self) -> Option<&MlpConfig> {
+        match self {
+            ModelConfig::Mlp(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// The MLP's keys to change, when the family is `mlp`.
+    pub fn mlp_mut(&mut self) -> Option<&mut MlpConfig> {
+        match self {
+            ModelConfig::Mlp(c) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// `model.heads` of an MLP; every other family has one function for f (`joint`).
+    pub fn heads(&self) -> VrHeads {
+        self.mlp().map_or(VrHeads::Joint, |c| c.heads)
+    }
+
+    /// The checks of the family's keys; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            ModelConfig::Mlp(c) => {
+                if c.hidden.contains(&0) {
+                    return Err("model.hidden: layer sizes must be positive".into());
+                }
+                if let Some(sizes) = &c.reward_hidden {
+                    if c.heads != VrHeads::Split {
+                        return Err(
+                            "model.reward_hidden: only split heads have a reward head (model.heads = \"split\")"
+                                .into(),
+                        );
+                    }
+                    if sizes.contains(&0) {
+                        return Err("model.reward_hidden: layer sizes must be positive".into());
+                    }
+                }
+                Ok(())
+            }
+            ModelConfig::Linear(_) => Ok(()),
+            ModelConfig::Gp(c) => c.validate(),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ModelConfig {
+    /// Reads `kind` (default `mlp`), then the other keys as that family's; a key of another
+    /// family is refused with a message naming it and its family.
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let mut table = toml::Table::deserialize(deserializer)?;
+        let kind = match table.remove("kind") {
+            None => ModelKind::Mlp,
+            Some(v) => ModelKind::deserialize(v).map_err(|e| {
+                D::Error::custom(format!(
+                    "model.kind: {}",
+                    e.message().replace("unknown variant", "unknown family")
+                ))
+            })?,
+        };
+        let rest = toml::Value::Table(table);
+        let family = |e: toml::de::Error| D::Error::custom(foreign_key_hint(e.message(), kind));
+        Ok(match kind {
+            ModelKind::Mlp => ModelConfig::Mlp(rest.try_into().map_err(family)?),
+            ModelKind::Linear => ModelConfig::Linear(rest.try_into().map_err(family)?),
+            ModelKind::Gp => ModelConfig::Gp(rest.try_into().map_err(family)?),
+        })
+    }
+}
+
+/// serde's `message` about a `[model]` table of family `kind`, with the family that owns an
+/// unknown key when there is one. The message keeps serde's form (`unknown field `x`, expected
+/// ...`), which the override errors parse.
+fn foreign_key_hint(message: &str, kind: ModelKind) -> String {
+    let unknown = message
+        .strip_prefix("unknown field `")
+        .and_then(|rest| rest.split_once('`'))
+        .map(|(field, _)| field);
+    match unknown.and_then(|field| Some((field, ModelKind::owner_of(field, kind)?))) {
+        Some((field, owner)) => format!(
+            "{message} (model.{field} is a key of model.kind = \"{}\"; this model is \"{}\")",
+            owner.name(),
+            kind.name()
+        ),
+        None => message.to_string(),
+    }
+}
