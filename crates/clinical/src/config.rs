@@ -336,14 +336,8 @@ impl CopConfig {
             file: origin.to_path_buf(),
             message,
         };
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| err(e.to_string()))?;
-        for o in overrides {
-            overrides::apply(&mut table, o).map_err(|m| err(format!("--set {o}: {m}")))?;
-        }
-        layer_model_defaults(&mut table);
-        let config: CopConfig = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| err(e.to_string()))?;
+        let config: CopConfig =
+            overrides::parse_document(text, overrides, layer_model_defaults).map_err(err)?;
         config.validate().map_err(err)?;
         Ok(config)
     }

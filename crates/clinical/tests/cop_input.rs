@@ -287,7 +287,7 @@ fn the_shipped_config_is_the_defaults_and_bad_keys_are_refused() {
     let set = |kv: &str| CopConfig::parse("", o, &[kv.to_string()]);
     assert_eq!(set("grid.size=20").unwrap().grid.size, 20);
     for (bad, words) in [
-        ("grid.sizes=20", "unknown field"),
+        ("grid.sizes=20", "did you mean grid.size?"),
         ("grid.size=1", "grid.size"),
         ("grid.bounds=\"box\"", "grid.bounds"),
         ("grid.bounds=[1.0, 0.0, 0.0, 1.0]", "min < max"),

@@ -24,7 +24,7 @@ use fairl_experiments::bench::{scaling_world, BUILTIN_CONFIG};
 use fairl_mdp::env::pose::PoseMdp;
 use fairl_mdp::{Demonstrations, Step, Trajectory};
 use fairl_model::vr::Activation;
-use fairl_trainer::config::{BatchSize, GenerateConfig};
+use fairl_trainer::config::{BackupName, BatchSize, GenerateConfig};
 use fairl_trainer::methods;
 use fairl_trainer::session::{optimizer, Session};
 use fairl_trainer::ExperimentConfig;
@@ -102,7 +102,7 @@ fn extract(c: &mut Criterion) {
     let mlp = config.model.mlp_mut().expect("the bench config is an MLP");
     mlp.hidden = vec![100, 50, 25];
     mlp.activation = Activation::Tanh;
-    config.irl.backup = "max".into();
+    config.irl.backup = BackupName::Max;
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, pose.dataset(0.9, demos).unwrap(), None).unwrap();
     let mut method = methods::build(&session, &config).unwrap();

@@ -12,7 +12,8 @@ use fairl_mdp::Dataset;
 use serde::Serialize;
 
 use fairl_trainer::config::{
-    BatchSize, ExperimentConfig, GenerateConfig, LinearConfig, MlpConfig, ModelConfig, VrHeads,
+    BackupName, BatchSize, ExperimentConfig, GenerateConfig, LinearConfig, MlpConfig, ModelConfig,
+    MotionName, VrHeads,
 };
 use fairl_trainer::error::TrainError;
 use fairl_trainer::method::MethodName;
@@ -156,14 +157,14 @@ pub fn method_config(base: &ExperimentConfig, name: MethodName) -> ExperimentCon
                     ..config.model.mlp().cloned().unwrap_or_default()
                 })
             };
-            config.irl.backup = "logsumexp".into();
-            config.irl.motion = "maxent-reward".into();
+            config.irl.backup = BackupName::Logsumexp;
+            config.irl.motion = MotionName::MaxentReward;
         }
         MethodName::Bgi => {
-            if config.irl.backup != "pnorm" {
-                config.irl.backup = "gsoft".into();
+            if config.irl.backup != BackupName::Pnorm {
+                config.irl.backup = BackupName::Gsoft;
             }
-            config.irl.motion = "boltzmann-q".into();
+            config.irl.motion = MotionName::BoltzmannQ;
         }
     }
     config

@@ -105,16 +105,65 @@ impl std::str::FromStr for MethodName {
     }
 }
 
+/// `irl.backup`: the backup operator's name (its parameter is `irl.k`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackupName {
+    /// The hard max (the paper's default).
+    Max,
+    /// log-sum-exp, the soft backup of MaxEnt.
+    Logsumexp,
+    /// Generalised softmax with parameter k.
+    Gsoft,
+    /// The p-norm with p = k.
+    Pnorm,
+}
+
+impl BackupName {
+    /// The config spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            BackupName::Max => "max",
+            BackupName::Logsumexp => "logsumexp",
+            BackupName::Gsoft => "gsoft",
+            BackupName::Pnorm => "pnorm",
+        }
+    }
+}
+
+/// `irl.motion`: the motion model's name (the confidence of Boltzmann-Q is `irl.confidence`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotionName {
+    /// Boltzmann on Q with confidence b (the paper's).
+    BoltzmannQ,
+    /// MaxEnt's soft policy of the reward.
+    MaxentReward,
+    /// The linearly solvable MDP's policy of the value.
+    LmdpValue,
+}
+
+impl MotionName {
+    /// The config spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            MotionName::BoltzmannQ => "boltzmann-q",
+            MotionName::MaxentReward => "maxent-reward",
+            MotionName::LmdpValue => "lmdp-value",
+        }
+    }
+}
+
 /// `[irl]`: the backup operator and the motion model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IrlConfig {
     /// max, logsumexp, gsoft or pnorm.
-    pub backup: String,
+    pub backup: BackupName,
     /// Parameter of gsoft and pnorm.
     pub k: f64,
     /// boltzmann-q, maxent-reward or lmdp-value.
-    pub motion: String,
+    pub motion: MotionName,
     /// Confidence b of boltzmann-q.
     pub confidence: f64,
     /// The discount of the reward, the dataset's (`mdp.toml` `gamma`, the paper's R) when absent.
@@ -138,9 +187,9 @@ pub struct IrlConfig {
 impl Default for IrlConfig {
     fn default() -> Self {
         Self {
-            backup: "max".into(),
+            backup: BackupName::Max,
             k: fairl_mdp::operators::DEFAULT_K,
-            motion: "boltzmann-q".into(),
+            motion: MotionName::BoltzmannQ,
             confidence: 1.0,
             gamma: None,
             consistency: 0.0,
@@ -153,12 +202,12 @@ impl Default for IrlConfig {
 impl IrlConfig {
     /// `irl.backup` with its parameter `irl.k`, parsed; an error when either is not accepted.
     pub fn backup(&self) -> Result<Backup, String> {
-        Backup::from_name(&self.backup, self.k)
+        Backup::from_name(self.backup.as_str(), self.k)
     }
     /// `irl.motion` with its confidence `irl.confidence`, parsed; an error when either is not
     /// accepted.
     pub fn motion(&self) -> Result<MotionModel, String> {
-        MotionModel::from_name(&self.motion, self.confidence)
+        MotionModel::from_name(self.motion.as_str(), self.confidence)
     }
 }
 

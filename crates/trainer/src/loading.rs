@@ -21,38 +21,16 @@ impl ExperimentConfig {
             file: origin.to_path_buf(),
             message,
         };
-        let sweep_hint = |e: toml::de::Error| {
-            let mut message = e.to_string();
-            if e.message().starts_with("unknown field `base`") {
-                message.push_str(&format!(
-                    "\nthis is a sweep file: run it with `fairl sweep --config {}`",
-                    origin.display()
-                ));
-            }
-            config_err(message)
-        };
-        let config: ExperimentConfig = if overrides.is_empty() {
-            toml::from_str(text).map_err(sweep_hint)?
-        } else {
-            let mut table: toml::Table =
-                toml::from_str(text).map_err(|e| config_err(e.to_string()))?;
-            for o in overrides {
-                crate::overrides::apply(&mut table, o)
-                    .map_err(|m| config_err(format!("--set {o}: {m}")))?;
-            }
-            // Re-parse the merged document so that errors quote the offending key.
-            let merged = toml::to_string(&table).map_err(|e| config_err(e.to_string()))?;
-            match toml::from_str(&merged) {
-                Ok(config) => config,
-                Err(e) => {
-                    // A line of the merged document means nothing to the user: name the
-                    // override that broke it instead.
-                    let message = crate::overrides::culprit::<ExperimentConfig>(text, overrides)
-                        .unwrap_or_else(|| format!("after the --set overrides: {e}"));
-                    return Err(config_err(message));
+        let config: ExperimentConfig = crate::overrides::parse_document(text, overrides, |_| {})
+            .map_err(|mut message| {
+                if message.contains("unknown field `base`") {
+                    message.push_str(&format!(
+                        "\nthis is a sweep file: run it with `fairl sweep --config {}`",
+                        origin.display()
+                    ));
                 }
-            }
-        };
+                config_err(message)
+            })?;
         config.validate().map_err(config_err)?;
         Ok(config)
     }

@@ -78,6 +78,32 @@ fn parse_value(raw: &str) -> toml::Value {
     }
 }
 
+/// Parses the TOML document `text` as `T` after applying `overrides` and then `layer` (defaults
+/// layered under the user's keys, e.g. the clinical MLP's sizes): the one way every config file
+/// of fairl is read. An error names the place: toml's line and key when the file alone is wrong,
+/// otherwise the `--set` argument to blame ([`culprit`]).
+pub fn parse_document<T: serde::de::DeserializeOwned>(
+    text: &str,
+    overrides: &[String],
+    layer: impl Fn(&mut toml::Table),
+) -> Result<T, String> {
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    for o in overrides {
+        apply(&mut table, o).map_err(|m| format!("--set {o}: {m}"))?;
+    }
+    layer(&mut table);
+    match toml::Value::Table(table).try_into::<T>() {
+        Ok(parsed) => Ok(parsed),
+        // The layered defaults are valid keys, so an error is the file's or an override's.
+        Err(merged) => Err(match toml::from_str::<T>(text) {
+            Err(in_file) => in_file.to_string(),
+            Ok(_) => culprit::<T>(text, overrides).unwrap_or_else(|| {
+                format!("after the --set overrides: {}", merged.message().trim())
+            }),
+        }),
+    }
+}
+
 /// The message for the first of `overrides` after which the document `text` no longer
 /// deserialises as `T`, naming that `--set` argument: an unknown key with the closest known one
 /// (`--set train.epoch=50: unknown key train.epoch; did you mean train.epochs?`), or serde's

@@ -219,7 +219,7 @@ fn overrides_change_the_resolved_config() {
     ];
     let c = ExperimentConfig::load(&config, &overrides).unwrap();
     assert_eq!(c.train.epochs, 2);
-    assert_eq!(c.irl.backup, "gsoft");
+    assert_eq!(c.irl.backup, fairl_trainer::config::BackupName::Gsoft);
     assert_eq!(c.model.mlp().unwrap().hidden, vec![8]);
     let out = tmp.path().join("run");
     let s = train(

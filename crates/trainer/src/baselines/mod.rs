@@ -30,7 +30,7 @@ use fairl_mdp::{Backup, Mdp, MotionModel, Step};
 use fairl_model::extract::{vr_values, DEFAULT_CHUNK};
 use fairl_model::{Extraction, VrFunction};
 
-use crate::config::{ExperimentConfig, ModelKind};
+use crate::config::{BackupName, ExperimentConfig, ModelKind, MotionName};
 use crate::error::TrainError;
 use crate::method::{Method, MethodName};
 use crate::session::Session;
@@ -369,10 +369,10 @@ pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
             if model.kind() != kind {
                 return need("model.kind", family, &format!("learns a {family} reward"));
             }
-            if irl.backup != "logsumexp" {
+            if irl.backup != BackupName::Logsumexp {
                 return need("irl.backup", "logsumexp", "plans with soft value iteration");
             }
-            if irl.motion != "maxent-reward" {
+            if irl.motion != MotionName::MaxentReward {
                 return need(
                     "irl.motion",
                     "maxent-reward",
@@ -382,13 +382,13 @@ pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
             Ok(())
         }
         MethodName::Bgi => {
-            if irl.backup != "gsoft" && irl.backup != "pnorm" {
+            if !matches!(irl.backup, BackupName::Gsoft | BackupName::Pnorm) {
                 return Err(format!(
                     "method.name = \"bgi\" needs irl.backup = \"gsoft\" or \"pnorm\", got \"{}\"",
-                    irl.backup
+                    irl.backup.as_str()
                 ));
             }
-            if irl.motion != "boltzmann-q" {
+            if irl.motion != MotionName::BoltzmannQ {
                 return need(
                     "irl.motion",
                     "boltzmann-q",
