@@ -7,6 +7,8 @@
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Step, Transitions};
 
+use crate::successors::padded_successors;
+
 /// Log-probability used for padding slots: exp of it is exactly 0 in f32, and it stays finite so
 /// no inf - inf can appear in a gradient.
 pub const LOG_ZERO: f32 = -1e30;
@@ -84,26 +86,17 @@ impl BatchBuilder {
             .max()
             .unwrap_or(1)
             .max(1);
-        let len = states.len() * n_actions * k;
-        let mut slots = vec![0i32; len];
-        let mut probs = vec![0f32; len];
         let mut successors = Vec::new();
-        let mut at = 0;
-        for &state in &states {
-            for a in 0..n_actions {
-                let (next, p) = transitions.successors(state as usize, a);
-                for (j, (&n, &p)) in next.iter().zip(p).enumerate() {
-                    let slot = &mut self.successor_slot[n as usize];
-                    if *slot == u32::MAX {
-                        *slot = successors.len() as u32;
-                        successors.push(n as i32);
-                    }
-                    slots[at + j] = *slot as i32;
-                    probs[at + j] = p;
+        let successor_slot = &mut self.successor_slot;
+        let (slots, probs) =
+            padded_successors(transitions, states.iter().map(|&s| s as usize), k, |n| {
+                let slot = &mut successor_slot[n as usize];
+                if *slot == u32::MAX {
+                    *slot = successors.len() as u32;
+                    successors.push(n as i32);
                 }
-                at += k;
-            }
-        }
+                *slot as i32
+            });
         // Reset only what this batch touched: O(batch) rather than O(states).
         for &s in &successors {
             self.successor_slot[s as usize] = u32::MAX;

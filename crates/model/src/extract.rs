@@ -5,6 +5,7 @@ use fairl_mdp::{Backup, Features, Transitions};
 use rayon::prelude::*;
 
 use crate::backup::backup;
+use crate::successors::{expected_successor_values, padded_successors};
 use crate::vr::VrFunction;
 
 /// f, Q, V and R = f - gamma V for every state (SPEC section 1), on the host.
@@ -113,11 +114,11 @@ pub fn extract(
     for start in (0..n).step_by(chunk) {
         let end = (start + chunk).min(n);
         let rows = end - start;
-        let (idx, probs) = padded_rows(transitions, start..end, k);
+        let (idx, probs) = padded_successors(transitions, start..end, k, |n| n as i32);
         let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows * n_actions * k]), device);
         let probs = Tensor::<3>::from_data(TensorData::new(probs, [rows, n_actions, k]), device);
         let succ = f_all.clone().select(0, idx).reshape([rows, n_actions, k]);
-        let q = (succ * probs).sum_dim(2).squeeze_dim::<2>(2);
+        let q = expected_successor_values(succ, probs);
         let v = backup(q.clone(), op);
         let f = f_all.clone().narrow(0, start, rows);
         let r = match &r_head {
@@ -187,26 +188,6 @@ fn to_vec(t: Tensor<1>) -> Vec<f32> {
     t.into_data()
         .try_into_vec_as::<f32>()
         .expect("float tensor")
-}
-
-/// Successor indices and probabilities of the states in `range`, padded to `k` per (state, action).
-fn padded_rows(t: &Transitions, range: std::ops::Range<usize>, k: usize) -> (Vec<i32>, Vec<f32>) {
-    let n_actions = t.actions();
-    let len = range.len() * n_actions * k;
-    let mut idx = vec![0i32; len];
-    let mut probs = vec![0f32; len];
-    let mut at = 0;
-    for s in range {
-        for a in 0..n_actions {
-            let (next, p) = t.successors(s, a);
-            for (j, (&n, &p)) in next.iter().zip(p).enumerate() {
-                idx[at + j] = n as i32;
-                probs[at + j] = p;
-            }
-            at += k;
-        }
-    }
-    (idx, probs)
 }
 
 #[cfg(test)]

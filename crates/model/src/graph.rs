@@ -6,6 +6,7 @@ use fairl_mdp::{Backup, MotionModel};
 use crate::backup::backup;
 use crate::batch::PairBatch;
 use crate::motion;
+use crate::successors::expected_successor_values;
 use crate::vr::VrFunction;
 
 /// f on the successors of every distinct state of the batch, evaluated once per distinct
@@ -22,7 +23,7 @@ pub fn successor_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBa
 /// action: `[rows, actions]`.
 pub fn q_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<2> {
     let f = successor_values(model, features, batch);
-    (f * batch.probs.clone()).sum_dim(2).squeeze_dim::<2>(2)
+    expected_successor_values(f, batch.probs.clone())
 }
 
 /// log p(a|s) of every pair of the batch under `motion`: `[batch]`.

@@ -38,6 +38,7 @@ pub mod extract;
 pub mod graph;
 pub mod motion;
 pub mod params;
+pub mod successors;
 pub mod vr;
 
 pub use burn;

@@ -5,6 +5,7 @@ use burn::tensor::{Int, Tensor};
 use fairl_mdp::MotionModel;
 
 use crate::backup::{log_sum_exp, log_sum_exp3};
+use crate::successors::expected_successor_values;
 
 /// log p(a|s) of each observed pair: `[batch]`.
 ///
@@ -22,11 +23,11 @@ pub fn log_likelihood(
 ) -> Tensor<1> {
     let log_p = match motion {
         MotionModel::BoltzmannQ { confidence } => {
-            let q = (succ_values * probs).sum_dim(2).squeeze_dim::<2>(2);
+            let q = expected_successor_values(succ_values, probs);
             log_softmax(q.mul_scalar(confidence), 1)
         }
         MotionModel::MaxEntReward => {
-            let q = (succ_values * probs).sum_dim(2).squeeze_dim::<2>(2);
+            let q = expected_successor_values(succ_values, probs);
             let v = log_sum_exp(q.clone(), 1).unsqueeze_dim::<2>(1);
             q - v
         }
