@@ -1,5 +1,6 @@
 //! Everything a training or evaluation pass needs, prepared once from a config and a dataset.
 
+use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
@@ -161,11 +162,24 @@ impl Session {
     pub fn init_model(&self, device: &Device, seed: u64) -> fairl_model::VrFunction {
         static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _guard = INIT.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        device.seed(seed);
-        let model = self.vr_config.init(device);
+        // The initial parameters are drawn on the CPU (flex) and moved, so that every device
+        // starts from the same ones: each backend has its own random generator, and a seed gives
+        // other numbers on wgpu than on flex.
+        let cpu = if device.is_autodiff() {
+            Device::flex().autodiff()
+        } else {
+            Device::flex()
+        };
+        cpu.seed(seed);
+        let model = self.vr_config.init(&cpu);
         // Parameters initialise lazily: materialise them while the lock is held.
         let _ = fairl_model::params::flatten(&model);
-        model
+        if *device == cpu {
+            model
+        } else {
+            // `fork` detaches: the copy is a leaf of the device's graph, not a node after a transfer.
+            model.fork(device)
+        }
     }
 
     /// The feature table on `device`.
