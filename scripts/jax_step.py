@@ -28,43 +28,16 @@ intra_op_parallelism_threads=1`); otherwise XLA keeps its default thread pool (t
 cores), on one host device. The first line printed names the jax, jaxlib and optax versions.
 """
 import argparse
-import csv
 import os
 import statistics
 import time
 
 import numpy as np
 
+from step_data import load
+
 BUCKET = 512  # rows the distinct successors are padded to a multiple of
 TOLERANCE = 1e-4  # largest loss difference allowed between the variants
-
-
-def load(path):
-    """Standardised features [S, d], successor table [S, A, K], its probabilities, demo pairs [N, 2].
-
-    The same as `scripts/pytorch_step.py`'s `load`."""
-    with open(os.path.join(path, "features.csv")) as f:
-        rows = list(csv.reader(f))
-    x = np.array(rows[1:], dtype=np.float32)
-    x = (x - x.mean(0)) / np.where(x.std(0) > 1e-12, x.std(0), 1.0)
-    states = x.shape[0]
-    trans = np.loadtxt(os.path.join(path, "transitions.csv"), delimiter=",", skiprows=1)
-    s, a, n, p = trans[:, 0].astype(int), trans[:, 1].astype(int), trans[:, 2].astype(int), trans[:, 3]
-    actions = a.max() + 1
-    order = np.lexsort((n, a, s))
-    s, a, n, p = s[order], a[order], n[order], p[order]
-    row = s * actions + a
-    counts = np.bincount(row, minlength=states * actions)
-    k = counts.max()
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    j = np.arange(len(row)) - start[row]
-    nxt = np.zeros((states * actions, k), dtype=np.int32)
-    prob = np.zeros((states * actions, k), dtype=np.float32)
-    nxt[row, j] = n
-    prob[row, j] = p
-    demos = np.loadtxt(os.path.join(path, "demos.csv"), delimiter=",", skiprows=1).astype(int)
-    pairs = demos[:, 2:4].astype(np.int32)
-    return x, nxt.reshape(states, actions, k), prob.reshape(states, actions, k), pairs
 
 
 def parse():
@@ -91,7 +64,7 @@ def main():
     import jaxlib
     import optax
 
-    x, nxt, prob, pairs = load(args.data)
+    x, nxt, prob, pairs = load(args.data, np.int32)
     hidden = [int(h) for h in args.hidden.split(",") if h]
     act = jnp.tanh if args.activation == "tanh" else jax.nn.relu
     print(f"jax {jax.__version__}, jaxlib {jaxlib.__version__}, optax {optax.__version__}, "

@@ -13,38 +13,13 @@ the network on every (state, action, successor) triple of the batch, `distinct` 
 successor state, like fairl. A step is: build the batch on the host, forward, backward, Adam.
 """
 import argparse
-import csv
-import os
 import statistics
 import time
 
 import numpy as np
 import torch
 
-
-def load(path):
-    with open(os.path.join(path, "features.csv")) as f:
-        rows = list(csv.reader(f))
-    x = np.array(rows[1:], dtype=np.float32)
-    x = (x - x.mean(0)) / np.where(x.std(0) > 1e-12, x.std(0), 1.0)
-    states = x.shape[0]
-    trans = np.loadtxt(os.path.join(path, "transitions.csv"), delimiter=",", skiprows=1)
-    s, a, n, p = trans[:, 0].astype(int), trans[:, 1].astype(int), trans[:, 2].astype(int), trans[:, 3]
-    actions = a.max() + 1
-    order = np.lexsort((n, a, s))
-    s, a, n, p = s[order], a[order], n[order], p[order]
-    row = s * actions + a
-    counts = np.bincount(row, minlength=states * actions)
-    k = counts.max()
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    j = np.arange(len(row)) - start[row]
-    nxt = np.zeros((states * actions, k), dtype=np.int64)
-    prob = np.zeros((states * actions, k), dtype=np.float32)
-    nxt[row, j] = n
-    prob[row, j] = p
-    demos = np.loadtxt(os.path.join(path, "demos.csv"), delimiter=",", skiprows=1).astype(int)
-    pairs = demos[:, 2:4]
-    return x, nxt.reshape(states, actions, k), prob.reshape(states, actions, k), pairs
+from step_data import load
 
 
 def network(d, hidden, activation):
@@ -86,7 +61,7 @@ def main():
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    x, nxt, prob, pairs = load(args.data)
+    x, nxt, prob, pairs = load(args.data, np.int64)
     x = torch.from_numpy(x)
     hidden = [int(h) for h in args.hidden.split(",") if h]
     act = torch.nn.Tanh if args.activation == "tanh" else torch.nn.ReLU

@@ -230,7 +230,7 @@ def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
 
 def test_a_gp_run_is_not_exported(tmp_path):
     run = fairl.train(data=small_world(), config=CONFIG, set={
-        **SHORT, "model.kind": "gp", "model.heads": "joint", "irl.consistency": 0.0,
-        "model.inducing": 8, "model.reward_hidden": None})
+        # Switching the family drops the MLP's keys (heads, layer sizes) of the config.
+        **SHORT, "model.kind": "gp", "irl.consistency": 0.0, "model.inducing": 8})
     with pytest.raises(fairl.FairlError, match="GP"):
         run.export_safetensors(tmp_path / "gp.safetensors")
