@@ -102,8 +102,8 @@ fn the_tanh_fallback_on_wgpu_matches_flex_forward_and_backward() {
         let y = tanh(x.clone());
         let grads = (y.clone() * y.clone()).sum().backward();
         let dx = x.grad(&grads).expect("x has a gradient");
-        let y: Vec<f32> = y.into_data().to_vec().unwrap();
-        let dx: Vec<f32> = dx.into_data().to_vec().unwrap();
+        let y: Vec<f32> = y.into_data().try_to_vec::<f32>().unwrap();
+        let dx: Vec<f32> = dx.into_data().try_to_vec::<f32>().unwrap();
         (y, dx)
     };
     let (y_flex, dx_flex) = run(Device::flex());
