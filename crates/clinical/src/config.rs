@@ -248,10 +248,7 @@ fn layer_model_defaults(config: &mut toml::Table) {
     let Some(model) = model.as_table_mut() else {
         return; // not a table: the parse names the key
     };
-    let mlp = model
-        .get("kind")
-        .is_none_or(|k| k.as_str() == Some(ModelKind::Mlp.name()));
-    if !mlp {
+    if ModelKind::of_table(model) != Some(ModelKind::Mlp) {
         return;
     }
     let defaults: toml::Table = toml::from_str(COP_MODEL_DEFAULTS).expect("valid TOML");

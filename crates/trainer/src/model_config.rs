@@ -61,6 +61,24 @@ impl ModelKind {
         }
     }
 
+    /// The family a `[model]` table names: `mlp` when it has no `kind`, `None` when its `kind` is
+    /// not a family (the parse then names it).
+    pub fn of_table(model: &toml::Table) -> Option<ModelKind> {
+        match model.get("kind") {
+            None => Some(ModelKind::Mlp),
+            Some(kind) => ModelKind::deserialize(kind.clone()).ok(),
+        }
+    }
+
+    /// Removes from a `[model]` table the keys that another family owns; keys of no family stay,
+    /// for the parse to refuse. What a check of one override that cannot know the cell's family
+    /// needs (a sweep axis of layer sizes beside a variant that makes the model an MLP).
+    pub fn drop_other_families_keys(&self, model: &mut toml::Table) {
+        model.retain(|key, _| {
+            self.keys().contains(&key) || !ModelKind::ALL.iter().any(|k| k.keys().contains(&key))
+        });
+    }
+
     /// Removes from a `[model]` table the keys that this family does not accept: what an
     /// override switching `model.kind` to this family does to the keys of the previous one.
     pub fn retain_own_keys(&self, model: &mut toml::Table) {

@@ -61,9 +61,9 @@ fn switched_model_kind(
         return None;
     }
     let new = ModelKind::deserialize(value.clone()).ok()?;
-    let old = match table.get("model").and_then(|m| m.get("kind")) {
+    let old = match table.get("model").and_then(toml::Value::as_table) {
         None => ModelKind::Mlp,
-        Some(v) => ModelKind::deserialize(v.clone()).ok()?,
+        Some(model) => ModelKind::of_table(model)?,
     };
     (new != old).then_some(new)
 }

@@ -315,29 +315,15 @@ fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), String> {
     for o in overrides {
         overrides::apply(&mut table, o).map_err(|m| format!("{o}: {m}"))?;
     }
-    drop_other_families_keys(&mut table);
+    if let Some(model) = table.get_mut("model").and_then(toml::Value::as_table_mut) {
+        if let Some(kind) = ModelKind::of_table(model) {
+            kind.drop_other_families_keys(model);
+        }
+    }
     toml::Value::Table(table)
         .try_into::<ExperimentConfig>()
         .map(|_| ())
         .map_err(|e| format!("not a valid config key or value: {}", e.message().trim()))
-}
-
-/// Removes from `[model]` the keys that another family than the table's owns (unknown keys
-/// stay, to be refused).
-fn drop_other_families_keys(config: &mut toml::Table) {
-    let Some(model) = config.get_mut("model").and_then(toml::Value::as_table_mut) else {
-        return;
-    };
-    let kind = match model.get("kind") {
-        None => ModelKind::Mlp,
-        Some(v) => match ModelKind::deserialize(v.clone()) {
-            Ok(kind) => kind,
-            Err(_) => return, // the parse names the family
-        },
-    };
-    model.retain(|key, _| {
-        kind.keys().contains(&key) || !ModelKind::ALL.iter().any(|k| k.keys().contains(&key))
-    });
 }
 
 /// The label of a value in the results: strings bare, everything else as TOML.
