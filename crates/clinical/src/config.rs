@@ -224,9 +224,10 @@ pub enum Centre {
     Fixed([f64; 2]),
 }
 
-/// The clinical defaults of `[model]` (the paper: a tanh MLP [100, 50, 25]), layered under the
-/// user's `[model]` table when its family is `mlp`: every other key and family is `fairl train`'s.
-pub const COP_MODEL_DEFAULTS: &str = "hidden = [100, 50, 25]\nactivation = \"tanh\"\n";
+/// The clinical defaults of `[model]` (the paper: an MLP [100, 50, 25], with the tanh that is
+/// every MLP's default), layered under the user's `[model]` table when its family is `mlp`: every
+/// other key and family is `fairl train`'s.
+pub const COP_MODEL_DEFAULTS: &str = "hidden = [100, 50, 25]\n";
 
 /// `[model]` when the file has none: [`COP_MODEL_DEFAULTS`] on `fairl train`'s MLP.
 pub fn cop_model() -> ModelConfig {

@@ -47,7 +47,7 @@ fn epochs(config: &ExperimentConfig, grid: usize, c: &mut Criterion, name: &str)
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, world.generate().unwrap(), None).unwrap();
     let steps = config.train.batch_size.steps(session.train_pairs.len()) as u32;
-    let mut method = methods::build(&session, &config).unwrap();
+    let mut method = methods::build(&session).unwrap();
     let mut model = Some(session.init_model(&session.ad, config.train.seed));
     let mut optim = optimizer(&config.train);
     let mut epoch = 0;
@@ -105,7 +105,7 @@ fn extract(c: &mut Criterion) {
     config.irl.backup = BackupName::Max;
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, pose.dataset(0.9, demos).unwrap(), None).unwrap();
-    let mut method = methods::build(&session, &config).unwrap();
+    let mut method = methods::build(&session).unwrap();
     let model = session.init_model(&session.device, 0).valid();
     c.bench_function("extract/pose-80000", |b| {
         b.iter(|| session.in_pool(|| std::hint::black_box(method.extract(&model))))

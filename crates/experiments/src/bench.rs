@@ -21,8 +21,11 @@ use fairl_trainer::methods;
 use fairl_trainer::session::{optimizer, Session};
 
 /// The config of `fairl bench` without `--config` (and of the criterion benches): the built-in
-/// defaults; every benchmark replaces its `[data]`.
-pub const BUILTIN_CONFIG: &str = "[data.generate]\nenv = \"objectworld\"\n";
+/// defaults with a relu MLP [64, 64] (the README's benchmark figures were measured with relu, the
+/// library default until it became tanh; `--set model.activation=tanh` for the other); every
+/// benchmark replaces its `[data]`.
+pub const BUILTIN_CONFIG: &str =
+    "[data.generate]\nenv = \"objectworld\"\n\n[model]\nactivation = \"relu\"\n";
 
 /// The objectworld of the scalability experiment at `grid`: demonstrations grow with the grid
 /// (one trajectory of 10 steps per 5 states), so a full-data iteration has about 2 pairs per state.
@@ -67,13 +70,10 @@ impl BenchRow {
     }
 }
 
-/// Seconds of each of `repeats` epochs of `config`'s method on `session`, after one warm-up epoch.
-fn time_epochs(
-    session: &Session,
-    config: &ExperimentConfig,
-    repeats: usize,
-) -> Result<Vec<f64>, TrainError> {
-    let mut method = methods::build(session, config)?;
+/// Seconds of each of `repeats` epochs of the session's method, after one warm-up epoch.
+fn time_epochs(session: &Session, repeats: usize) -> Result<Vec<f64>, TrainError> {
+    let config = &session.config;
+    let mut method = methods::build(session)?;
     // In the session's pool, as `train::run` trains.
     session.in_pool(|| {
         let mut model = session.init_model(&session.ad, config.train.seed);
@@ -101,7 +101,7 @@ pub fn time_iterations(
     repeats: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let times = time_epochs(&session, config, repeats)?;
+    let times = time_epochs(&session, repeats)?;
     Ok(BenchRow::from_times(
         config.method.name.as_str(),
         session.states(),
@@ -179,7 +179,7 @@ pub fn minibatch_step(
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
     let steps = config.train.batch_size.steps(session.train_pairs.len()) as f64;
-    let times = time_epochs(&session, config, epochs)?
+    let times = time_epochs(&session, epochs)?
         .into_iter()
         .map(|t| t / steps)
         .collect();
@@ -199,7 +199,7 @@ pub fn extraction(
     repeats: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let mut method = methods::build(&session, config)?;
+    let mut method = methods::build(&session)?;
     let model = session
         .init_model(&session.device, config.train.seed)
         .valid();

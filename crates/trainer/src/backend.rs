@@ -2,35 +2,66 @@
 
 use burn::tensor::Device;
 
-use crate::config::BackendConfig;
+use crate::config::{BackendConfig, DeviceName};
 use crate::error::TrainError;
 
-/// The device names this build accepts.
-pub fn device_names() -> Vec<&'static str> {
-    let mut names = vec!["flex", "ndarray"];
-    if cfg!(feature = "wgpu") {
-        names.push("wgpu");
+impl DeviceName {
+    /// Every device name a config may give, whether or not this build offers it.
+    pub const ALL: [DeviceName; 4] = [
+        DeviceName::Flex,
+        DeviceName::Ndarray,
+        DeviceName::Wgpu,
+        DeviceName::Cuda,
+    ];
+
+    /// The name a config gives (`flex`, `ndarray`, `wgpu`, `cuda`).
+    pub fn name(self) -> &'static str {
+        match self {
+            DeviceName::Flex => "flex",
+            DeviceName::Ndarray => "ndarray",
+            DeviceName::Wgpu => "wgpu",
+            DeviceName::Cuda => "cuda",
+        }
     }
-    if cfg!(feature = "cuda") {
-        names.push("cuda");
+
+    /// Whether this build can run on the device (wgpu and cuda need their cargo features).
+    pub fn is_built(self) -> bool {
+        match self {
+            DeviceName::Flex | DeviceName::Ndarray => true,
+            DeviceName::Wgpu => cfg!(feature = "wgpu"),
+            DeviceName::Cuda => cfg!(feature = "cuda"),
+        }
     }
-    names
+
+    /// `Ok` when this build offers the device; otherwise a message that lists the ones it offers
+    /// and the cargo feature to rebuild with.
+    pub fn check_built(self) -> Result<(), String> {
+        if self.is_built() {
+            return Ok(());
+        }
+        Err(format!(
+            "device `{}` is not in this build, which offers {} (rebuild with `cargo build \
+             --release --features {}`)",
+            self.name(),
+            device_names().join(", "),
+            self.name()
+        ))
+    }
 }
 
-/// `Ok` when this build offers the device `name` ([`device_names`]); otherwise a message that
-/// lists the ones it offers and, for `wgpu` and `cuda`, the cargo feature to rebuild with.
-pub fn check_device_name(name: &str) -> Result<(), String> {
-    if device_names().contains(&name) {
-        return Ok(());
+impl std::fmt::Display for DeviceName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
-    let hint = match name {
-        "wgpu" | "cuda" => format!(" (rebuild with `cargo build --release --features {name}`)"),
-        _ => String::new(),
-    };
-    Err(format!(
-        "unknown device `{name}`: this build offers {}{hint}",
-        device_names().join(", ")
-    ))
+}
+
+/// The device names this build offers.
+pub fn device_names() -> Vec<&'static str> {
+    DeviceName::ALL
+        .into_iter()
+        .filter(|d| d.is_built())
+        .map(DeviceName::name)
+        .collect()
 }
 
 /// The thread pool of `[backend] threads` (0: one thread per core) that a session runs in.
@@ -45,21 +76,27 @@ pub fn pool(config: &BackendConfig) -> Result<rayon::ThreadPool, TrainError> {
 /// The inference device of `[backend]` (call `.autodiff()` on it for training), with the CPU
 /// thread count applied once per process to the global pool, for work outside a session's pool.
 pub fn device(config: &BackendConfig) -> Result<Device, TrainError> {
-    check_device_name(&config.device).map_err(TrainError::Invalid)?;
+    config
+        .device
+        .check_built()
+        .map_err(|e| TrainError::Invalid(format!("backend.device: {e}")))?;
     if config.threads > 0 {
         // The global pool can be set once per process; a second request keeps the first.
         let _ = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads)
             .build_global();
     }
-    Ok(match config.device.as_str() {
+    Ok(match config.device {
+        DeviceName::Flex => Device::flex(),
         // Deprecated upstream in favour of flex, but still selectable for comparison.
         #[allow(deprecated)]
-        "ndarray" => Device::ndarray(),
+        DeviceName::Ndarray => Device::ndarray(),
         #[cfg(feature = "wgpu")]
-        "wgpu" => Device::wgpu(burn::tensor::DeviceKind::DefaultDevice),
+        DeviceName::Wgpu => Device::wgpu(burn::tensor::DeviceKind::DefaultDevice),
         #[cfg(feature = "cuda")]
-        "cuda" => Device::cuda(0),
-        _ => Device::flex(),
+        DeviceName::Cuda => Device::cuda(0),
+        // Refused by check_built above.
+        #[allow(unreachable_patterns)]
+        _ => unreachable!("device {} is not in this build", config.device),
     })
 }

@@ -316,12 +316,27 @@ impl Default for EarlyStoppingConfig {
     }
 }
 
+/// `backend.device`: the burn device a run computes on. Every name parses in every build;
+/// [`DeviceName::check_built`] refuses the ones this build lacks, naming the cargo feature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceName {
+    /// burn's CPU backend (the default).
+    Flex,
+    /// burn's older CPU backend, kept for comparison.
+    Ndarray,
+    /// A GPU through wgpu (Vulkan, Metal, DX12); needs `--features wgpu`.
+    Wgpu,
+    /// An NVIDIA GPU through CUDA; needs `--features cuda`.
+    Cuda,
+}
+
 /// `[backend]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BackendConfig {
     /// flex (default), ndarray; wgpu and cuda when built with those cargo features.
-    pub device: String,
+    pub device: DeviceName,
     /// Worker threads of the CPU backends; 0 = one per core.
     pub threads: usize,
 }
@@ -329,7 +344,7 @@ pub struct BackendConfig {
 impl Default for BackendConfig {
     fn default() -> Self {
         Self {
-            device: "flex".into(),
+            device: DeviceName::Flex,
             threads: 0,
         }
     }
@@ -363,7 +378,6 @@ impl ExperimentConfig {
                 return Err(format!("irl.gamma = {g} must lie in [0, 1)"));
             }
         }
-        self.validate_heads()?;
         let t = &self.train;
         positive("train.learning_rate", t.learning_rate)?;
         if t.epochs == 0 {
@@ -413,44 +427,6 @@ impl ExperimentConfig {
     /// The resolved configuration as TOML (every default written out).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("an ExperimentConfig always serialises")
-    }
-}
-
-impl ExperimentConfig {
-    /// The checks of `model.heads` and the consistency penalty; the message names the key.
-    fn validate_heads(&self) -> Result<(), String> {
-        let (model, irl) = (&self.model, &self.irl);
-        if model.heads() == VrHeads::Split && self.method.name != MethodName::Fairl {
-            return Err(format!(
-                "model.heads = \"split\" is a FAIRL VR function; method.name = \"{}\" learns a reward directly: remove model.heads",
-                self.method.name.as_str()
-            ));
-        }
-        if !(irl.consistency >= 0.0 && irl.consistency.is_finite()) {
-            return Err(format!(
-                "irl.consistency = {} must be >= 0",
-                irl.consistency
-            ));
-        }
-        if irl.consistency > 0.0 && model.heads() != VrHeads::Split {
-            return Err(format!(
-                "irl.consistency = {} needs model.heads = \"split\" (it ties a value head to the backup of Q)",
-                irl.consistency
-            ));
-        }
-        if !(irl.reward_l2 >= 0.0 && irl.reward_l2.is_finite()) {
-            return Err(format!("irl.reward_l2 = {} must be >= 0", irl.reward_l2));
-        }
-        if irl.reward_l2 > 0.0 && model.heads() != VrHeads::Split {
-            return Err(format!(
-                "irl.reward_l2 = {} needs model.heads = \"split\" (it is a prior on the reward head)",
-                irl.reward_l2
-            ));
-        }
-        if irl.consistency_states == 0 {
-            return Err("irl.consistency_states must be at least 1".into());
-        }
-        Ok(())
     }
 }
 

@@ -20,7 +20,6 @@ use std::path::Path;
 use burn::module::Module;
 use fairl_model::VrFunction;
 
-use crate::config::ExperimentConfig;
 use crate::error::TrainError;
 use crate::methods;
 use crate::observer::Observer;
@@ -38,11 +37,11 @@ type Curves = Vec<Vec<f64>>;
 /// `run_dir` when an earlier attempt of this run finished it.
 pub fn epochs(
     session: &Session,
-    config: &ExperimentConfig,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<CrossValidation, TrainError> {
-    let folds = effective_folds(session, config)?;
+    let config = &session.config;
+    let folds = effective_folds(session)?;
     let path = run_dir.join(FILE);
     let curves = if path.exists() {
         read(&path, folds)?
@@ -50,7 +49,7 @@ pub fn epochs(
         observer.note(&format!(
             "choosing the epoch count by {folds}-fold cross-validation"
         ));
-        let curves = train_folds(session, config, folds, run_dir, observer)?;
+        let curves = train_folds(session, folds, run_dir, observer)?;
         write_atomic(&path, render(&curves).as_bytes())?;
         curves
     };
@@ -68,8 +67,8 @@ pub fn epochs(
 
 /// `train.early_stopping.folds`, at most one fold per trajectory (leave-one-out on smaller
 /// datasets); a dataset of one trajectory cannot be cross-validated.
-fn effective_folds(session: &Session, config: &ExperimentConfig) -> Result<usize, TrainError> {
-    let folds = config.train.early_stopping.folds;
+fn effective_folds(session: &Session) -> Result<usize, TrainError> {
+    let folds = session.config.train.early_stopping.folds;
     let trajectories = session.dataset.demos.len();
     if trajectories < 2 {
         return Err(TrainError::Invalid(format!(
@@ -104,12 +103,11 @@ fn best(curves: &Curves, min_delta: f64) -> Option<(usize, f64)> {
 /// phase without a trace: a resumed run repeats it.
 fn train_folds(
     session: &Session,
-    config: &ExperimentConfig,
     folds: usize,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Curves, TrainError> {
-    let t = &config.train;
+    let t = &session.config.train;
     let demos = &session.dataset.demos;
     let sessions = (0..folds)
         .map(|fold| {
@@ -119,7 +117,7 @@ fn train_folds(
         .collect::<Result<Vec<_>, _>>()?;
     let mut methods = sessions
         .iter()
-        .map(|s| methods::build(s, config))
+        .map(methods::build)
         .collect::<Result<Vec<_>, _>>()?;
     let mut models: Vec<Option<VrFunction>> = sessions
         .iter()

@@ -80,7 +80,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         session,
         model,
     } = open_finished(run_dir, data_dir)?;
-    let mut method = crate::methods::build(&session, &opened.config)?;
+    let mut method = crate::methods::build(&session)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
     let ex = session.in_pool(|| method.extract(&model));
     let gt = session

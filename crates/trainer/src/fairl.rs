@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::config::{BatchSize, ExperimentConfig, VrHeads};
 use crate::error::TrainError;
-use crate::method::Method;
+use crate::method::{Method, MethodBuilder};
 use crate::session::Session;
 
 /// How many pairs one inference forward pass takes.
@@ -63,7 +63,8 @@ pub struct Fairl<'a> {
 impl<'a> Fairl<'a> {
     /// FAIRL over `session`, with the batch size, learning rate and seed of `[train]` and, for
     /// split heads, the penalties of `[irl]`.
-    pub fn new(session: &'a Session, config: &ExperimentConfig) -> Self {
+    pub fn new(session: &'a Session) -> Self {
+        let config = &session.config;
         let (train, irl) = (&config.train, &config.irl);
         let split = config.model.heads() == VrHeads::Split;
         let penalised = irl.consistency > 0.0 || irl.reward_l2 > 0.0;
@@ -180,6 +181,44 @@ impl<'a> Fairl<'a> {
         let (loss, nll) = self.step_loss(&model, batch, epoch, step)?;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         Ok((optim.step(self.learning_rate, model, grads), nll))
+    }
+}
+
+impl MethodBuilder for Fairl<'_> {
+    fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError> {
+        Ok(Box::new(Fairl::new(session)))
+    }
+
+    /// FAIRL takes every model family, backup and motion model (the p-norm's contraction, which
+    /// needs the MDP's action count, is checked when the session is built); what it checks here
+    /// is the consistency penalty of split heads.
+    fn validate(config: &ExperimentConfig) -> Result<(), String> {
+        let (model, irl) = (&config.model, &config.irl);
+        if !(irl.consistency >= 0.0 && irl.consistency.is_finite()) {
+            return Err(format!(
+                "irl.consistency = {} must be >= 0",
+                irl.consistency
+            ));
+        }
+        if irl.consistency > 0.0 && model.heads() != VrHeads::Split {
+            return Err(format!(
+                "irl.consistency = {} needs model.heads = \"split\" (it ties a value head to the backup of Q)",
+                irl.consistency
+            ));
+        }
+        if !(irl.reward_l2 >= 0.0 && irl.reward_l2.is_finite()) {
+            return Err(format!("irl.reward_l2 = {} must be >= 0", irl.reward_l2));
+        }
+        if irl.reward_l2 > 0.0 && model.heads() != VrHeads::Split {
+            return Err(format!(
+                "irl.reward_l2 = {} needs model.heads = \"split\" (it is a prior on the reward head)",
+                irl.reward_l2
+            ));
+        }
+        if irl.consistency_states == 0 {
+            return Err("irl.consistency_states must be at least 1".into());
+        }
+        Ok(())
     }
 }
 

@@ -39,7 +39,9 @@ impl ExperimentConfig {
     pub fn validate(&self) -> Result<(), String> {
         self.validate_sections()?;
         crate::methods::validate(self)?;
-        crate::backend::check_device_name(&self.backend.device)
+        self.backend
+            .device
+            .check_built()
             .map_err(|e| format!("backend.device: {e}"))
     }
 }

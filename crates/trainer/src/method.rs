@@ -8,8 +8,22 @@ use burn::optim::ModuleOptimizer;
 use fairl_mdp::Step;
 use fairl_model::{Extraction, VrFunction};
 
+use crate::config::ExperimentConfig;
 pub use crate::config::MethodName;
 use crate::error::TrainError;
+use crate::session::Session;
+
+/// How a method comes from a config: it checks the keys it depends on and builds itself over a
+/// session. [`crate::methods`] maps each `method.name` to the type that implements this, so a
+/// new method touches its own file and that table only.
+pub trait MethodBuilder {
+    /// The method's checks of `config` (its model family, backup and motion model), called by
+    /// [`ExperimentConfig::validate`]; the message names the key to change.
+    fn validate(config: &ExperimentConfig) -> Result<(), String>;
+
+    /// The method over `session`, as its (validated) config says.
+    fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError>;
+}
 
 /// One IRL method, trained by [`crate::train::run`].
 pub trait Method: Send {

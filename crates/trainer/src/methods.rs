@@ -1,23 +1,20 @@
 //! Every IRL method by its `[method] name`: [`build`] makes one over a session and [`validate`]
-//! checks that a config gives the method what it needs. The methods themselves implement
-//! [`crate::method::Method`] and know nothing of each other.
+//! checks that a config gives the method what it needs, each through the method's own
+//! [`MethodBuilder`]. The methods themselves implement [`crate::method::Method`] and know nothing
+//! of each other.
 
+use crate::baselines::Baseline;
 use crate::config::{ExperimentConfig, MethodName};
 use crate::error::TrainError;
 use crate::fairl::Fairl;
-use crate::method::Method;
+use crate::method::{Method, MethodBuilder};
 use crate::session::Session;
 
-/// The method `config` names, over `session`.
-pub fn build<'a>(
-    session: &'a Session,
-    config: &ExperimentConfig,
-) -> Result<Box<dyn Method + 'a>, TrainError> {
-    match config.method.name {
-        MethodName::Fairl => Ok(Box::new(Fairl::new(session, config))),
-        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => {
-            crate::baselines::build(session, config)
-        }
+/// The method the session's config names, over `session`.
+pub fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError> {
+    match session.config.method.name {
+        MethodName::Fairl => Fairl::build(session),
+        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => Baseline::build(session),
     }
 }
 
@@ -25,9 +22,7 @@ pub fn build<'a>(
 /// message names the key to change.
 pub fn validate(config: &ExperimentConfig) -> Result<(), String> {
     match config.method.name {
-        MethodName::Fairl => Ok(()),
-        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => {
-            crate::baselines::validate_config(config)
-        }
+        MethodName::Fairl => Fairl::validate(config),
+        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => Baseline::validate(config),
     }
 }

@@ -128,7 +128,7 @@ pub struct MlpConfig {
     /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reward_hidden: Option<Vec<usize>>,
-    /// The non-linearity between hidden layers, `relu` (default), `tanh` or `elu`.
+    /// The non-linearity between hidden layers, `tanh` (default), `relu` or `elu`.
     pub activation: Activation,
     /// Standardise every feature column (see [`ModelConfig::normalize_features`]).
     pub normalize_features: bool,
@@ -138,14 +138,13 @@ impl Default for MlpConfig {
     fn default() -> Self {
         Self {
             heads: VrHeads::Joint,
-            // Two layers of 64 recover objectworld rewards best of the sizes tried (16 to 64 wide,
-            // 2 to 4 deep). relu is the library default (it was twice as fast as tanh before
-            // fairl_model::activation fused tanh; the two now step equally fast);
-            // configs/objectworld.toml picks tanh, which recovers objectworld rewards better
-            // there (configs/sweeps/defaults.toml).
-            hidden: vec![64, 64],
+            // The library's defaults (fairl_model::vr::mlp), one place for every config: two
+            // layers of 64 (they recovered objectworld rewards best of the sizes tried, 16 to 64
+            // wide, 2 to 4 deep) and tanh, the paper's activation (fused on flex, it steps as
+            // fast as relu).
+            hidden: fairl_model::vr::default_hidden(),
             reward_hidden: None,
-            activation: Activation::Relu,
+            activation: Activation::default(),
             normalize_features: true,
         }
     }

@@ -15,8 +15,12 @@ use crate::config::{ExperimentConfig, GpConfig, ModelConfig, OptimizerKind, Trai
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 
-/// A dataset made ready for FAIRL: scaled features, split pairs, operators, devices.
+/// A run's config and its dataset made ready for training: scaled features, the train/validation
+/// split, operators, devices. Every layer below the run (the methods, the training loop, the
+/// cross-validation, the benchmarks) reads the config from here.
 pub struct Session {
+    /// The validated config the session was made for.
+    pub config: ExperimentConfig,
     /// The dataset, its features scaled with `scaling`.
     pub dataset: Dataset,
     /// The feature scaling applied: an existing run's, or one fitted on this dataset.
@@ -42,8 +46,6 @@ pub struct Session {
     pub device: Device,
     /// Training (autodiff) device.
     pub ad: Device,
-    /// The `[backend] device` name, reported in the summary.
-    pub device_name: String,
     /// The `[backend] threads` that the session's work runs on ([`Session::in_pool`]).
     /// Shared by the sessions of one run's cross-validation folds ([`Session::with_split`]).
     pool: Arc<rayon::ThreadPool>,
@@ -87,6 +89,7 @@ impl Session {
             Err(e) => return Err(TrainError::Invalid(e)),
         };
         Ok(Self {
+            config: config.clone(),
             scaling,
             train_pairs,
             valid_pairs: data::pairs(&valid),
@@ -98,7 +101,6 @@ impl Session {
             vr_config,
             ad: device.clone().autodiff(),
             device,
-            device_name: config.backend.device.clone(),
             dataset,
             pool,
         })
@@ -119,6 +121,7 @@ impl Session {
             ));
         }
         Ok(Session {
+            config: self.config.clone(),
             dataset: self.dataset.clone(),
             scaling: self.scaling.clone(),
             train_pairs,
@@ -131,7 +134,6 @@ impl Session {
             vr_config: self.vr_config.clone(),
             device: self.device.clone(),
             ad: self.ad.clone(),
-            device_name: self.device_name.clone(),
             pool: Arc::clone(&self.pool),
         })
     }

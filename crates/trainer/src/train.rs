@@ -8,7 +8,6 @@ use burn::module::Module;
 use fairl_model::VrFunction;
 
 use crate::checkpoint::{Checkpoints, TrainState};
-use crate::config::ExperimentConfig;
 use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
 use crate::method::Method;
@@ -24,30 +23,28 @@ use crate::session::{optimizer, Session};
 /// ([`crate::cross_validation`]) and the reported model trains on every trajectory.
 pub fn run(
     session: &Session,
-    config: &ExperimentConfig,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Summary, TrainError> {
     session.in_pool(|| {
-        if config.train.early_stopping.folds < 2 {
-            return train_in_pool(session, config, run_dir, observer, None);
+        if session.config.train.early_stopping.folds < 2 {
+            return train_in_pool(session, run_dir, observer, None);
         }
-        let cv = cross_validation::epochs(session, config, run_dir, observer)?;
-        let mut refit = config.clone();
-        refit.train.epochs = cv.epochs;
-        train_in_pool(session, &refit, run_dir, observer, Some(cv))
+        let cv = cross_validation::epochs(session, run_dir, observer)?;
+        train_in_pool(session, run_dir, observer, Some(cv))
     })
 }
 
-/// [`run`], on a thread of the session's pool; `cv` is the outcome of a finished fold phase.
+/// [`run`], on a thread of the session's pool; `cv` is the outcome of a finished fold phase,
+/// whose epoch count replaces `train.epochs`.
 fn train_in_pool(
     session: &Session,
-    config: &ExperimentConfig,
     run_dir: &Path,
     observer: &mut dyn Observer,
     cv: Option<CrossValidation>,
 ) -> Result<Summary, TrainError> {
-    let t = &config.train;
+    let t = &session.config.train;
+    let epochs = cv.as_ref().map_or(t.epochs, |cv| cv.epochs);
     let ck = Checkpoints::new(run_dir);
     let (mut model, mut optim, mut state) =
         match ck.load_latest(&session.vr_config, || optimizer(t), &session.ad, &mut |m| {
@@ -64,7 +61,7 @@ fn train_in_pool(
     // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
     truncate_metrics(&metrics_path, state.epoch)?;
     let truth = session.dataset.reward.as_deref();
-    let mut method = methods::build(session, config)?;
+    let mut method = methods::build(session)?;
     method.set_warm_start(&state.warm_start);
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
@@ -72,9 +69,9 @@ fn train_in_pool(
     } else {
         0
     };
-    observer.start(t.epochs, state.epoch);
+    observer.start(epochs, state.epoch);
 
-    while !state.stopped && state.epoch < t.epochs {
+    while !state.stopped && state.epoch < epochs {
         let epoch = state.epoch + 1;
         let started = Instant::now();
         let (trained, train_nll) = method.train_epoch(model, &mut optim, epoch)?;
@@ -116,7 +113,7 @@ fn train_in_pool(
         } else {
             state.epochs_since_best += 1;
         }
-        state.stopped = epoch == t.epochs || (patience > 0 && state.epochs_since_best >= patience);
+        state.stopped = epoch == epochs || (patience > 0 && state.epochs_since_best >= patience);
         state.epoch = epoch;
         state.train_seconds += seconds;
         state.pending.push(record.clone());
@@ -139,31 +136,21 @@ fn train_in_pool(
         }
     }
     observer.finish();
-    finish(
-        session,
-        method.as_mut(),
-        config,
-        run_dir,
-        &ck,
-        model,
-        &state,
-        cv,
-    )
+    finish(session, method.as_mut(), run_dir, &ck, model, &state, cv)
 }
 
 /// Chooses the final model (the best validation epoch when restoring), writes reward, value, Q,
 /// the model and, last, `summary.json`.
-#[allow(clippy::too_many_arguments)]
 fn finish(
     session: &Session,
     method: &mut dyn Method,
-    config: &ExperimentConfig,
     run_dir: &Path,
     ck: &Checkpoints,
     last: VrFunction,
     state: &TrainState,
     cv: Option<CrossValidation>,
 ) -> Result<Summary, TrainError> {
+    let config = &session.config;
     let restore = config.train.early_stopping.restore_best;
     let model = match ck.load_best(&session.vr_config, state, &session.ad)? {
         Some(best) if restore => best,
@@ -213,7 +200,7 @@ fn finish(
         },
         train_seconds: state.train_seconds,
         seconds_per_epoch: state.train_seconds / epochs.max(1) as f64,
-        device: session.device_name.clone(),
+        device: config.backend.device.to_string(),
         states: session.states(),
         actions: session.dataset.mdp.actions(),
         train_pairs: session.train_pairs.len(),

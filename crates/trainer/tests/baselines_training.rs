@@ -63,7 +63,7 @@ fn every_parameter_gradient_matches_finite_differences() {
     for (name, method) in METHODS {
         let config = config(&format!("{GRID}{method}"));
         let s = session(&config);
-        let mut baseline = Baseline::new(&s, &config).unwrap();
+        let mut baseline = Baseline::new(&s).unwrap();
         let model = s.vr_config.init(&s.ad);
         let theta = random_params(params::flatten(&model).len(), 3);
         let model = params::assign(model, &theta);
@@ -95,7 +95,7 @@ fn held_out_likelihoods_are_the_methods_own_policies() {
     for (name, method) in [METHODS[0], METHODS[2]] {
         let config = config(&format!("{GRID}{method}"));
         let s = session(&config);
-        let mut baseline = Baseline::new(&s, &config).unwrap();
+        let mut baseline = Baseline::new(&s).unwrap();
         let init = s.vr_config.init(&s.device);
         let theta = random_params(params::flatten(&init).len(), 4);
         let model = params::assign(init, &theta);

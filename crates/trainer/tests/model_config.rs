@@ -138,3 +138,35 @@ fn the_resolved_config_of_a_run_lists_only_its_family() {
     let again = ExperimentConfig::load(&out.join("config.toml"), &[]).unwrap();
     assert_eq!(again.model, parse(BASE, &[]).unwrap().model);
 }
+
+#[test]
+fn every_mlp_default_is_the_librarys() {
+    // One default per key: `fairl train`'s [model] without hidden or activation takes the VR
+    // function library's (tanh, the paper's activation, and two layers of 64).
+    let bare = BASE.replace("hidden = [8]\n", "");
+    let c = parse(&bare, &[]).unwrap();
+    let mlp = c.model.mlp().unwrap();
+    let library = fairl_trainer::fairl_model::vr::MlpVrConfig::new(3);
+    assert_eq!(mlp.activation, library.activation);
+    assert_eq!(mlp.activation.name(), "tanh");
+    assert_eq!(mlp.hidden, library.hidden);
+}
+
+#[test]
+fn the_device_is_a_name_of_the_known_devices() {
+    let e = parse(BASE, &["backend.device=gpu"]).unwrap_err();
+    assert!(
+        e.contains("backend.device=gpu") && e.contains("flex") && e.contains("wgpu"),
+        "{e}"
+    );
+    let flex = parse(BASE, &["backend.device=ndarray"]).unwrap();
+    assert_eq!(flex.backend.device.name(), "ndarray");
+    // A device this build lacks parses, and is refused naming the feature to build with.
+    if !cfg!(feature = "wgpu") {
+        let e = parse(BASE, &["backend.device=wgpu"]).unwrap_err();
+        assert!(
+            e.contains("backend.device") && e.contains("--features wgpu"),
+            "{e}"
+        );
+    }
+}

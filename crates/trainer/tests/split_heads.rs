@@ -99,6 +99,16 @@ fn split_heads_and_the_penalty_are_refused_where_they_do_not_apply() {
     );
     let e = config_error(SPLIT, &["model.heads=joint"]);
     assert!(e.contains("irl.consistency") && e.contains("split"), "{e}");
+    // A baseline has no penalty of split heads to weigh.
+    let e = config_error(
+        SPLIT,
+        &[
+            "method.name=maxent",
+            "model.kind=linear",
+            "irl.motion=maxent-reward",
+        ],
+    );
+    assert!(e.contains("irl.consistency") && e.contains("maxent"), "{e}");
     let e = config_error(SPLIT, &["irl.consistency=-1.0"]);
     assert!(e.contains("irl.consistency"), "{e}");
     let e = config_error(SPLIT, &["irl.consistency_states=0"]);

@@ -7,13 +7,15 @@ use burn::tensor::activation;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-/// The non-linearity between hidden layers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// The non-linearity between hidden layers; tanh, the paper's choice, by default (for every
+/// config of fairl: the library's, `fairl train`'s `[model]` and the clinical one).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Activation {
     /// max(0, x).
     Relu,
-    /// tanh x (the paper's choice), fused and vectorised on flex.
+    /// tanh x (the paper's choice, the default), fused and vectorised on flex.
+    #[default]
     Tanh,
     /// x for x > 0, exp(x) - 1 otherwise.
     Elu,
@@ -52,6 +54,11 @@ impl std::str::FromStr for Activation {
     }
 }
 
+/// The hidden layer sizes of an MLP VR function when a config gives none.
+pub fn default_hidden() -> Vec<usize> {
+    vec![64, 64]
+}
+
 /// Configuration of [`MlpVr`]: `d_input` features, then one `Linear` + activation per entry of
 /// `hidden`, then a `Linear` to one output. The paper uses tanh with `[100, 50, 25]` for the clinical
 /// data and four layers as wide as the features for objectworld.
@@ -60,10 +67,10 @@ pub struct MlpVrConfig {
     /// Number of input features.
     pub d_input: usize,
     /// Hidden layer sizes, input side first (`[]`: f is linear in the features).
-    #[config(default = "vec![64, 64]")]
+    #[config(default = "default_hidden()")]
     pub hidden: Vec<usize>,
     /// The non-linearity after every hidden layer.
-    #[config(default = "Activation::Tanh")]
+    #[config(default = "Activation::default()")]
     pub activation: Activation,
 }
 

@@ -10,7 +10,7 @@ mod split;
 
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
-pub use mlp::{Activation, MlpVr, MlpVrConfig};
+pub use mlp::{default_hidden, Activation, MlpVr, MlpVrConfig};
 pub use split::{SplitVr, SplitVrConfig};
 
 use burn::config::Config;

@@ -30,9 +30,9 @@ use fairl_mdp::{Backup, Mdp, MotionModel, Step};
 use fairl_model::extract::{vr_values, DEFAULT_CHUNK};
 use fairl_model::{Extraction, VrFunction};
 
-use crate::config::{BackupName, ExperimentConfig, ModelKind, MotionName};
+use crate::config::{BackupName, ExperimentConfig, ModelKind, MotionName, VrHeads};
 use crate::error::TrainError;
-use crate::method::{Method, MethodName};
+use crate::method::{Method, MethodBuilder, MethodName};
 use crate::session::Session;
 
 pub use bgi::Bgi;
@@ -166,8 +166,9 @@ pub struct Baseline<'a> {
 }
 
 impl<'a> Baseline<'a> {
-    /// The baseline `config` names (`maxent`, `deep-maxent` or `bgi`) over `session`.
-    pub fn new(session: &'a Session, config: &ExperimentConfig) -> Result<Self, TrainError> {
+    /// The baseline the session's config names (`maxent`, `deep-maxent` or `bgi`) over `session`.
+    pub fn new(session: &'a Session) -> Result<Self, TrainError> {
+        let config = &session.config;
         let mdp = with_gamma(&session.dataset.mdp, session.gamma);
         let mut held_out = None;
         let objective: Box<dyn RewardObjective + 'a> = match config.method.name {
@@ -339,17 +340,35 @@ impl Method for Baseline<'_> {
     }
 }
 
-/// The baseline `config` names, boxed for [`crate::methods::build`].
-pub fn build<'a>(
-    session: &'a Session,
-    config: &ExperimentConfig,
-) -> Result<Box<dyn Method + 'a>, TrainError> {
-    Ok(Box::new(Baseline::new(session, config)?))
+impl MethodBuilder for Baseline<'_> {
+    fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError> {
+        Ok(Box::new(Baseline::new(session)?))
+    }
+
+    /// The constraints a baseline puts on the rest of the config: no FAIRL VR function or
+    /// penalty of one, and the model family and operators it plans with.
+    fn validate(config: &ExperimentConfig) -> Result<(), String> {
+        let name = config.method.name.as_str();
+        if config.model.heads() == VrHeads::Split {
+            return Err(format!(
+                "model.heads = \"split\" is a FAIRL VR function; method.name = \"{name}\" learns a reward directly: remove model.heads"
+            ));
+        }
+        for (key, value) in [
+            ("irl.consistency", config.irl.consistency),
+            ("irl.reward_l2", config.irl.reward_l2),
+        ] {
+            if value != 0.0 {
+                return Err(format!(
+                    "{key} = {value} is a penalty of FAIRL's split heads; method.name = \"{name}\" has none: remove {key}"
+                ));
+            }
+        }
+        validate_config(config)
+    }
 }
 
-/// The constraints a baseline puts on the rest of the config (called by
-/// [`ExperimentConfig::validate`]); the message names the key to change.
-pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
+fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
     let name = config.method.name;
     let (model, irl) = (&config.model, &config.irl);
     let need = |key: &str, value: &str, why: &str| {
@@ -359,7 +378,7 @@ pub fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
         ))
     };
     match name {
-        MethodName::Fairl => Ok(()),
+        MethodName::Fairl => Err("fairl is not a baseline".into()),
         MethodName::Maxent | MethodName::DeepMaxent => {
             let (kind, family) = if name == MethodName::Maxent {
                 (ModelKind::Linear, "linear")
