@@ -98,11 +98,22 @@ fn tanh_in_place(xs: &mut [f32]) {
     dispatch(xs, |xs| xs.iter_mut().for_each(|x| *x = tanh(*x)));
 }
 
-/// Runs `body` compiled for AVX2 + FMA when the CPU has them, and for the baseline otherwise.
+/// Runs `body` compiled for AVX-512 when the CPU has it (16 lanes), else for AVX2 + FMA when the
+/// CPU has them, and for the baseline otherwise.
 #[inline(always)]
 fn dispatch(xs: &mut [f32], body: impl Fn(&mut [f32])) {
     #[cfg(target_arch = "x86_64")]
     {
+        #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+        unsafe fn avx512(xs: &mut [f32], body: &impl Fn(&mut [f32])) {
+            body(xs)
+        }
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the CPU supports the features `avx512` was compiled for.
+            return unsafe { avx512(xs, &body) };
+        }
         #[target_feature(enable = "avx2,fma")]
         unsafe fn avx2(xs: &mut [f32], body: &impl Fn(&mut [f32])) {
             body(xs)
