@@ -1,6 +1,7 @@
 """Ctrl-C during `fairl.train`, and its progress output."""
 
 import _thread
+import signal
 import subprocess
 import threading
 from pathlib import Path
@@ -23,6 +24,10 @@ def world():
 
 def test_ctrl_c_stops_at_an_epoch_boundary_and_the_run_resumes(tmp_path):
     ds = world()
+    # A process started in the background of a non-interactive shell (`cmd &` in a script)
+    # inherits SIGINT ignored, and then `interrupt_main` does nothing: give the test Python's own
+    # Ctrl-C handler whatever the parent did.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.4, _thread.interrupt_main)
     timer.start()
     try:
@@ -30,6 +35,7 @@ def test_ctrl_c_stops_at_an_epoch_boundary_and_the_run_resumes(tmp_path):
             fairl.train(data=ds, config=CONFIG, set=LONG, out=tmp_path / "run")
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     run_dir = tmp_path / "run"
     assert not (run_dir / "summary.json").exists()
     checkpoints = sorted((run_dir / "checkpoints").iterdir())
