@@ -27,32 +27,20 @@ further, to about 1e-2 with relu, as Adam amplifies rounding differences). float
 intra_op_parallelism_threads=1`); otherwise XLA keeps its default thread pool (the machine's
 cores), on one host device. The first line printed names the jax, jaxlib and optax versions.
 """
-import argparse
 import os
 import statistics
 import time
 
 import numpy as np
 
-from step_data import load
+from step_data import load, parse_args
 
 BUCKET = 512  # rows the distinct successors are padded to a multiple of
 TOLERANCE = 1e-4  # largest loss difference allowed between the variants
 
 
-def parse():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--hidden", default="64,64")
-    ap.add_argument("--activation", default="tanh", choices=["tanh", "relu"])
-    ap.add_argument("--batch", type=int, default=400)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=200)
-    return ap.parse_args()
-
-
 def main():
-    args = parse()
+    args = parse_args(__doc__)
     # XLA reads its flags once, when jax's backend starts: set them before importing jax.
     if args.threads == 1:
         flags = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"

@@ -12,14 +12,13 @@ trajectories = states / 5, length 10, seed 0). Two PyTorch variants are timed: `
 the network on every (state, action, successor) triple of the batch, `distinct` once per distinct
 successor state, like fairl. A step is: build the batch on the host, forward, backward, Adam.
 """
-import argparse
 import statistics
 import time
 
 import numpy as np
 import torch
 
-from step_data import load
+from step_data import load, parse_args
 
 
 def network(d, hidden, activation):
@@ -51,14 +50,7 @@ def step(model, opt, x, nxt, prob, batch, distinct):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", required=True)
-    ap.add_argument("--hidden", default="64,64")
-    ap.add_argument("--activation", default="tanh", choices=["tanh", "relu"])
-    ap.add_argument("--batch", type=int, default=400)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=200)
-    args = ap.parse_args()
+    args = parse_args(__doc__)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     x, nxt, prob, pairs = load(args.data, np.int64)

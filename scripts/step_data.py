@@ -1,9 +1,22 @@
 """A fairl dataset directory as the arrays of the peer step scripts (`pytorch_step.py`,
 `jax_step.py`): both train on exactly the same data as `fairl bench --kind step`."""
+import argparse
 import csv
 import os
 
 import numpy as np
+
+
+def parse_args(doc):
+    """The peer scripts' shared command line (`doc` is the script's help text)."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--hidden", default="64,64")
+    ap.add_argument("--activation", default="tanh", choices=["tanh", "relu"])
+    ap.add_argument("--batch", type=int, default=400)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=200)
+    return ap.parse_args()
 
 
 def load(path, index_dtype=np.int64):

@@ -194,26 +194,26 @@ impl MethodBuilder for Fairl<'_> {
     /// is the consistency penalty of split heads.
     fn validate(config: &ExperimentConfig) -> Result<(), String> {
         let (model, irl) = (&config.model, &config.irl);
-        if !(irl.consistency >= 0.0 && irl.consistency.is_finite()) {
-            return Err(format!(
-                "irl.consistency = {} must be >= 0",
-                irl.consistency
-            ));
-        }
-        if irl.consistency > 0.0 && model.heads() != VrHeads::Split {
-            return Err(format!(
-                "irl.consistency = {} needs model.heads = \"split\" (it ties a value head to the backup of Q)",
-                irl.consistency
-            ));
-        }
-        if !(irl.reward_l2 >= 0.0 && irl.reward_l2.is_finite()) {
-            return Err(format!("irl.reward_l2 = {} must be >= 0", irl.reward_l2));
-        }
-        if irl.reward_l2 > 0.0 && model.heads() != VrHeads::Split {
-            return Err(format!(
-                "irl.reward_l2 = {} needs model.heads = \"split\" (it is a prior on the reward head)",
-                irl.reward_l2
-            ));
+        for (key, value, needs_heads) in [
+            (
+                "irl.consistency",
+                irl.consistency,
+                "it ties a value head to the backup of Q",
+            ),
+            (
+                "irl.reward_l2",
+                irl.reward_l2,
+                "it is a prior on the reward head",
+            ),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(format!("{key} = {value} must be >= 0"));
+            }
+            if value > 0.0 && model.heads() != VrHeads::Split {
+                return Err(format!(
+                    "{key} = {value} needs model.heads = \"split\" ({needs_heads})"
+                ));
+            }
         }
         if irl.consistency_states == 0 {
             return Err("irl.consistency_states must be at least 1".into());
