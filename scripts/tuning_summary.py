@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """Mean pearson and evd of every setting of configs/sweeps/tuning.toml, over all its worlds and
-seeds (1000-1009), grouped by method, and each method's pick (best mean pearson; ties: lower evd).
+seeds (1000-1009), grouped by method, and each method's pick: the best mean pearson to three
+digits; ties go to the lower mean evd (to three digits), then to the fewer ensemble members
+(train.ensemble, the name's -eN), then to the setting of the earlier round.
 
     python3 scripts/tuning_summary.py runs/tuning/results.csv > scripts/results/tuning/summary.md
 """
 import csv
+import re
 import statistics as st
 import sys
 from collections import defaultdict
@@ -20,6 +23,12 @@ def family(setting):
     raise ValueError(setting)
 
 
+def members(setting):
+    """The ensemble size of a setting named ...-eN (1 without the suffix)."""
+    match = re.search(r"-e(\d+)$", setting)
+    return int(match.group(1)) if match else 1
+
+
 def main(path):
     values = defaultdict(lambda: ([], []))
     for row in csv.DictReader(open(path)):
@@ -30,8 +39,10 @@ def main(path):
     print(f"From `{path}` (configs/sweeps/tuning.toml: five world families x seeds 1000-1009).")
     print("Mean ± sd over every world and seed of each setting; each method's pick in bold.\n")
     for prefix, title in FAMILIES:
+        # values keeps the settings in the order of their first row: the earlier round first.
         rows = sorted((s for s in values if family(s) == prefix),
-                      key=lambda s: (-st.mean(values[s][0]), st.mean(values[s][1])))
+                      key=lambda s: (-round(st.mean(values[s][0]), 3),
+                                     round(st.mean(values[s][1]), 3), members(s)))
         print(f"## {title}\n")
         print("| setting | n | pearson | evd |")
         print("| --- | --- | --- | --- |")

@@ -352,9 +352,9 @@ fn the_repository_sweeps_expand() {
         ("accuracy", 960, 16),
         ("scalability", 50, 10),
         ("extension", 96, 24),
-        ("defaults", 500, 5),
-        ("tuning", 6400, 4),
-        ("second-family", 100, 5),
+        ("defaults", 700, 7),
+        ("tuning", 7200, 4),
+        ("second-family", 140, 7),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));
         let out = tmp.path().join(name);

@@ -70,6 +70,9 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
             s.best_epoch
         ),
     };
+    if let Some(n) = s.ensemble {
+        line.push_str(&format!(", mean of {n} models"));
+    }
     if let Some(p) = s.pearson {
         line.push_str(&format!("  pearson {p:.4}"));
     }
@@ -84,6 +87,11 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     println!("{line}");
     let folds = if s.cross_validation.is_some() {
         ", cross-validation.csv (the folds' held-out NLL per epoch)"
+    } else {
+        ""
+    };
+    let members = if s.ensemble.is_some() {
+        ", members/ (the ensemble's members after the first)"
     } else {
         ""
     };
@@ -104,7 +112,7 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
         }
     };
     println!(
-        "  {}: reward.csv (the learned reward of every state){picture}, metrics.csv (one row per epoch){folds}, summary.json",
+        "  {}: reward.csv (the learned reward of every state){picture}, metrics.csv (one row per epoch){folds}{members}, summary.json",
         dir.display()
     );
 }

@@ -99,12 +99,15 @@ class Run:
     @property
     def metrics(self) -> dict[str, np.ndarray]: ...
     def vr(self, features: npt.ArrayLike) -> np.ndarray:
-        """f of the trained VR function on feature rows [n, d] -> [n]. With terminal states the
+        """f of the trained VR function on feature rows [n, d] -> [n] (of an ensemble,
+        train.ensemble > 1: the members' mean f). With terminal states the
         run's reward, value and q are those of f + summary["f_shift"] (the least-norm reward of
         the family f + c that the data cannot tell apart)."""
     def export_safetensors(self, path: _Path) -> None:
         """The VR function as safetensors (as `fairl export`): layer{i}.weight [in, out],
         layer{i}.bias [out] (split heads: reward./value. prefixes, f = r + gamma V),
-        feature_mean/feature_std [d], metadata kind, heads, activation, hidden, gamma."""
+        feature_mean/feature_std [d], metadata kind, heads, activation, hidden, gamma; an ensemble
+        (train.ensemble = n) has each member behind member{i}. and metadata ensemble = n (f is
+        the members' mean). Raises FairlError for a GP run, which is not layers."""
     def evaluate(self, data: Dataset) -> dict[str, Any]:
         """pearson, evd, nll, states and pairs on another dataset with the same features."""

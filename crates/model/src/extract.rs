@@ -54,9 +54,9 @@ pub fn reward_head_values(
     device: &Device,
     chunk: usize,
 ) -> Option<Tensor<1>> {
-    let VrFunction::Split(_) = model else {
+    if !model.has_reward_head() {
         return None;
-    };
+    }
     Some(per_state(features, device, chunk, |x| {
         model
             .reward_head(x)

@@ -198,8 +198,9 @@ def numpy_f(tensors, meta, x, prefix=""):
 def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
     from safetensors import safe_open
     ds = small_world()
-    sets = dict(SHORT) if heads == "split" else {
-        **SHORT, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None}
+    one = {**SHORT, "train.ensemble": 1}
+    sets = one if heads == "split" else {
+        **one, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None}
     run = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "run")
     run.export_safetensors(tmp_path / "f.safetensors")
     tensors = safetensors_numpy.load_file(tmp_path / "f.safetensors")
@@ -234,3 +235,27 @@ def test_a_gp_run_is_not_exported(tmp_path):
         **SHORT, "model.kind": "gp", "irl.consistency": 0.0, "model.inducing": 8})
     with pytest.raises(fairl.FairlError, match="GP"):
         run.export_safetensors(tmp_path / "gp.safetensors")
+
+
+def test_an_ensemble_is_the_mean_of_its_members_and_exports_member_by_member(tmp_path):
+    # Members 1.. are runs of one model with the next seeds; the reported f is the members' mean.
+    ds = small_world()
+    sets = {**SHORT, "train.early_stopping.folds": 0, "train.epochs": 8}
+    ens = fairl.train(data=ds, config=CONFIG, set={**sets, "train.ensemble": 2}, out=tmp_path / "e")
+    one = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "s0")
+    two = fairl.train(data=ds, config=CONFIG, set={**sets, "train.seed": 1}, out=tmp_path / "s1")
+    assert ens.summary["ensemble"] == 2 and "ensemble" not in one.summary
+    np.testing.assert_allclose(ens.reward, (one.reward + two.reward) / 2, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(ens.vr(ds.features), (one.vr(ds.features) + two.vr(ds.features)) / 2,
+                               rtol=1e-5, atol=1e-5)
+    from safetensors import safe_open
+    ens.export_safetensors(tmp_path / "e.safetensors")
+    tensors = safetensors_numpy.load_file(tmp_path / "e.safetensors")
+    with safe_open(tmp_path / "e.safetensors", framework="numpy") as f:
+        meta = f.metadata()
+    assert meta["ensemble"] == "2" and meta["heads"] == "split"
+    x = ds.features.astype(np.float64)
+    gamma = float(meta["gamma"])
+    f = [numpy_f(tensors, meta, x, f"member{i}.reward.") + gamma * numpy_f(tensors, meta, x, f"member{i}.value.")
+         for i in range(2)]
+    np.testing.assert_allclose((f[0] + f[1]) / 2, ens.vr(ds.features), atol=1e-5, rtol=1e-5)

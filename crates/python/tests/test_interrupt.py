@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "configs" / "objectworld.toml"
 FAIRL = ROOT / "target" / "release" / "fairl"
 # About 10 ms an epoch: the run takes seconds, so a Ctrl-C after a fraction of one stops it.
-LONG = {"train.epochs": 300, "train.early_stopping.folds": 0}
+LONG = {"train.epochs": 300, "train.early_stopping.folds": 0, "train.ensemble": 1}
 
 
 def world():

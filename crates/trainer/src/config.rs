@@ -260,6 +260,14 @@ pub struct TrainConfig {
     /// initial parameters, the minibatch order, the GP's supporting states and the consistency
     /// penalty's states.
     pub seed: u64,
+    /// Models trained on the same data and averaged (a departure from the paper; 1: one model,
+    /// the paper's). Member i starts from seed `train.seed + i` (its initial parameters,
+    /// minibatch order and penalty states; the validation split and the folds are the run's),
+    /// trains like a run of one model, with the cross-validated epoch count when there is one, and
+    /// the reported VR function is the members' mean ([`fairl_model::vr::EnsembleVr`]). Costs
+    /// `ensemble` trainings (besides the fold phase, which runs once); member 0 is the run of one
+    /// model, members 1.. live in `RUN/members/<i>/`.
+    pub ensemble: usize,
 }
 
 impl Default for TrainConfig {
@@ -279,6 +287,7 @@ impl Default for TrainConfig {
             evd: true,
             write_q: true,
             seed: 0,
+            ensemble: 1,
         }
     }
 }
@@ -400,6 +409,9 @@ impl ExperimentConfig {
         }
         if t.checkpoint_every == 0 {
             return Err("train.checkpoint_every must be at least 1".into());
+        }
+        if t.ensemble == 0 {
+            return Err("train.ensemble = 0 has no model; use 1 (one model) or more".into());
         }
         if !(t.early_stopping.min_delta >= 0.0 && t.early_stopping.min_delta.is_finite()) {
             return Err("train.early_stopping.min_delta must be >= 0".into());

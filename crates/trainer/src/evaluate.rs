@@ -62,8 +62,7 @@ pub fn open_finished(run_dir: &Path, data_dir: Option<&Path>) -> Result<Finished
     let session = Session::new(&opened.config, dataset, Some(opened.scaling.clone()))?;
     let model_path = run_dir.join("model.bpk");
     let model = session
-        .vr_config
-        .init(&session.device)
+        .init_reported(&session.device)
         .try_load_file(&model_path)
         .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", model_path.display())))?;
     Ok(FinishedRun {

@@ -7,11 +7,15 @@
 //! `model.normalize_features`, `feature_mean` and `feature_std` `[d]` give z = (x - mean) / std;
 //! without, z = x. Metadata: `kind` (mlp | linear), `heads` (joint | split), `activation`,
 //! `hidden` (a JSON list), `reward_hidden` (split heads whose reward head differs), `gamma` (split heads), `features` (the column names, comma-joined).
+//!
+//! An ensemble (`train.ensemble = n`) stores each member's tensors as above behind `member{i}.`
+//! (i = 0..n) and the metadata `ensemble = n`: its f is the members' mean.
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use fairl_model::vr::dense::{DenseNet, DenseVr};
+use fairl_model::VrFunction;
 use safetensors::tensor::{Dtype, TensorView};
 
 use crate::config::ModelKind;
@@ -25,13 +29,22 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         run: opened, model, ..
     } = open_finished(run_dir, None)?;
     let model_config = opened.config.model.clone();
-    let dense = model.dense().ok_or_else(|| {
-        TrainError::Invalid(format!(
-            "{}: a GP run cannot be exported as layers (its f is a kernel expansion over the \
-             inducing states); export an MLP or linear run",
-            run_dir.display()
-        ))
-    })?;
+    // An ensemble is exported member by member, `member{i}.` before each member's names.
+    let members: Vec<&VrFunction> = match &model {
+        VrFunction::Ensemble(e) => e.members().iter().collect(),
+        single => vec![single],
+    };
+    let denses = members
+        .iter()
+        .map(|m| m.dense())
+        .collect::<Option<Vec<DenseVr>>>()
+        .ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "{}: a GP run cannot be exported as layers (its f is a kernel expansion over the \
+                 inducing states); export an MLP or linear run",
+                run_dir.display()
+            ))
+        })?;
     // (name, shape, values): serialised below.
     let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
     let mut net = |prefix: &str, net: &DenseNet| {
@@ -49,22 +62,33 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         }
     };
     let mut metadata = HashMap::new();
-    let activation = match &dense {
-        DenseVr::Single(n) => {
-            net("", n);
-            n.activation
-        }
-        DenseVr::Split {
-            reward,
-            value,
-            gamma,
-        } => {
-            net("reward.", reward);
-            net("value.", value);
-            metadata.insert("gamma".to_string(), gamma.to_string());
-            reward.activation
-        }
-    };
+    let mut activation = None;
+    for (i, dense) in denses.iter().enumerate() {
+        let member = if denses.len() > 1 {
+            format!("member{i}.")
+        } else {
+            String::new()
+        };
+        activation = match dense {
+            DenseVr::Single(n) => {
+                net(&member, n);
+                n.activation
+            }
+            DenseVr::Split {
+                reward,
+                value,
+                gamma,
+            } => {
+                net(&format!("{member}reward."), reward);
+                net(&format!("{member}value."), value);
+                metadata.insert("gamma".to_string(), gamma.to_string());
+                reward.activation
+            }
+        };
+    }
+    if denses.len() > 1 {
+        metadata.insert("ensemble".to_string(), denses.len().to_string());
+    }
     if model_config.normalize_features() {
         let d = opened.scaling.mean.len();
         tensors.push(("feature_mean".into(), vec![d], opened.scaling.mean.clone()));
@@ -74,7 +98,7 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         ModelKind::Linear => "linear",
         _ => "mlp",
     };
-    let heads = match &dense {
+    let heads = match &denses[0] {
         DenseVr::Split { .. } => "split",
         DenseVr::Single(_) => "joint",
     };

@@ -22,6 +22,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod cross_validation;
 pub mod data;
+pub mod ensemble;
 pub mod error;
 pub mod evaluate;
 pub mod export;

@@ -116,9 +116,10 @@ pub struct Summary {
     /// phase).
     pub stopped_early: bool,
     /// Wall-clock seconds of optimisation over every epoch run, across resumes, without the
-    /// per-epoch evaluation (with cross-validation, of the final training only).
+    /// per-epoch evaluation (with cross-validation, of the final training only; with an
+    /// ensemble, of every member).
     pub train_seconds: f64,
-    /// `train_seconds / epochs`.
+    /// `train_seconds` per epoch run (with an ensemble, per epoch of any member).
     pub seconds_per_epoch: f64,
     /// The `[backend] device` the run trained on.
     pub device: String,
@@ -137,6 +138,11 @@ pub struct Summary {
     /// The fold phase of `train.early_stopping.folds`; absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cross_validation: Option<CrossValidation>,
+    /// Members of `train.ensemble` whose mean is the reported VR function; absent for one model.
+    /// `epochs` and `best_epoch` are then member 0's, the NLLs, pearson and evd the ensemble's,
+    /// `train_seconds` every member's together.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ensemble: Option<usize>,
     /// With terminal states, the constant added to the model's f to report the least-norm
     /// reward ([`fairl_model::extract::end_episodes`]): reward, value and Q are those of
     /// f + f_shift. Absent without terminal states.

@@ -138,6 +138,37 @@ impl Session {
         })
     }
 
+    /// The session of ensemble member `i` (`train.ensemble`): the same data, split and VR
+    /// function configuration, seeded with `train.seed + i`.
+    pub fn member(&self, i: u64) -> Session {
+        let mut config = self.config.clone();
+        config.train.seed = config.train.seed.wrapping_add(i);
+        config.train.ensemble = 1;
+        Session {
+            config,
+            dataset: self.dataset.clone(),
+            scaling: self.scaling.clone(),
+            train_pairs: self.train_pairs.clone(),
+            valid_pairs: self.valid_pairs.clone(),
+            train_demos: self.train_demos.clone(),
+            valid_demos: self.valid_demos.clone(),
+            backup: self.backup,
+            motion: self.motion,
+            gamma: self.gamma,
+            vr_config: self.vr_config.clone(),
+            device: self.device.clone(),
+            ad: self.ad.clone(),
+            pool: Arc::clone(&self.pool),
+        }
+    }
+
+    /// The shape of the run's reported model, for loading its `model.bpk` on `device`: the VR
+    /// function, or the ensemble of `train.ensemble` of them.
+    pub fn init_reported(&self, device: &Device) -> fairl_model::VrFunction {
+        self.vr_config
+            .init_ensemble(device, self.config.train.ensemble)
+    }
+
     /// States of the dataset's MDP.
     pub fn states(&self) -> usize {
         self.dataset.mdp.states()

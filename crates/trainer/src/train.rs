@@ -5,6 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
+use fairl_model::vr::EnsembleVr;
 use fairl_model::VrFunction;
 
 use crate::checkpoint::{Checkpoints, TrainState};
@@ -20,31 +21,55 @@ use crate::session::{optimizer, Session};
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
 /// the outputs of the run. Continues from the newest checkpoint when there is one. With
 /// `train.early_stopping.folds` the epoch count is cross-validated first
-/// ([`crate::cross_validation`]) and the reported model trains on every trajectory.
+/// ([`crate::cross_validation`]) and the reported model trains on every trajectory; with
+/// `train.ensemble` several models train and their mean is reported ([`crate::ensemble`]).
 pub fn run(
     session: &Session,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Summary, TrainError> {
     session.in_pool(|| {
-        if session.config.train.early_stopping.folds < 2 {
-            return train_in_pool(session, run_dir, observer, None);
+        let cv = if session.config.train.early_stopping.folds < 2 {
+            None
+        } else {
+            Some(cross_validation::epochs(session, run_dir, observer)?)
+        };
+        let epochs = cv
+            .as_ref()
+            .map_or(session.config.train.epochs, |cv| cv.epochs);
+        let members = session.config.train.ensemble;
+        if members > 1 {
+            observer.note(&format!("ensemble member 1 of {members}"));
         }
-        let cv = cross_validation::epochs(session, run_dir, observer)?;
-        train_in_pool(session, run_dir, observer, Some(cv))
+        let mut method = methods::build(session)?;
+        let first = train_model(session, method.as_mut(), run_dir, observer, epochs)?;
+        if members <= 1 {
+            return finish(session, method.as_mut(), run_dir, first, cv, None);
+        }
+        let rest = crate::ensemble::train_members(session, run_dir, observer, epochs)?;
+        finish(session, method.as_mut(), run_dir, first, cv, Some(rest))
     })
 }
 
-/// [`run`], on a thread of the session's pool; `cv` is the outcome of a finished fold phase,
-/// whose epoch count replaces `train.epochs`.
-fn train_in_pool(
+/// A model trained to its end: the reported parameters (the best validation epoch's when
+/// restoring) on the inference device, and the loop's state.
+pub(crate) struct Trained {
+    /// The reported model, for inference.
+    pub model: VrFunction,
+    /// The training loop's state at its end.
+    pub state: TrainState,
+}
+
+/// Trains one model in `run_dir` (its `checkpoints/` and `metrics.csv`) for `epochs` epochs or
+/// until early stopping, continuing from the newest checkpoint there; on a session's thread.
+pub(crate) fn train_model(
     session: &Session,
+    method: &mut dyn Method,
     run_dir: &Path,
     observer: &mut dyn Observer,
-    cv: Option<CrossValidation>,
-) -> Result<Summary, TrainError> {
+    epochs: usize,
+) -> Result<Trained, TrainError> {
     let t = &session.config.train;
-    let epochs = cv.as_ref().map_or(t.epochs, |cv| cv.epochs);
     let ck = Checkpoints::new(run_dir);
     let (mut model, mut optim, mut state) =
         match ck.load_latest(&session.vr_config, || optimizer(t), &session.ad, &mut |m| {
@@ -61,7 +86,6 @@ fn train_in_pool(
     // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
     truncate_metrics(&metrics_path, state.epoch)?;
     let truth = session.dataset.reward.as_deref();
-    let mut method = methods::build(session)?;
     method.set_warm_start(&state.warm_start);
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
@@ -136,27 +160,42 @@ fn train_in_pool(
         }
     }
     observer.finish();
-    finish(session, method.as_mut(), run_dir, &ck, model, &state, cv)
+    let restore = t.early_stopping.restore_best;
+    let model = match ck.load_best(&session.vr_config, &state, &session.ad)? {
+        Some(best) if restore => best,
+        _ => model,
+    };
+    Ok(Trained {
+        model: model.valid(),
+        state,
+    })
 }
 
-/// Chooses the final model (the best validation epoch when restoring), writes reward, value, Q,
-/// the model and, last, `summary.json`.
-fn finish(
+/// Writes reward, value, Q, the model and, last, `summary.json` of the trained `first` model,
+/// or of the ensemble of `first` and `rest` ([`crate::ensemble`]).
+pub(crate) fn finish(
     session: &Session,
     method: &mut dyn Method,
     run_dir: &Path,
-    ck: &Checkpoints,
-    last: VrFunction,
-    state: &TrainState,
+    first: Trained,
     cv: Option<CrossValidation>,
+    rest: Option<crate::ensemble::Members>,
 ) -> Result<Summary, TrainError> {
     let config = &session.config;
     let restore = config.train.early_stopping.restore_best;
-    let model = match ck.load_best(&session.vr_config, state, &session.ad)? {
-        Some(best) if restore => best,
-        _ => last,
+    let state = &first.state;
+    // The ensemble's seconds and epochs are those of every member together.
+    let (valid_model, members, train_seconds, all_epochs) = match rest {
+        None => (first.model, None, state.train_seconds, state.epoch),
+        Some(rest) => {
+            let count = rest.models.len() + 1;
+            let seconds = state.train_seconds + rest.train_seconds;
+            let all_epochs = state.epoch + rest.epochs;
+            let models = std::iter::once(first.model).chain(rest.models).collect();
+            let ensemble = VrFunction::Ensemble(EnsembleVr::new(models));
+            (ensemble, Some(count), seconds, all_epochs)
+        }
     };
-    let valid_model = model.valid();
     let ex = method.extract(&valid_model);
     write_extraction(
         run_dir,
@@ -198,8 +237,8 @@ fn finish(
             Some(cv) => cv.stopped_early,
             None => epochs < config.train.epochs,
         },
-        train_seconds: state.train_seconds,
-        seconds_per_epoch: state.train_seconds / epochs.max(1) as f64,
+        train_seconds,
+        seconds_per_epoch: train_seconds / all_epochs.max(1) as f64,
         device: config.backend.device.to_string(),
         states: session.states(),
         actions: session.dataset.mdp.actions(),
@@ -208,6 +247,7 @@ fn finish(
         backup: session.backup.to_string(),
         motion: session.motion.to_string(),
         cross_validation: cv,
+        ensemble: members,
         f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
     };
     summary.write(&run_dir.join("summary.json"))?;

@@ -101,13 +101,14 @@ impl SplitVr {
 }
 
 impl VrFunction {
-    /// The dense form, or `None` for the GP (whose f is a kernel expansion, not layers).
+    /// The dense form, or `None` for the GP (whose f is a kernel expansion, not layers) and for
+    /// an ensemble (several networks: take its members' dense forms).
     pub fn dense(&self) -> Option<DenseVr> {
         match self {
             VrFunction::Mlp(m) => Some(DenseVr::Single(m.dense())),
             VrFunction::Linear(l) => Some(DenseVr::Single(l.dense())),
             VrFunction::Split(s) => Some(s.dense()),
-            VrFunction::Gp(_) => None,
+            VrFunction::Gp(_) | VrFunction::Ensemble(_) => None,
         }
     }
 }

@@ -3,11 +3,13 @@
 
 pub mod cholesky;
 pub mod dense;
+mod ensemble;
 mod gp;
 mod linear;
 mod mlp;
 mod split;
 
+pub use ensemble::EnsembleVr;
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
 pub use mlp::{default_hidden, Activation, MlpVr, MlpVrConfig};
@@ -44,6 +46,8 @@ pub enum VrFunction {
     Gp(GpVr),
     /// A reward head and a value head; see [`SplitVr`].
     Split(SplitVr),
+    /// The mean of members trained apart (`train.ensemble`); see [`EnsembleVr`].
+    Ensemble(EnsembleVr),
 }
 
 impl VrFunctionConfig {
@@ -55,6 +59,18 @@ impl VrFunctionConfig {
             VrFunctionConfig::Gp(c) => VrFunction::Gp(c.init(device)),
             VrFunctionConfig::Split(c) => VrFunction::Split(c.init(device)),
         }
+    }
+
+    /// `members` freshly initialised VR functions of this configuration as an ensemble (the
+    /// shape a finished `train.ensemble` run's model loads into); one member is the plain VR
+    /// function.
+    pub fn init_ensemble(&self, device: &Device, members: usize) -> VrFunction {
+        if members <= 1 {
+            return self.init(device);
+        }
+        VrFunction::Ensemble(EnsembleVr::new(
+            (0..members).map(|_| self.init(device)).collect(),
+        ))
     }
     /// Number of input features.
     pub fn d_input(&self) -> usize {
@@ -75,6 +91,17 @@ impl VrFunction {
             VrFunction::Linear(m) => m.forward(features),
             VrFunction::Gp(m) => m.forward(features),
             VrFunction::Split(m) => m.forward(features),
+            VrFunction::Ensemble(m) => m.forward(features),
+        }
+    }
+
+    /// Whether the reported reward is a reward head ([`VrFunction::reward_head`]) rather than
+    /// R = f - gamma V.
+    pub fn has_reward_head(&self) -> bool {
+        match self {
+            VrFunction::Split(_) => true,
+            VrFunction::Ensemble(m) => m.has_reward_head(),
+            _ => false,
         }
     }
 
@@ -83,6 +110,7 @@ impl VrFunction {
     pub fn reward_head(&self, features: Tensor<2>) -> Option<Tensor<1>> {
         match self {
             VrFunction::Split(m) => Some(m.reward(features)),
+            VrFunction::Ensemble(m) => m.reward(features),
             _ => None,
         }
     }
@@ -92,15 +120,20 @@ impl VrFunction {
     pub fn value_head(&self, features: Tensor<2>) -> Option<Tensor<1>> {
         match self {
             VrFunction::Split(m) => Some(m.value(features)),
+            VrFunction::Ensemble(m) => m.value(features),
             _ => None,
         }
     }
 
     /// The log-prior of the parameters added to the log-likelihood (the GP prior term for the
-    /// Gaussian-process family); `None` for families without one.
+    /// Gaussian-process family); `None` for families without one and for an ensemble (which is
+    /// never trained as a whole).
     pub fn log_prior(&self) -> Option<Tensor<1>> {
         match self {
-            VrFunction::Mlp(_) | VrFunction::Linear(_) | VrFunction::Split(_) => None,
+            VrFunction::Mlp(_)
+            | VrFunction::Linear(_)
+            | VrFunction::Split(_)
+            | VrFunction::Ensemble(_) => None,
             VrFunction::Gp(m) => Some(m.log_prior()),
         }
     }
