@@ -240,7 +240,7 @@ def test_a_gp_run_is_not_exported(tmp_path):
 def test_an_ensemble_is_the_mean_of_its_members_and_exports_member_by_member(tmp_path):
     # Members 1.. are runs of one model with the next seeds; the reported f is the members' mean.
     ds = small_world()
-    sets = {**SHORT, "train.early_stopping.folds": 0, "train.epochs": 8}
+    sets = {**SHORT, "train.early_stopping.folds": 0, "train.epochs": 8, "train.ensemble": 1}
     ens = fairl.train(data=ds, config=CONFIG, set={**sets, "train.ensemble": 2}, out=tmp_path / "e")
     one = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "s0")
     two = fairl.train(data=ds, config=CONFIG, set={**sets, "train.seed": 1}, out=tmp_path / "s1")

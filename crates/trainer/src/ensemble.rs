@@ -59,7 +59,7 @@ pub(crate) fn train_members(
     };
     for i in 1..count {
         let dir = member_dir(run_dir, i);
-        let member = session.member(i as u64);
+        let member = session.member(i as u64)?;
         let summary_path = dir.join(SUMMARY_FILE);
         let summary = if summary_path.is_file() {
             Summary::read(&summary_path)?

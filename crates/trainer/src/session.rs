@@ -140,26 +140,11 @@ impl Session {
 
     /// The session of ensemble member `i` (`train.ensemble`): the same data, split and VR
     /// function configuration, seeded with `train.seed + i`.
-    pub fn member(&self, i: u64) -> Session {
-        let mut config = self.config.clone();
-        config.train.seed = config.train.seed.wrapping_add(i);
-        config.train.ensemble = 1;
-        Session {
-            config,
-            dataset: self.dataset.clone(),
-            scaling: self.scaling.clone(),
-            train_pairs: self.train_pairs.clone(),
-            valid_pairs: self.valid_pairs.clone(),
-            train_demos: self.train_demos.clone(),
-            valid_demos: self.valid_demos.clone(),
-            backup: self.backup,
-            motion: self.motion,
-            gamma: self.gamma,
-            vr_config: self.vr_config.clone(),
-            device: self.device.clone(),
-            ad: self.ad.clone(),
-            pool: Arc::clone(&self.pool),
-        }
+    pub fn member(&self, i: u64) -> Result<Session, TrainError> {
+        let mut member = self.with_split(self.train_demos.clone(), self.valid_demos.clone())?;
+        member.config.train.seed = self.config.train.seed.wrapping_add(i);
+        member.config.train.ensemble = 1;
+        Ok(member)
     }
 
     /// The shape of the run's reported model, for loading its `model.bpk` on `device`: the VR

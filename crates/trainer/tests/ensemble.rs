@@ -10,39 +10,15 @@ use fairl_trainer::ensemble::member_dir;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
-use common::{config_error, copy_dir, read, train, write_config};
+use common::{config_error, copy_dir, crash, read, train, write_config};
 
-/// 64 states, split heads, a fixed epoch count on every trajectory (no validation split, so a
+/// [`common::SPLIT`] with a fixed epoch count on every trajectory (no validation split, so a
 /// member is exactly a run of one model with its seed).
-const SPLIT: &str = r#"
-[data.generate]
-env = "objectworld"
-grid = 8
-objects = 10
-trajectories = 24
-length = 10
-seed = 3
-
-[model]
-heads = "split"
-hidden = [8, 8]
-activation = "tanh"
-
-[irl]
-backup = "logsumexp"
-consistency = 0.1
-consistency_states = 20
-
-[train]
-batch_size = 32
-epochs = 6
-validation_fraction = 0.0
-keep_checkpoints = 100
-seed = 5
-
-[train.early_stopping]
-patience = 0
-"#;
+fn split() -> String {
+    common::SPLIT
+        .replace("epochs = 8\n", "epochs = 6\nvalidation_fraction = 0.0\n")
+        .replace("[train.early_stopping]\npatience = 0\n", "")
+}
 
 /// The numbers of a CSV output (every field of every row after the header that parses).
 fn numbers(path: &Path) -> Vec<f64> {
@@ -84,7 +60,7 @@ fn assert_mean_of(ensemble: &[f64], a: &[f64], b: &[f64]) {
 #[test]
 fn the_ensemble_reports_the_mean_of_runs_with_consecutive_seeds() {
     let tmp = tempfile::tempdir().unwrap();
-    let config = write_config(tmp.path(), SPLIT);
+    let config = write_config(tmp.path(), &split());
     let (ens, first, second) = (
         tmp.path().join("ens"),
         tmp.path().join("s5"),
@@ -121,7 +97,7 @@ fn the_ensemble_reports_the_mean_of_runs_with_consecutive_seeds() {
     );
 
     // The paper's single network: Q of the mean f is again the mean of the members' Q.
-    let joint = SPLIT
+    let joint = split()
         .replace("heads = \"split\"", "heads = \"joint\"")
         .replace("consistency = 0.1\n", "");
     let config = write_config(tmp.path(), &joint);
@@ -143,28 +119,16 @@ fn the_ensemble_reports_the_mean_of_runs_with_consecutive_seeds() {
 #[test]
 fn an_ensemble_interrupted_in_a_later_member_resumes_to_the_same_result() {
     let tmp = tempfile::tempdir().unwrap();
-    let config = write_config(tmp.path(), SPLIT);
+    let config = write_config(tmp.path(), &split());
     let full = tmp.path().join("full");
     let summary = train(&config, &full, &["train.ensemble=3"]);
     // A crash after epoch 2 of member 2: members 0 and 1 finished, member 2's later checkpoints
     // and every output of it and of the ensemble gone.
     let cut = tmp.path().join("cut");
     copy_dir(&full, &cut);
-    let member = member_dir(&cut, 2);
-    for e in 3..=6 {
-        std::fs::remove_dir_all(member.join(format!("checkpoints/epoch-{e:06}"))).unwrap();
-    }
-    for dir in [&cut, &member] {
-        for f in [
-            "summary.json",
-            "reward.csv",
-            "value.csv",
-            "q.csv",
-            "model.bpk",
-        ] {
-            std::fs::remove_file(dir.join(f)).unwrap();
-        }
-    }
+    // Member 0 and the ensemble lose their outputs only; member 2 its epochs after 2 as well.
+    crash(&cut, 6, 6);
+    crash(&member_dir(&cut, 2), 2, 6);
     match run::resume(&cut, &mut Silent).unwrap() {
         Resumed::Finished(s) => {
             assert_eq!(s.ensemble, Some(3));
@@ -181,7 +145,7 @@ fn an_ensemble_interrupted_in_a_later_member_resumes_to_the_same_result() {
 #[test]
 fn evaluate_and_export_read_an_ensemble_back() {
     let tmp = tempfile::tempdir().unwrap();
-    let config = write_config(tmp.path(), SPLIT);
+    let config = write_config(tmp.path(), &split());
     let ens = tmp.path().join("ens");
     let summary = train(&config, &ens, &["train.ensemble=2"]);
     let evaluation = fairl_trainer::evaluate::evaluate(&ens, None).unwrap();
@@ -206,6 +170,6 @@ fn evaluate_and_export_read_an_ensemble_back() {
 
 #[test]
 fn an_ensemble_of_no_model_is_refused() {
-    let e = config_error(SPLIT, &["train.ensemble=0"]);
+    let e = config_error(&split(), &["train.ensemble=0"]);
     assert!(e.contains("train.ensemble"), "{e}");
 }

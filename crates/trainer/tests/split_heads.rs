@@ -7,37 +7,7 @@ mod common;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
-use common::{config_error, crashed_copy, read, train, write_config};
-
-/// 64 states, minibatches of 32 pairs, the penalty over 20 states drawn per step.
-const SPLIT: &str = r#"
-[data.generate]
-env = "objectworld"
-grid = 8
-objects = 10
-trajectories = 24
-length = 10
-seed = 3
-
-[model]
-heads = "split"
-hidden = [8, 8]
-activation = "tanh"
-
-[irl]
-backup = "logsumexp"
-consistency = 0.1
-consistency_states = 20
-
-[train]
-batch_size = 32
-epochs = 8
-keep_checkpoints = 100
-seed = 5
-
-[train.early_stopping]
-patience = 0
-"#;
+use common::{config_error, crashed_copy, read, train, write_config, SPLIT};
 
 #[test]
 fn a_split_head_run_is_reproducible_and_resumes_bit_for_bit() {

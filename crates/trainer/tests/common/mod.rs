@@ -11,6 +11,36 @@ use fairl_trainer::session::Session;
 use fairl_trainer::train::Silent;
 use fairl_trainer::ExperimentConfig;
 
+/// 64 states, minibatches of 32 pairs, the penalty over 20 states drawn per step.
+pub const SPLIT: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 8
+objects = 10
+trajectories = 24
+length = 10
+seed = 3
+
+[model]
+heads = "split"
+hidden = [8, 8]
+activation = "tanh"
+
+[irl]
+backup = "logsumexp"
+consistency = 0.1
+consistency_states = 20
+
+[train]
+batch_size = 32
+epochs = 8
+keep_checkpoints = 100
+seed = 5
+
+[train.early_stopping]
+patience = 0
+"#;
+
 /// Writes `text` to `dir/exp.toml` and returns its path.
 pub fn write_config(dir: &Path, text: &str) -> PathBuf {
     let path = dir.join("exp.toml");
@@ -59,8 +89,14 @@ pub fn copy_dir(from: &Path, to: &Path) {
 /// checkpoints of later epochs (up to `epochs`) and every output of the finished run are gone.
 pub fn crashed_copy(full: &Path, cut: &Path, keep_until: usize, epochs: usize) {
     copy_dir(full, cut);
+    crash(cut, keep_until, epochs);
+}
+
+/// The run directory `dir` as a crash after epoch `keep_until` leaves it, in place: its
+/// checkpoints of later epochs (up to `epochs`) and every output of a finished run are gone.
+pub fn crash(dir: &Path, keep_until: usize, epochs: usize) {
     for e in keep_until + 1..=epochs {
-        fs::remove_dir_all(cut.join(format!("checkpoints/epoch-{e:06}"))).unwrap();
+        fs::remove_dir_all(dir.join(format!("checkpoints/epoch-{e:06}"))).unwrap();
     }
     for f in [
         "summary.json",
@@ -69,7 +105,7 @@ pub fn crashed_copy(full: &Path, cut: &Path, keep_until: usize, epochs: usize) {
         "q.csv",
         "model.bpk",
     ] {
-        fs::remove_file(cut.join(f)).unwrap();
+        fs::remove_file(dir.join(f)).unwrap();
     }
 }
 
