@@ -18,12 +18,9 @@ use burn::module::Module;
 use fairl_model::VrFunction;
 
 use crate::error::TrainError;
-use crate::methods;
 use crate::observer::Observer;
-use crate::output::Summary;
-use crate::run::SUMMARY_FILE;
+use crate::output::{Summary, SUMMARY_FILE};
 use crate::session::Session;
-use crate::train::{finish, train_model};
 
 /// The folder of the members after the first.
 pub const MEMBERS_DIR: &str = "members";
@@ -43,13 +40,14 @@ pub(crate) struct Members {
     pub epochs: usize,
 }
 
-/// Trains (or reads back, when finished) members 1 to `train.ensemble - 1` for `epochs` epochs
-/// each (or until their early stopping).
+/// Trains (or reads back, when finished) members 1 to `train.ensemble - 1`: `train_one` trains
+/// the member session it is given in the folder it is given to its end and writes its outputs
+/// there, `summary.json` last, as a run of one model ([`crate::train`]).
 pub(crate) fn train_members(
     session: &Session,
     run_dir: &Path,
     observer: &mut dyn Observer,
-    epochs: usize,
+    mut train_one: impl FnMut(&Session, &Path, &mut dyn Observer) -> Result<Summary, TrainError>,
 ) -> Result<Members, TrainError> {
     let count = session.config.train.ensemble;
     let mut members = Members {
@@ -66,10 +64,7 @@ pub(crate) fn train_members(
         } else {
             observer.note(&format!("ensemble member {} of {count}", i + 1));
             std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
-            let mut method = methods::build(&member)?;
-            let trained = train_model(&member, method.as_mut(), &dir, observer, epochs)
-                .map_err(|e| resumed_from(e, run_dir))?;
-            finish(&member, method.as_mut(), &dir, trained, None, None)?
+            train_one(&member, &dir, observer).map_err(|e| resumed_from(e, run_dir))?
         };
         let path = dir.join("model.bpk");
         let model = member

@@ -87,6 +87,9 @@ pub struct CrossValidation {
     pub nll: f64,
 }
 
+/// The run's [`Summary`], written last: a run directory holding it has finished.
+pub const SUMMARY_FILE: &str = "summary.json";
+
 /// `summary.json`: the headline numbers of a run. Its presence marks the run as finished.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {

@@ -29,8 +29,7 @@ use crate::train::{self, Observer};
 pub const CONFIG_FILE: &str = "config.toml";
 /// The feature scaling the run's model was trained with ([`FeatureScaling`] as JSON).
 pub const SCALING_FILE: &str = "scaling.json";
-/// The run's [`Summary`], written last: a run directory holding it has finished.
-pub const SUMMARY_FILE: &str = "summary.json";
+pub use crate::output::SUMMARY_FILE;
 
 /// A new run directory: refuses a non-empty existing folder unless `force` (which empties it).
 /// The lock file of [`crate::lock`] does not count and stays: the caller holds it.

@@ -46,14 +46,19 @@ pub fn run(
         if members <= 1 {
             return finish(session, method.as_mut(), run_dir, first, cv, None);
         }
-        let rest = crate::ensemble::train_members(session, run_dir, observer, epochs)?;
+        let rest =
+            crate::ensemble::train_members(session, run_dir, observer, |member, dir, obs| {
+                let mut method = methods::build(member)?;
+                let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
+                finish(member, method.as_mut(), dir, trained, None, None)
+            })?;
         finish(session, method.as_mut(), run_dir, first, cv, Some(rest))
     })
 }
 
 /// A model trained to its end: the reported parameters (the best validation epoch's when
 /// restoring) on the inference device, and the loop's state.
-pub(crate) struct Trained {
+struct Trained {
     /// The reported model, for inference.
     pub model: VrFunction,
     /// The training loop's state at its end.
@@ -62,7 +67,7 @@ pub(crate) struct Trained {
 
 /// Trains one model in `run_dir` (its `checkpoints/` and `metrics.csv`) for `epochs` epochs or
 /// until early stopping, continuing from the newest checkpoint there; on a session's thread.
-pub(crate) fn train_model(
+fn train_model(
     session: &Session,
     method: &mut dyn Method,
     run_dir: &Path,
@@ -173,7 +178,7 @@ pub(crate) fn train_model(
 
 /// Writes reward, value, Q, the model and, last, `summary.json` of the trained `first` model,
 /// or of the ensemble of `first` and `rest` ([`crate::ensemble`]).
-pub(crate) fn finish(
+fn finish(
     session: &Session,
     method: &mut dyn Method,
     run_dir: &Path,
