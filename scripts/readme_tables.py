@@ -13,11 +13,13 @@ from collections import defaultdict
 
 METHODS = {
     "defaults": [
-        ("fairl", "FAIRL, split heads + 5-fold epochs (default)"),
+        ("fairl", "FAIRL, split heads + 5-fold epochs + ensemble of 5 (default)"),
+        ("fairl-single", "the same, one model"),
         ("fairl-paper", "FAIRL, the paper's VR function"),
         ("fairl-paper-gamma0.5", "the same, reported at γ = 0.5 (option)"),
         ("maxent", "MaxEnt"),
-        ("deep-maxent", "Deep MaxEnt"),
+        ("deep-maxent", "Deep MaxEnt, ensemble of 10 (tuned)"),
+        ("deep-maxent-single", "Deep MaxEnt, one model"),
     ],
     "accuracy": [
         ("fairl-nn", "FAIRL-NN"),
