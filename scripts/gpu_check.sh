@@ -42,7 +42,8 @@ experiment3=(
   --set train.batch_size=400 --set train.learning_rate=0.001 --set "train.epochs=$epochs"
   --set train.validation_fraction=0.2 --set train.weight_decay=0.0
   --set train.early_stopping.patience=0 --set train.early_stopping.restore_best=false
-  --set train.early_stopping.folds=0 --set train.ground_truth_every=0 --set train.write_q=false
+  --set train.early_stopping.folds=0 --set train.ensemble=1 --set train.ground_truth_every=0
+  --set train.write_q=false
 )
 
 summary=$out/summary.md
