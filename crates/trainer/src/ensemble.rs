@@ -57,19 +57,20 @@ pub(crate) fn train_members(
     };
     for i in 1..count {
         let dir = member_dir(run_dir, i);
-        let member = session.member(i as u64)?;
         let summary_path = dir.join(SUMMARY_FILE);
         let summary = if summary_path.is_file() {
             Summary::read(&summary_path)?
         } else {
             observer.note(&format!("ensemble member {} of {count}", i + 1));
             std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
+            let member = session.member(i as u64)?;
             train_one(&member, &dir, observer).map_err(|e| resumed_from(e, run_dir))?
         };
+        // A member's VR function configuration and devices are the run's.
         let path = dir.join("model.bpk");
-        let model = member
+        let model = session
             .vr_config
-            .init(&member.device)
+            .init(&session.device)
             .try_load_file(&path)
             .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?;
         members.models.push(model);

@@ -61,31 +61,29 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
             ));
         }
     };
-    let mut metadata = HashMap::new();
-    let mut activation = None;
     for (i, dense) in denses.iter().enumerate() {
         let member = if denses.len() > 1 {
             format!("member{i}.")
         } else {
             String::new()
         };
-        activation = match dense {
-            DenseVr::Single(n) => {
-                net(&member, n);
-                n.activation
-            }
-            DenseVr::Split {
-                reward,
-                value,
-                gamma,
-            } => {
+        match dense {
+            DenseVr::Single(n) => net(&member, n),
+            DenseVr::Split { reward, value, .. } => {
                 net(&format!("{member}reward."), reward);
                 net(&format!("{member}value."), value);
-                metadata.insert("gamma".to_string(), gamma.to_string());
-                reward.activation
             }
-        };
+        }
     }
+    // Every member has the first's family, heads, activation and discount.
+    let mut metadata = HashMap::new();
+    let (heads, activation) = match &denses[0] {
+        DenseVr::Single(n) => ("joint", n.activation),
+        DenseVr::Split { reward, gamma, .. } => {
+            metadata.insert("gamma".to_string(), gamma.to_string());
+            ("split", reward.activation)
+        }
+    };
     if denses.len() > 1 {
         metadata.insert("ensemble".to_string(), denses.len().to_string());
     }
@@ -97,10 +95,6 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
     let kind = match model_config.kind() {
         ModelKind::Linear => "linear",
         _ => "mlp",
-    };
-    let heads = match &denses[0] {
-        DenseVr::Split { .. } => "split",
-        DenseVr::Single(_) => "joint",
     };
     metadata.insert("kind".into(), kind.into());
     metadata.insert("heads".into(), heads.into());
