@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""Mean pearson and evd of every setting of configs/sweeps/tuning.toml, over all its worlds and
-seeds (1000-1009), grouped by method, and each method's pick: the best mean pearson to three
-digits; ties go to the lower mean evd (to three digits), then to the fewer ensemble members
-(train.ensemble, the name's -eN), then to the setting of the earlier round.
+"""Mean pearson and evd of every setting of a tuning sweep (configs/sweeps/tuning.toml, or
+tuning-5x5.toml), over all its worlds and seeds, grouped by method, and each method's pick: the
+best mean pearson to three digits; ties go to the lower mean evd (to three digits), then to the
+fewer ensemble members (train.ensemble, the name's -eN), then to the setting of the earlier round.
+A setting's name may start with its round's label (tuning-5x5.toml: `A-split-e1`, `P3-deep-wd0.1`).
 
     python3 scripts/tuning_summary.py runs/tuning/results.csv > scripts/results/tuning/summary.md
+    python3 scripts/tuning_summary.py runs/tuning-5x5/results.csv \
+        "configs/sweeps/tuning-5x5.toml: the 5 x 5 setting x seeds 1001-1034" \
+        > scripts/results/tuning-5x5/summary.md
 """
 import csv
 import re
@@ -14,11 +18,18 @@ from collections import defaultdict
 
 FAMILIES = [("split", "FAIRL, split heads"), ("joint", "FAIRL, one network (the paper)"),
             ("deep-maxent", "Deep MaxEnt"), ("maxent", "MaxEnt")]
+# Short spellings of a family in round-labelled names.
+ALIASES = {"deep": "deep-maxent"}
+DEFAULT_SOURCE = "configs/sweeps/tuning.toml: five world families x seeds 1000-1009"
 
 
 def family(setting):
+    name = re.sub(r"^[A-Z]\d*-", "", setting)
+    for alias, prefix in ALIASES.items():
+        if name.startswith(alias + "-") and not name.startswith(prefix):
+            name = prefix + name[len(alias):]
     for prefix, _ in FAMILIES:
-        if setting.startswith(prefix):
+        if name.startswith(prefix):
             return prefix
     raise ValueError(setting)
 
@@ -29,20 +40,22 @@ def members(setting):
     return int(match.group(1)) if match else 1
 
 
-def main(path):
+def main(path, source=DEFAULT_SOURCE):
     values = defaultdict(lambda: ([], []))
     for row in csv.DictReader(open(path)):
         pearson, evd = values[row["method"]]
         pearson.append(float(row["pearson"]))
         evd.append(float(row["evd"]))
     print("# Tuning summary\n")
-    print(f"From `{path}` (configs/sweeps/tuning.toml: five world families x seeds 1000-1009).")
+    print(f"From `{path}` ({source}).")
     print("Mean ± sd over every world and seed of each setting; each method's pick in bold.\n")
     for prefix, title in FAMILIES:
         # values keeps the settings in the order of their first row: the earlier round first.
         rows = sorted((s for s in values if family(s) == prefix),
                       key=lambda s: (-round(st.mean(values[s][0]), 3),
                                      round(st.mean(values[s][1]), 3), members(s)))
+        if not rows:
+            continue
         print(f"## {title}\n")
         print("| setting | n | pearson | evd |")
         print("| --- | --- | --- | --- |")
@@ -55,4 +68,4 @@ def main(path):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "runs/tuning/results.csv")
+    main(sys.argv[1] if len(sys.argv) > 1 else "runs/tuning/results.csv", *sys.argv[2:3])

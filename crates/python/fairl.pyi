@@ -100,7 +100,8 @@ class Run:
     def metrics(self) -> dict[str, np.ndarray]: ...
     def vr(self, features: npt.ArrayLike) -> np.ndarray:
         """f of the trained VR function on feature rows [n, d] -> [n] (of an ensemble,
-        train.ensemble > 1: the members' mean f). With terminal states the
+        train.ensemble > 1: the members' mean f; with model.value_coordinates each row ends with
+        its cell's grid_x and grid_y, the run's last two feature columns). With terminal states the
         run's reward, value and q are those of f + summary["f_shift"] (the least-norm reward of
         the family f + c that the data cannot tell apart)."""
     def export_safetensors(self, path: _Path) -> None:

@@ -180,12 +180,13 @@ def test_a_reward_that_depends_on_more_than_the_next_state_is_left_out():
 safetensors_numpy = pytest.importorskip("safetensors.numpy")
 
 
-def numpy_f(tensors, meta, x, prefix=""):
+def numpy_f(tensors, meta, x, prefix="", inputs=None):
     act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0),
            "elu": lambda v: np.where(v > 0, v, np.expm1(v)), "none": lambda v: v}[meta["activation"]]
     z = x
     if "feature_mean" in tensors:
         z = (x - tensors["feature_mean"]) / tensors["feature_std"]
+    z = z[:, :inputs]
     layers = len([k for k in tensors if k.startswith(prefix + "layer") and k.endswith(".weight")])
     for i in range(layers):
         z = z @ tensors[f"{prefix}layer{i}.weight"] + tensors[f"{prefix}layer{i}.bias"]
@@ -259,3 +260,27 @@ def test_an_ensemble_is_the_mean_of_its_members_and_exports_member_by_member(tmp
     f = [numpy_f(tensors, meta, x, f"member{i}.reward.") + gamma * numpy_f(tensors, meta, x, f"member{i}.value.")
          for i in range(2)]
     np.testing.assert_allclose((f[0] + f[1]) / 2, ens.vr(ds.features), atol=1e-5, rtol=1e-5)
+
+
+def test_value_coordinates_append_the_cell_for_the_value_head_alone(tmp_path):
+    ds = small_world()
+    run = fairl.train(data=ds, config=CONFIG, out=tmp_path / "run", set={
+        **SHORT, "train.ensemble": 1, "model.value_coordinates": True})
+    # f takes the features with each cell's grid_x and grid_y appended (state = x + 6 y).
+    cells = np.arange(36)
+    x = np.hstack([ds.features, np.stack([cells % 6, cells // 6], axis=1)]).astype(np.float64)
+    with pytest.raises(ValueError, match="grid_x"):
+        run.vr(ds.features)
+    run.export_safetensors(tmp_path / "f.safetensors")
+    tensors = safetensors_numpy.load_file(tmp_path / "f.safetensors")
+    from safetensors import safe_open
+    with safe_open(tmp_path / "f.safetensors", framework="numpy") as f:
+        meta = f.metadata()
+    d = ds.features.shape[1]
+    assert meta["reward_inputs"] == str(d) and meta["features"].endswith(",grid_x,grid_y")
+    f = (numpy_f(tensors, meta, x, "reward.", inputs=d)
+         + float(meta["gamma"]) * numpy_f(tensors, meta, x, "value."))
+    np.testing.assert_allclose(f, run.vr(x), atol=1e-5, rtol=1e-5)
+    # The reward head reads the features alone.
+    np.testing.assert_allclose(run.reward, numpy_f(tensors, meta, x, "reward.", inputs=d),
+                               atol=1e-5, rtol=1e-5)

@@ -93,6 +93,46 @@ pub fn feature_tensor(features: &Features, device: &Device) -> Tensor<2> {
     )
 }
 
+/// The names of the columns that `model.value_coordinates` appends to the features.
+pub const COORDINATE_COLUMNS: [&str; 2] = ["grid_x", "grid_y"];
+
+/// `features` with two more columns, [`COORDINATE_COLUMNS`]: each state's cell (x, y) on `grid`
+/// (`[width, height]`, state index x + y * width). An error when the dataset has no grid, or
+/// already has a column of either name.
+pub fn with_grid_coordinates(
+    features: &Features,
+    grid: Option<[usize; 2]>,
+) -> Result<Features, TrainError> {
+    let Some([width, _]) = grid else {
+        return Err(TrainError::Invalid(
+            "model.value_coordinates = true needs a grid dataset (mdp.toml `grid = [width, \
+             height]`), and this dataset has none: set model.value_coordinates = false"
+                .into(),
+        ));
+    };
+    if let Some(name) = features
+        .names()
+        .iter()
+        .find(|n| COORDINATE_COLUMNS.contains(&n.as_str()))
+    {
+        return Err(TrainError::Invalid(format!(
+            "model.value_coordinates = true appends the feature columns grid_x and grid_y, but \
+             features.csv already has a column `{name}`: rename it or set \
+             model.value_coordinates = false"
+        )));
+    }
+    let d = features.dim();
+    let mut names = features.names().to_vec();
+    names.extend(COORDINATE_COLUMNS.iter().map(|n| n.to_string()));
+    let mut data = Vec::with_capacity(features.states() * (d + 2));
+    for s in 0..features.states() {
+        data.extend_from_slice(features.row(s));
+        data.push((s % width) as f32);
+        data.push((s / width) as f32);
+    }
+    Ok(Features::new(names, data)?)
+}
+
 /// Every (state, action) pair of `demos`, in order.
 pub fn pairs(demos: &Demonstrations) -> Vec<Step> {
     demos.pairs().collect()

@@ -6,7 +6,10 @@
 //! store `reward.layer{i}.*` and `value.layer{i}.*` with f = r + gamma V. With
 //! `model.normalize_features`, `feature_mean` and `feature_std` `[d]` give z = (x - mean) / std;
 //! without, z = x. Metadata: `kind` (mlp | linear), `heads` (joint | split), `activation`,
-//! `hidden` (a JSON list), `reward_hidden` (split heads whose reward head differs), `gamma` (split heads), `features` (the column names, comma-joined).
+//! `hidden` (a JSON list), `reward_hidden` (split heads whose reward head differs), `gamma` (split heads), `features` (the column names, comma-joined),
+//! `reward_inputs` (split heads with `model.value_coordinates`: the reward head reads the first
+//! `reward_inputs` columns of z, the value head all of them; the last two are the cell's `grid_x`
+//! and `grid_y`).
 //!
 //! An ensemble (`train.ensemble = n`) stores each member's tensors as above behind `member{i}.`
 //! (i = 0..n) and the metadata `ensemble = n`: its f is the members' mean.
@@ -113,6 +116,10 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
             "reward_hidden".into(),
             serde_json::to_string(reward_hidden).expect("a list of sizes serialises"),
         );
+    }
+    if model_config.value_coordinates() {
+        let inputs = opened.scaling.names.len() - crate::data::COORDINATE_COLUMNS.len();
+        metadata.insert("reward_inputs".into(), inputs.to_string());
     }
     metadata.insert("features".into(), opened.scaling.names.join(","));
     for (name, shape, values) in &tensors {

@@ -44,6 +44,7 @@ impl ModelKind {
                 "heads",
                 "hidden",
                 "reward_hidden",
+                "value_coordinates",
                 "activation",
                 "normalize_features",
             ],
@@ -128,6 +129,15 @@ pub struct MlpConfig {
     /// makes r linear in the features, as MaxEnt's reward; the value head keeps `hidden`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reward_hidden: Option<Vec<usize>>,
+    /// Split heads: the value head also sees the state's cell on the dataset's grid, as two
+    /// columns `grid_x` and `grid_y` appended to the features (standardised with them); the
+    /// reward head does not. A departure from the paper for grid datasets whose features alias
+    /// cells (objectworld's thresholded distances give 7 to 14 distinct rows of 25 cells at 5 x 5):
+    /// there V differs between cells that look alike, and a value head on the features alone
+    /// cannot follow it, so the fit of f, and the reward through it, suffers. The reward stays a
+    /// function of the features, as MaxEnt's.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub value_coordinates: bool,
     /// The non-linearity between hidden layers, `tanh` (default), `relu` or `elu`.
     pub activation: Activation,
     /// Standardise every feature column (see [`ModelConfig::normalize_features`]).
@@ -144,6 +154,7 @@ impl Default for MlpConfig {
             // fast as relu).
             hidden: fairl_model::vr::default_hidden(),
             reward_hidden: None,
+            value_coordinates: false,
             activation: Activation::default(),
             normalize_features: true,
         }
@@ -298,6 +309,11 @@ impl ModelConfig {
         }
     }
 
+    /// `model.value_coordinates` of split heads (false for every other family).
+    pub fn value_coordinates(&self) -> bool {
+        self.mlp().is_some_and(|c| c.value_coordinates)
+    }
+
     /// `model.heads` of an MLP; every other family has one function for f (`joint`).
     pub fn heads(&self) -> VrHeads {
         self.mlp().map_or(VrHeads::Joint, |c| c.heads)
@@ -320,6 +336,12 @@ impl ModelConfig {
                     if sizes.contains(&0) {
                         return Err("model.reward_hidden: layer sizes must be positive".into());
                     }
+                }
+                if c.value_coordinates && c.heads != VrHeads::Split {
+                    return Err(
+                        "model.value_coordinates: only split heads have a value head of their own (model.heads = \"split\")"
+                            .into(),
+                    );
                 }
                 Ok(())
             }

@@ -60,6 +60,9 @@ impl Session {
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
         let scaling_given = scaling.is_some();
+        if config.model.value_coordinates() {
+            dataset.features = data::with_grid_coordinates(&dataset.features, dataset.mdp.grid)?;
+        }
         let scaling = scaling.unwrap_or_else(|| {
             FeatureScaling::fit(&dataset.features, config.model.normalize_features())
         });
@@ -240,6 +243,8 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
             SplitVrConfig::new(d_input)
                 .with_hidden(mlp.hidden.clone())
                 .with_reward_hidden(mlp.reward_hidden.clone())
+                // The coordinates are the last two columns (data::with_grid_coordinates).
+                .with_reward_inputs(mlp.value_coordinates.then(|| d_input - 2))
                 .with_activation(mlp.activation)
                 .with_gamma(gamma),
         ),

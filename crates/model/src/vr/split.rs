@@ -7,6 +7,10 @@
 //! reward that is reported. The likelihood depends on f alone, so on its own it does not say how f
 //! divides into r and V; [`crate::graph::consistency_penalty`] ties V to the backup of Q, which
 //! makes r the reward whose Bellman equation the heads satisfy.
+//!
+//! With `reward_inputs` the reward head reads only the leading columns, and the value head also
+//! the rest: inputs on which the value of a state depends but its reward should not (the trainer's
+//! `model.value_coordinates` appends a grid cell's coordinates this way).
 
 use burn::config::Config;
 use burn::module::Module;
@@ -34,6 +38,12 @@ pub struct SplitVrConfig {
     /// The discount that joins the heads: f = r + gamma V.
     #[config(default = 0.9)]
     pub gamma: f64,
+    /// The number of leading feature columns the reward head sees, when fewer than `d_input`
+    /// (`None`: all). The columns after them are the value head's alone: inputs on which the
+    /// value depends but the reward should not, such as a state's position on a grid whose
+    /// features alias distinct cells.
+    #[config(default = "None")]
+    pub reward_inputs: Option<usize>,
 }
 
 /// f(s) = r(s) + gamma V(s) with an MLP for each of r and V.
@@ -43,21 +53,25 @@ pub struct SplitVr {
     pub(super) value: MlpVr,
     #[module(skip)]
     pub(super) gamma: f64,
+    #[module(skip)]
+    pub(super) reward_inputs: Option<usize>,
 }
 
 impl SplitVrConfig {
     /// Initialises the reward head, then the value head (a fixed order, so a seed fixes both).
     pub fn init(&self, device: &Device) -> SplitVr {
-        let head = |hidden: &[usize]| {
-            MlpVrConfig::new(self.d_input)
+        let head = |d_input: usize, hidden: &[usize]| {
+            MlpVrConfig::new(d_input)
                 .with_hidden(hidden.to_vec())
                 .with_activation(self.activation)
         };
         let reward_hidden = self.reward_hidden.as_deref().unwrap_or(&self.hidden);
+        let reward_inputs = self.reward_inputs.unwrap_or(self.d_input);
         SplitVr {
-            reward: head(reward_hidden).init(device),
-            value: head(&self.hidden).init(device),
+            reward: head(reward_inputs, reward_hidden).init(device),
+            value: head(self.d_input, &self.hidden).init(device),
             gamma: self.gamma,
+            reward_inputs: self.reward_inputs,
         }
     }
 }
@@ -65,13 +79,16 @@ impl SplitVrConfig {
 impl SplitVr {
     /// `features`: `[n, d_input]` -> f = r + gamma V `[n]`.
     pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
-        let r = self.reward.forward(features.clone());
+        let r = self.reward(features.clone());
         r + self.value.forward(features).mul_scalar(self.gamma)
     }
 
-    /// The reward head: `[n, d_input]` -> r `[n]`.
+    /// The reward head: `[n, d_input]` -> r `[n]` (of the first `reward_inputs` columns).
     pub fn reward(&self, features: Tensor<2>) -> Tensor<1> {
-        self.reward.forward(features)
+        match self.reward_inputs {
+            Some(d) => self.reward.forward(features.narrow(1, 0, d)),
+            None => self.reward.forward(features),
+        }
     }
 
     /// The value head: `[n, d_input]` -> V `[n]`.
