@@ -4,6 +4,7 @@
     python3 scripts/readme_tables.py defaults scripts/results/defaults/results.csv
     python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv
+    python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv
 """
 
 import csv
@@ -30,6 +31,16 @@ METHODS = {
         ("deep-maxent", "Deep MaxEnt"),
         ("bgi-pnorm", "BGI pnorm"),
         ("bgi-gsoft", "BGI gsoft"),
+    ],
+    # The same sweep's rows of the option and of each method tuned on the 5 x 5 setting.
+    "accuracy-tuned": [
+        ("fairl-split", "FAIRL split (default)"),
+        ("fairl-split-cells", "the same, value head on the cell (option)"),
+        ("fairl-5x5", "FAIRL tuned on 5×5"),
+        ("maxent", "MaxEnt (shipped)"),
+        ("maxent-5x5", "MaxEnt tuned on 5×5"),
+        ("deep-maxent", "Deep MaxEnt (shipped)"),
+        ("deep-maxent-5x5", "Deep MaxEnt tuned on 5×5"),
     ],
 }
 WORLDS = [
@@ -61,7 +72,7 @@ def main(kind, path):
     by = defaultdict(list)
     for r in rows:
         by[r["method"]].append(r)
-    methods = METHODS["accuracy" if kind == "accuracy" else "defaults"]
+    methods = METHODS[kind if kind in ("accuracy", "accuracy-tuned") else "defaults"]
     for metric in ("pearson", "evd"):
         def values(method, keep=lambda r: True):
             return [float(r[metric]) for r in by[method] if keep(r) and r[metric] not in ("", "nan")]
