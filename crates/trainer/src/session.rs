@@ -243,8 +243,11 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
             SplitVrConfig::new(d_input)
                 .with_hidden(mlp.hidden.clone())
                 .with_reward_hidden(mlp.reward_hidden.clone())
-                // The coordinates are the last two columns (data::with_grid_coordinates).
-                .with_reward_inputs(mlp.value_coordinates.then(|| d_input - 2))
+                // The coordinates are the last columns (data::with_grid_coordinates).
+                .with_reward_inputs(
+                    mlp.value_coordinates
+                        .then(|| d_input - data::COORDINATE_COLUMNS.len()),
+                )
                 .with_activation(mlp.activation)
                 .with_gamma(gamma),
         ),

@@ -4,22 +4,13 @@
 mod common;
 
 use std::collections::HashMap;
-use std::path::Path;
 
 use fairl_trainer::evaluate;
+use fairl_trainer::output::read_state_column;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
 use common::{config_error, crashed_copy, read, train, write_config, SPLIT};
-
-/// The second column of a `state,value` file.
-fn column(path: &Path) -> Vec<f64> {
-    read(path)
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
-        .collect()
-}
 
 #[test]
 fn the_value_head_sees_the_cell_and_the_reward_only_the_features() {
@@ -33,11 +24,14 @@ fn the_value_head_sees_the_cell_and_the_reward_only_the_features() {
     let summary = train(&config, &with, &coordinates);
     let without = tmp.path().join("without");
     train(&config, &without, &["train.validation_fraction=0.0"]);
-    let reward = column(&with.join("reward.csv"));
-    // The coordinates change the model (the value head has two more inputs) ...
-    assert_ne!(reward, column(&without.join("reward.csv")));
-    // ... but the reward head does not see them: cells whose features are equal get one reward.
     let features = run::prepare(&config, &[], None).unwrap().dataset.features;
+    let column = |dir: &std::path::Path| {
+        read_state_column(&dir.join("reward.csv"), features.states()).unwrap()
+    };
+    let reward = column(&with);
+    // The coordinates change the model (the value head has two more inputs) ...
+    assert_ne!(reward, column(&without));
+    // ... but the reward head does not see them: cells whose features are equal get one reward.
     let mut first_of: HashMap<Vec<u32>, usize> = HashMap::new();
     let mut aliased = 0;
     for s in 0..features.states() {
