@@ -396,3 +396,83 @@ fn the_second_family_base_is_the_default_config_on_other_data() {
     assert_eq!(second.method, default.method, "[method]");
     assert_eq!(second.backend, default.backend, "[backend]");
 }
+
+/// `--only` runs and reports the selected cells alone, names the restriction in results.md, and
+/// refuses a field or value the sweep does not have, naming the argument.
+#[test]
+fn only_runs_the_selected_cells() {
+    let (tmp, sweep) = setup(SWEEP);
+    let t = tmp.path();
+    let sw = s(&sweep);
+    let out = t.join("row");
+    let printed = ok(&[
+        "sweep",
+        "--config",
+        sw,
+        "--out",
+        s(&out),
+        "--only",
+        "irl.backup=gsoft",
+        "--only",
+        "data.generate.trajectories=8",
+    ]);
+    assert!(printed.contains("2 of 8 cells"), "{printed}");
+    assert_eq!(printed.matches("] trained ").count(), 2, "{printed}");
+    let rows = results(&out);
+    assert_eq!(rows.len(), 3, "a header and two cells: {rows:?}");
+    for row in &rows[1..] {
+        assert!(
+            row[0].contains("backup=gsoft") && row[0].contains("trajectories=8"),
+            "{row:?}"
+        );
+    }
+    let md = fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(
+        md.contains("--only irl.backup=gsoft --only data.generate.trajectories=8`"),
+        "{md}"
+    );
+    assert!(md.contains("2 of 2 cells finished"), "{md}");
+    // The same cells as a run of the whole grid.
+    ok(&["sweep", "--config", sw, "--out", s(&t.join("all"))]);
+    let all = results(&t.join("all"));
+    let same: Vec<&Vec<String>> = all[1..]
+        .iter()
+        .filter(|r| r[0].contains("backup=gsoft") && r[0].contains("trajectories=8"))
+        .collect();
+    assert_eq!(same, rows[1..].iter().collect::<Vec<_>>());
+    // Two values of one field: either.
+    let both = ok(&[
+        "sweep",
+        "--config",
+        sw,
+        "--out",
+        s(&out),
+        "--list",
+        "--only",
+        "train.seed=0",
+        "--only",
+        "train.seed=1",
+    ]);
+    assert!(both.contains("8 of 8 cells"), "{both}");
+    let err = fails(&["sweep", "--config", sw, "--only", "irl.k=3", "--list"]);
+    assert!(
+        err.contains("--only irl.k=3")
+            && err.contains("no field `irl.k`")
+            && err.contains("irl.backup"),
+        "{err}"
+    );
+    let err = fails(&[
+        "sweep",
+        "--config",
+        sw,
+        "--only",
+        "irl.backup=pnorm",
+        "--list",
+    ]);
+    assert!(
+        err.contains("--only irl.backup=pnorm") && err.contains("max, gsoft"),
+        "{err}"
+    );
+    let err = fails(&["sweep", "--config", sw, "--only", "method", "--list"]);
+    assert!(err.contains("FIELD=VALUE"), "{err}");
+}

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use fairl_experiments::sweep::{self, CellState, Planned, Shard, Sweep};
+use fairl_experiments::sweep::{self, CellState, Only, Planned, Shard, Sweep};
 use fairl_trainer::error::TrainError;
 use fairl_trainer::output::Summary;
 use fairl_trainer::train::Silent;
@@ -40,9 +40,14 @@ pub struct SweepArgs {
     /// Print the cells and their state; run nothing.
     #[arg(long)]
     pub list: bool,
+    /// Run and report only the cells whose results column FIELD (an axis field, e.g. `method` or
+    /// `data.generate.trajectories`) has VALUE; repeat it for more values (any of them) or more
+    /// fields (all of them), e.g. to rerun one row of a table. results.md names the restriction.
+    #[arg(long, value_name = "FIELD=VALUE")]
+    pub only: Vec<Only>,
     /// Merge the finished cells of these output folders (the shards of one sweep) into
     /// results.csv, results.md and plots, written to --out (default: the first folder).
-    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["config", "shard", "list", "quick"])]
+    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["config", "shard", "list", "quick", "only"])]
     pub collect: Vec<PathBuf>,
     /// Run only the cell with this folder name (how --jobs starts its child processes).
     #[arg(long, hide = true, requires = "config")]
@@ -86,11 +91,16 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         return collect(&args.collect, args.out.as_deref());
     }
     let file = args.config.as_deref().expect("clap requires --config");
-    let sweep = Sweep::load(file, args.quick)?;
-    let out = args.out.clone().unwrap_or_else(|| default_out(&sweep));
+    let whole = Sweep::load(file, args.quick)?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(&whole));
     if let Some(slug) = &args.cell {
-        return run_one(&sweep, &out, slug);
+        return run_one(&whole, &out, slug);
     }
+    // The manifest keeps the whole grid (other runs may share the folder); planning, running and
+    // the reports see the cells of --only.
+    let sweep = whole
+        .restricted(&args.only)
+        .map_err(|m| anyhow::anyhow!("{}: {m}", file.display()))?;
     let shard = args.shard.unwrap_or(Shard::ALL);
     let planned = sweep::plan(&sweep, &out, shard)?;
     let count = |s: CellState| planned.iter().filter(|p| p.state == s).count();
@@ -104,10 +114,19 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     } else {
         format!(", shard {shard}: {}", planned.len())
     };
+    let cells = if args.only.is_empty() {
+        format!("{} cells", sweep.cells.len())
+    } else {
+        format!(
+            "{} of {} cells (--only {})",
+            sweep.cells.len(),
+            whole.cells.len(),
+            sweep.only.join(" --only ")
+        )
+    };
     println!(
-        "sweep {}: {} cells{part}; {finished} finished, {interrupted} interrupted, {new} new; out {}",
+        "sweep {}: {cells}{part}; {finished} finished, {interrupted} interrupted, {new} new; out {}",
         sweep.name,
-        sweep.cells.len(),
         out.display()
     );
     if args.list {
@@ -121,7 +140,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    sweep::init_out(&sweep, &out)?;
+    sweep::init_out(&whole, &out)?;
     let todo: Vec<&Planned> = planned
         .iter()
         .filter(|p| p.state != CellState::Finished)

@@ -34,6 +34,7 @@
 
 pub mod cells;
 mod load;
+pub mod only;
 pub mod plot_spec;
 pub mod plots;
 pub mod report;
@@ -44,6 +45,7 @@ pub use cells::{
     cell_dir, cell_state, expected_config, init_out, plan, read_manifest, run_cell, CellRecord,
     CellState, Planned, CELLS_DIR, CELL_FILE, MANIFEST_FILE,
 };
+pub use only::Only;
 pub use plots::{PlotScale, PlotSpec, METRICS};
 pub use report::{
     collect, gather, mean_sd, results_csv, results_markdown, write_reports, CellResult, Gathered,

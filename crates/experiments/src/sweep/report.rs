@@ -311,6 +311,7 @@ fn provenance(sweep: &Sweep) -> String {
         .and_then(|top| sweep.file.strip_prefix(top).ok().map(Path::to_path_buf))
         .unwrap_or_else(|| sweep.file.clone());
     let quick = if sweep.quick { " --quick" } else { "" };
+    let only: String = sweep.only.iter().map(|o| format!(" --only {o}")).collect();
     let commit = match git(&["rev-parse", "--short=12", "HEAD"]) {
         Some(hash) => {
             let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
@@ -323,7 +324,7 @@ fn provenance(sweep: &Sweep) -> String {
         None => "outside a git checkout".to_string(),
     };
     format!(
-        "Command: `fairl sweep --config {}{quick}` {commit} (fairl {}).",
+        "Command: `fairl sweep --config {}{quick}{only}` {commit} (fairl {}).",
         file.display(),
         env!("CARGO_PKG_VERSION")
     )

@@ -103,8 +103,12 @@ pub struct Sweep {
     /// The `[[plot]]` tables (or the default plots when there are none), resolved against the axes:
     /// series, file names, titles and labels filled in.
     pub plots: Vec<PlotSpec>,
-    /// Every cell of the grid, in [`Cell::index`] order.
+    /// Every cell of the grid, in [`Cell::index`] order (those of `only`, when it is set).
     pub cells: Vec<Cell>,
+    /// The `--only FIELD=VALUE` arguments that restricted `cells` ([`Sweep::restricted`]); empty
+    /// for the whole grid, which is what an output folder's manifest holds.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub only: Vec<String>,
 }
 
 impl Sweep {
@@ -218,6 +222,7 @@ impl Sweep {
             axes,
             plots: Vec::new(),
             cells,
+            only: Vec::new(),
         };
         Ok((sweep, file.plots))
     }
