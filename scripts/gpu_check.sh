@@ -36,7 +36,8 @@ experiment3=(
   --set data.generate.grid=80 --set data.generate.objects=10 --set data.generate.colours=5
   --set data.generate.length=16 --set data.generate.trajectories=8000
   --set data.generate.features=continuous
-  --set model.heads=joint --set model.reward_hidden= --set irl.consistency=0.0
+  --set model.heads=joint --set model.reward_hidden= --set model.value_coordinates=
+  --set irl.consistency=0.0
   --set model.hidden=[64,64] --set model.activation=tanh
   --set irl.backup=max --set irl.motion=boltzmann-q
   --set train.batch_size=400 --set train.learning_rate=0.001 --set "train.epochs=$epochs"

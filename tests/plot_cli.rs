@@ -26,6 +26,26 @@ fn train(data: &Path, out: &Path) -> String {
     ])
 }
 
+/// As [`train`], the value head on the features alone (the dataset has no grid).
+fn train_without_cells(data: &Path, out: &Path) -> String {
+    ok(&[
+        "train",
+        "--config",
+        "configs/objectworld.toml",
+        "--data",
+        s(data),
+        "--set",
+        "train.epochs=3",
+        "--set",
+        "train.early_stopping.folds=0",
+        "--set",
+        "model.value_coordinates=false",
+        "--out",
+        s(out),
+        "--quiet",
+    ])
+}
+
 #[test]
 fn train_draws_the_reward_and_plot_redraws_it() {
     let tmp = tempfile::tempdir().unwrap();
@@ -63,7 +83,21 @@ fn train_draws_the_reward_and_plot_redraws_it() {
     fs::write(data.join("mdp.toml"), no_grid).unwrap();
     fs::remove_file(data.join("objects.csv")).ok();
     let plain = tmp.path().join("plain");
-    let printed = train(&data, &plain);
+    // The default's value head reads the cell, which needs a grid.
+    let err = fails(&[
+        "train",
+        "--config",
+        "configs/objectworld.toml",
+        "--data",
+        s(&data),
+        "--out",
+        s(&plain),
+    ]);
+    assert!(
+        err.contains("model.value_coordinates") && err.contains("grid"),
+        "{err}"
+    );
+    let printed = train_without_cells(&data, &plain);
     assert!(!printed.contains("reward.svg"), "{printed}");
     assert!(!plain.join("reward.svg").exists());
     let err = fails(&["plot", s(&plain)]);

@@ -98,10 +98,12 @@ class Run:
     def summary(self) -> dict[str, Any]: ...
     @property
     def metrics(self) -> dict[str, np.ndarray]: ...
-    def vr(self, features: npt.ArrayLike) -> np.ndarray:
+    def vr(self, features: npt.ArrayLike, states: Optional[npt.ArrayLike] = None) -> np.ndarray:
         """f of the trained VR function on feature rows [n, d] -> [n] (of an ensemble,
-        train.ensemble > 1: the members' mean f; with model.value_coordinates each row ends with
-        its cell's grid_x and grid_y, the run's last two feature columns). With terminal states the
+        train.ensemble > 1: the members' mean f). With model.value_coordinates (the default
+        config's) the value head also reads each row's cell: give states [n] (states of the
+        run's grid, state = x + y * width), or rows that end with their grid_x and grid_y (the
+        run's last two feature columns); states is refused for any other run. With terminal states the
         run's reward, value and q are those of f + summary["f_shift"] (the least-norm reward of
         the family f + c that the data cannot tell apart)."""
     def export_safetensors(self, path: _Path) -> None:

@@ -337,11 +337,15 @@ impl Run {
 
     /// f of the trained VR function on feature rows `[n, d]` (in the dataset's units; the run's
     /// scaling is applied): `[n]`. With terminal states the run's reward, value and q are those
-    /// of f + `summary["f_shift"]`.
+    /// of f + `summary["f_shift"]`. With `model.value_coordinates` the value head also reads
+    /// each row's cell: `states` `[n]` (states of the run's grid) appends their grid_x, grid_y,
+    /// or the rows end with them.
+    #[pyo3(signature = (features, states = None))]
     fn vr<'py>(
         &self,
         py: Python<'py>,
         features: &Bound<'py, PyAny>,
+        states: Option<Vec<usize>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let np = py.import("numpy")?;
         let x = np.call_method1("ascontiguousarray", (features, np.getattr("float32")?))?;
@@ -352,7 +356,7 @@ impl Run {
         let rows = x.as_slice()?.to_vec();
         let dir = self.dir.clone();
         let f = py
-            .detach(|| evaluate::vr_values(&dir, rows, dim))
+            .detach(|| evaluate::vr_values(&dir, rows, dim, states.as_deref()))
             .map_err(errors::train)?;
         Ok(PyArray1::from_vec(py, f))
     }

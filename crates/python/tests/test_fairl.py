@@ -118,7 +118,8 @@ def test_vr_is_f_on_any_feature_rows():
     # The paper's single network: R = f - gamma V, so f = R + gamma V on the run's own states.
     ds = small_world()
     run = fairl.train(data=ds, config=CONFIG, set={
-        **SHORT, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None})
+        **SHORT, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None,
+        "model.value_coordinates": None})
     f = run.vr(ds.features)
     assert f.shape == (36,)
     np.testing.assert_allclose(f, run.reward + ds.gamma * run.value, rtol=1e-4, atol=1e-4)
@@ -126,6 +127,8 @@ def test_vr_is_f_on_any_feature_rows():
     np.testing.assert_allclose(run.vr(ds.features[5:9]), f[5:9], rtol=1e-6)
     with pytest.raises(ValueError, match="feature columns"):
         run.vr(np.zeros((2, ds.features.shape[1] + 1)))
+    with pytest.raises(fairl.FairlError, match="model.value_coordinates"):
+        run.vr(ds.features, states=np.arange(36))
 
 
 def test_bad_input_is_a_fairl_error():
@@ -199,7 +202,8 @@ def numpy_f(tensors, meta, x, prefix="", inputs=None):
 def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
     from safetensors import safe_open
     ds = small_world()
-    one = {**SHORT, "train.ensemble": 1}
+    # The value head on the features alone (test_value_coordinates_... has it on the cell).
+    one = {**SHORT, "train.ensemble": 1, "model.value_coordinates": None}
     sets = one if heads == "split" else {
         **one, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None}
     run = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "run")
@@ -208,7 +212,7 @@ def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
     with safe_open(tmp_path / "f.safetensors", framework="numpy") as f:
         meta = f.metadata()
     assert (meta["kind"], meta["heads"], meta["activation"]) == ("mlp", heads, "tanh")
-    assert json.loads(meta["hidden"]) == [16, 16]
+    assert json.loads(meta["hidden"]) == [32, 32]
     if heads == "split":
         assert json.loads(meta["reward_hidden"]) == [8]
     x = ds.features.astype(np.float64)
@@ -241,7 +245,8 @@ def test_a_gp_run_is_not_exported(tmp_path):
 def test_an_ensemble_is_the_mean_of_its_members_and_exports_member_by_member(tmp_path):
     # Members 1.. are runs of one model with the next seeds; the reported f is the members' mean.
     ds = small_world()
-    sets = {**SHORT, "train.early_stopping.folds": 0, "train.epochs": 8, "train.ensemble": 1}
+    sets = {**SHORT, "train.early_stopping.folds": 0, "train.epochs": 8, "train.ensemble": 1,
+            "model.value_coordinates": None}
     ens = fairl.train(data=ds, config=CONFIG, set={**sets, "train.ensemble": 2}, out=tmp_path / "e")
     one = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "s0")
     two = fairl.train(data=ds, config=CONFIG, set={**sets, "train.seed": 1}, out=tmp_path / "s1")
@@ -265,7 +270,8 @@ def test_an_ensemble_is_the_mean_of_its_members_and_exports_member_by_member(tmp
 def test_value_coordinates_append_the_cell_for_the_value_head_alone(tmp_path):
     ds = small_world()
     run = fairl.train(data=ds, config=CONFIG, out=tmp_path / "run", set={
-        **SHORT, "train.ensemble": 1, "model.value_coordinates": True})
+        **SHORT, "train.ensemble": 1})
+    assert "value_coordinates = true" in (tmp_path / "run" / "config.toml").read_text(), "the default"
     # f takes the features with each cell's grid_x and grid_y appended (state = x + 6 y).
     cells = np.arange(36)
     x = np.hstack([ds.features, np.stack([cells % 6, cells // 6], axis=1)]).astype(np.float64)
@@ -281,6 +287,13 @@ def test_value_coordinates_append_the_cell_for_the_value_head_alone(tmp_path):
     f = (numpy_f(tensors, meta, x, "reward.", inputs=d)
          + float(meta["gamma"]) * numpy_f(tensors, meta, x, "value."))
     np.testing.assert_allclose(f, run.vr(x), atol=1e-5, rtol=1e-5)
+    # states appends the same columns; refused with the wrong count or off the grid.
+    np.testing.assert_array_equal(run.vr(ds.features, states=cells), run.vr(x))
+    np.testing.assert_array_equal(run.vr(ds.features[3:5], states=[3, 4]), run.vr(x[3:5]))
+    with pytest.raises(fairl.FairlError, match="one state per feature row"):
+        run.vr(ds.features, states=[0, 1])
+    with pytest.raises(fairl.FairlError, match="not on the run's 6 x 6 grid"):
+        run.vr(ds.features[:1], states=[36])
     # The reward head reads the features alone.
     np.testing.assert_allclose(run.reward, numpy_f(tensors, meta, x, "reward.", inputs=d),
                                atol=1e-5, rtol=1e-5)

@@ -52,7 +52,8 @@ def test_the_goal_is_the_state_with_the_highest_learned_reward(tmp_path):
     # Terminal states end the episode: their value is 0 and their reward is f itself (of the
     # f + f_shift whose reward has the least norm).
     assert np.all(run.value[ds.terminal] == 0.0)
-    f = run.vr(ds.features) + run.summary["f_shift"]
+    # The default's value head also reads each row's cell (model.value_coordinates).
+    f = run.vr(ds.features, states=np.arange(64)) + run.summary["f_shift"]
     np.testing.assert_allclose(f[ds.terminal], reward[ds.terminal], rtol=1e-4, atol=1e-4)
     assert -1 <= run.summary["pearson"] <= 1 and run.summary["evd"] >= 0
     svg = (tmp_path / "run" / "reward.svg").read_text()

@@ -104,13 +104,26 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
 /// f of the final model of `run_dir` on feature rows given in the run's own units (row-major,
 /// `rows.len() / dim` rows of the run's feature columns): the run's scaling is applied first.
 /// For feature rows of any MDP with the same features (the Python `Run.vr`).
-pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>, TrainError> {
+///
+/// With `model.value_coordinates` the run's columns end with each row's `grid_x` and `grid_y`:
+/// either the rows have them, or `states` gives each row's state on the run's own grid and they
+/// are appended here (state = x + y * width). `states` is refused for any other run.
+pub fn vr_values(
+    run_dir: &Path,
+    rows: Vec<f32>,
+    dim: usize,
+    states: Option<&[usize]>,
+) -> Result<Vec<f32>, TrainError> {
     let FinishedRun {
         run: opened,
         session,
         model,
     } = open_finished(run_dir, None)?;
     let names = opened.scaling.names;
+    let (rows, dim) = match states {
+        None => (rows, dim),
+        Some(states) => with_cells(&session, rows, dim, states)?,
+    };
     if dim != names.len() {
         return Err(TrainError::Invalid(format!(
             "the run was trained on {} feature columns ({}), got {dim}",
@@ -131,4 +144,45 @@ pub fn vr_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>,
     f.into_data()
         .try_to_vec::<f32>()
         .map_err(|e| TrainError::Invalid(format!("reading f back from the device: {e:?}")))
+}
+
+/// `rows` (`dim` columns each) with each row's cell of `states` on the run's grid appended, as
+/// [`crate::data::with_grid_coordinates`] appends them to the run's own features.
+fn with_cells(
+    session: &Session,
+    rows: Vec<f32>,
+    dim: usize,
+    states: &[usize],
+) -> Result<(Vec<f32>, usize), TrainError> {
+    if !session.config.model.value_coordinates() {
+        return Err(TrainError::Invalid(
+            "states: only a run with model.value_coordinates = true reads the cell of a row; \
+             pass the feature rows alone"
+                .into(),
+        ));
+    }
+    let n = rows.len().checked_div(dim).unwrap_or(0);
+    if states.len() != n {
+        return Err(TrainError::Invalid(format!(
+            "states: one state per feature row is needed ({n} rows), got {}",
+            states.len()
+        )));
+    }
+    let [width, height] = session
+        .dataset
+        .mdp
+        .grid
+        .ok_or_else(|| TrainError::Invalid("states: the run's dataset has no grid".into()))?;
+    if let Some(s) = states.iter().find(|&&s| s >= width * height) {
+        return Err(TrainError::Invalid(format!(
+            "states: state {s} is not on the run's {width} x {height} grid"
+        )));
+    }
+    let mut out = Vec::with_capacity(n * (dim + 2));
+    for (row, &s) in rows.chunks_exact(dim.max(1)).zip(states) {
+        out.extend_from_slice(row);
+        out.push((s % width) as f32);
+        out.push((s / width) as f32);
+    }
+    Ok((out, dim + 2))
 }
