@@ -3,8 +3,13 @@
 
     python3 scripts/readme_tables.py defaults scripts/results/defaults/results.csv
     python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
-    python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv
-    python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv
+    python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
+        scripts/results/accuracy-default/results.csv
+    python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv \
+        scripts/results/accuracy-default/results.csv
+
+Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
+added later) are read as one.
 """
 
 import csv
@@ -14,7 +19,7 @@ from collections import defaultdict
 
 METHODS = {
     "defaults": [
-        ("fairl", "FAIRL, split heads + 5-fold epochs + ensemble of 5 (default)"),
+        ("fairl", "FAIRL, split heads + value head on the cell + 5-fold epochs + ensemble of 5 (default)"),
         ("fairl-single", "the same, one model"),
         ("fairl-paper", "FAIRL, the paper's VR function"),
         ("fairl-paper-gamma0.5", "the same, reported at γ = 0.5 (option)"),
@@ -25,7 +30,7 @@ METHODS = {
     "accuracy": [
         ("fairl-nn", "FAIRL-NN"),
         ("fairl-nn-short", "FAIRL-NN at γ = 0.5"),
-        ("fairl-split", "FAIRL split"),
+        ("fairl-split-cells-32", "FAIRL split (default)"),
         ("fairl-gp", "FAIRL-GP"),
         ("maxent", "MaxEnt"),
         ("deep-maxent", "Deep MaxEnt"),
@@ -34,8 +39,9 @@ METHODS = {
     ],
     # The same sweep's rows of the option and of each method tuned on the 5 x 5 setting.
     "accuracy-tuned": [
-        ("fairl-split", "FAIRL split (default)"),
-        ("fairl-split-cells", "the same, value head on the cell (option)"),
+        ("fairl-split-cells-32", "FAIRL split, value head on the cell (default)"),
+        ("fairl-split", "FAIRL split, round 8's default"),
+        ("fairl-split-cells", "round 8's default + value head on the cell"),
         ("fairl-5x5", "FAIRL tuned on 5×5"),
         ("maxent", "MaxEnt (shipped)"),
         ("maxent-5x5", "MaxEnt tuned on 5×5"),
@@ -67,8 +73,8 @@ def table(first, rows, methods):
     print()
 
 
-def main(kind, path):
-    rows = list(csv.DictReader(open(path)))
+def main(kind, paths):
+    rows = [r for path in paths for r in csv.DictReader(open(path))]
     by = defaultdict(list)
     for r in rows:
         by[r["method"]].append(r)
@@ -99,4 +105,4 @@ def main(kind, path):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2:])
