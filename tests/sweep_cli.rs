@@ -476,3 +476,27 @@ fn only_runs_the_selected_cells() {
     let err = fails(&["sweep", "--config", sw, "--only", "method", "--list"]);
     assert!(err.contains("FIELD=VALUE"), "{err}");
 }
+
+/// A `--jobs` child re-reads the sweep file and its base config: when they differ from what its
+/// parent read (`--source-digest`), it refuses its cell instead of running an unplanned config.
+#[test]
+fn a_child_refuses_a_sweep_that_changed_under_it() {
+    let (tmp, sweep) = setup(SWEEP);
+    let out = tmp.path().join("out");
+    let err = fails(&[
+        "sweep",
+        "--config",
+        s(&sweep),
+        "--out",
+        s(&out),
+        "--cell",
+        "backup=max,trajectories=4,seed=0",
+        "--source-digest",
+        "0000000000000000",
+    ]);
+    assert!(
+        err.contains("changed since this sweep started") && err.contains("base.toml"),
+        "{err}"
+    );
+    assert!(!out.join("cells").exists(), "nothing ran");
+}

@@ -52,6 +52,10 @@ pub struct SweepArgs {
     /// Run only the cell with this folder name (how --jobs starts its child processes).
     #[arg(long, hide = true, requires = "config")]
     pub cell: Option<String>,
+    /// With --cell: the parent's digest of the sweep file and base config it read; the child
+    /// refuses the cell when its own reading differs.
+    #[arg(long, hide = true, requires = "cell")]
+    pub source_digest: Option<String>,
 }
 
 fn default_out(sweep: &Sweep) -> PathBuf {
@@ -92,8 +96,21 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     }
     let file = args.config.as_deref().expect("clap requires --config");
     let whole = Sweep::load(file, args.quick)?;
+    // What this process read (children check that they read the same).
+    let digest = digest_arg(&whole)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&whole));
     if let Some(slug) = &args.cell {
+        if let Some(expected) = &args.source_digest {
+            if *expected != digest {
+                bail!(
+                    "{} or its base config {} changed since this sweep started, so this cell would \
+                     run another config than the one planned; restore them, or let the sweep \
+                     finish and rerun it",
+                    file.display(),
+                    whole.base.display()
+                );
+            }
+        }
         return run_one(&whole, &out, slug);
     }
     // The manifest keeps the whole grid (other runs may share the folder); planning, running and
@@ -148,7 +165,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     let failed = if args.jobs <= 1 {
         run_here(&sweep, &todo)
     } else {
-        run_children(file, args.quick, &out, args.jobs as usize, &todo)?
+        run_children(file, args.quick, &digest, &out, args.jobs as usize, &todo)?
     };
     // Another sweep may share the folder: whoever writes the reports last has read last.
     let reports = fairl_trainer::lock::wait_for(&out)?;
@@ -201,6 +218,11 @@ fn run_here(sweep: &Sweep, todo: &[&Planned]) -> Vec<(String, String)> {
     failed
 }
 
+/// [`Sweep::source_digest`] as the `--source-digest` argument of a child.
+fn digest_arg(sweep: &Sweep) -> anyhow::Result<String> {
+    Ok(format!("{:016x}", sweep.source_digest()?))
+}
+
 /// What happened to a cell found in `state`.
 fn verb(state: CellState) -> &'static str {
     match state {
@@ -219,6 +241,7 @@ const CELL_IN_USE: u8 = 75;
 fn run_children(
     file: &Path,
     quick: bool,
+    digest: &str,
     out: &Path,
     jobs: usize,
     todo: &[&Planned],
@@ -247,6 +270,8 @@ fn run_children(
                     .arg(out)
                     .arg("--cell")
                     .arg(&p.cell.slug)
+                    .arg("--source-digest")
+                    .arg(digest)
                     .env("RAYON_NUM_THREADS", &threads)
                     .stdin(Stdio::null())
                     .stdout(Stdio::null())

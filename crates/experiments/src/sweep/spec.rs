@@ -240,6 +240,21 @@ impl Sweep {
         self.cells.iter().filter(move |c| shard.contains(c.index))
     }
 
+    /// A digest of the texts of the sweep file and its base config as they are on disk now: the
+    /// same in every process of one binary while neither changes. `--jobs` children re-read
+    /// both, and compare this with their parent's, so that a cell never runs a config its
+    /// parent did not plan.
+    pub fn source_digest(&self) -> Result<u64, TrainError> {
+        use std::hash::{Hash, Hasher};
+        let mut hasher = std::hash::DefaultHasher::new();
+        for path in [&self.file, &self.base] {
+            std::fs::read(path)
+                .map_err(|e| TrainError::io(path, e))?
+                .hash(&mut hasher);
+        }
+        Ok(hasher.finish())
+    }
+
     /// The cell with folder name `slug`.
     pub fn cell(&self, slug: &str) -> Option<&Cell> {
         self.cells.iter().find(|c| c.slug == slug)
