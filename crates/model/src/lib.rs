@@ -36,6 +36,7 @@ pub mod backup;
 pub mod batch;
 pub mod extract;
 pub mod graph;
+pub mod layer;
 pub mod motion;
 pub mod params;
 pub mod successors;

@@ -127,10 +127,15 @@ pub fn with_grid_coordinates(
     let mut data = Vec::with_capacity(features.states() * (d + 2));
     for s in 0..features.states() {
         data.extend_from_slice(features.row(s));
-        data.push((s % width) as f32);
-        data.push((s / width) as f32);
+        data.extend_from_slice(&cell_coordinates(s, width));
     }
     Ok(Features::new(names, data)?)
+}
+
+/// The columns `COORDINATE_COLUMNS` (grid_x, grid_y) of `state` on a grid `width` cells wide, the
+/// row-major numbering of every grid environment.
+pub fn cell_coordinates(state: usize, width: usize) -> [f32; 2] {
+    [(state % width) as f32, (state / width) as f32]
 }
 
 /// Every (state, action) pair of `demos`, in order.

@@ -181,8 +181,7 @@ fn with_cells(
     let mut out = Vec::with_capacity(n * (dim + 2));
     for (row, &s) in rows.chunks_exact(dim.max(1)).zip(states) {
         out.extend_from_slice(row);
-        out.push((s % width) as f32);
-        out.push((s / width) as f32);
+        out.extend_from_slice(&data::cell_coordinates(s, width));
     }
     Ok((out, dim + 2))
 }

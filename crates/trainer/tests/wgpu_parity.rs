@@ -1,6 +1,7 @@
 //! The GPU path run, not only compiled: the same small config trained on flex (CPU) and on wgpu
-//! gives the same rewards within a stated tolerance, and the fused tanh's fallback (the generic
-//! graph wgpu takes, as the fused kernel is flex's) is what wgpu runs.
+//! gives the same rewards within a stated tolerance, and the fallbacks of the fused tanh and the
+//! fused dense layer (the generic graphs wgpu takes, as the fused kernels are flex's) agree with
+//! flex's kernels.
 //!
 //! Built only with `--features wgpu`; CI runs it on Mesa's software Vulkan driver (lavapipe):
 //!
@@ -125,5 +126,56 @@ fn the_tanh_fallback_on_wgpu_matches_flex_forward_and_backward() {
             "d tanh at {}",
             values[i]
         );
+    }
+}
+
+/// The fused dense layer (`fairl_model::layer`), whose wgpu path is the generic fallback (a
+/// matmul, a broadcast add and the backend's activation), gives the output and the gradients of
+/// input, weight and bias that flex's own kernel gives, for every activation.
+#[test]
+fn the_dense_layer_fallback_on_wgpu_matches_flex_forward_and_backward() {
+    use fairl_trainer::fairl_model::burn::tensor::{Device, DeviceKind, Tensor, TensorData};
+    use fairl_trainer::fairl_model::layer::{dense, LayerActivation};
+    let (n, d_in, d_out) = (37, 5, 7);
+    let values = |len: usize, scale: f32| -> Vec<f32> {
+        (0..len)
+            .map(|i| ((i * 37 % 23) as f32 - 11.0) * scale)
+            .collect()
+    };
+    for activation in [
+        LayerActivation::Identity,
+        LayerActivation::Tanh,
+        LayerActivation::Relu,
+    ] {
+        let run = |device: Device| {
+            let device = device.autodiff();
+            let tensor = |v: Vec<f32>, shape: [usize; 2]| {
+                Tensor::<2>::from_data(TensorData::new(v, shape), &device).require_grad()
+            };
+            let x = tensor(values(n * d_in, 0.1), [n, d_in]);
+            let w = tensor(values(d_in * d_out, 0.05), [d_in, d_out]);
+            let b = Tensor::<1>::from_data(TensorData::new(values(d_out, 0.02), [d_out]), &device)
+                .require_grad();
+            let y = dense(x.clone(), w.clone(), b.clone(), activation);
+            let grads = (y.clone() * y.clone()).sum().backward();
+            let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+            [
+                host(y),
+                host(x.grad(&grads).expect("x has a gradient")),
+                host(w.grad(&grads).expect("w has a gradient")),
+                host(b.grad(&grads).expect("b has a gradient").unsqueeze()),
+            ]
+        };
+        let flex = run(Device::flex());
+        let wgpu = run(Device::wgpu(DeviceKind::DefaultDevice));
+        for (what, (f, g)) in ["y", "dx", "dw", "db"].iter().zip(flex.iter().zip(&wgpu)) {
+            assert_eq!(f.len(), g.len());
+            for (a, b) in f.iter().zip(g) {
+                assert!(
+                    (a - b).abs() <= 1e-4 * (1.0 + a.abs()),
+                    "{activation:?} {what}: flex {a}, wgpu {b}"
+                );
+            }
+        }
     }
 }

@@ -80,7 +80,7 @@ fn tanh(x: f32) -> f32 {
 }
 
 /// `grads[i] *= 1 - y[i]^2`.
-fn slope_in_place(grads: &mut [f32], y: &[f32]) {
+pub(crate) fn slope_in_place(grads: &mut [f32], y: &[f32]) {
     assert_eq!(
         grads.len(),
         y.len(),
@@ -94,7 +94,7 @@ fn slope_in_place(grads: &mut [f32], y: &[f32]) {
 }
 
 /// `xs[i] = tanh(xs[i])`.
-fn tanh_in_place(xs: &mut [f32]) {
+pub(crate) fn tanh_in_place(xs: &mut [f32]) {
     dispatch(xs, |xs| xs.iter_mut().for_each(|x| *x = tanh(*x)));
 }
 

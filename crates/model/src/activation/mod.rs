@@ -20,6 +20,8 @@
 mod autodiff;
 mod flex;
 
+pub(crate) use flex::{slope_in_place, tanh_in_place};
+
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Backend, Dispatch};
 use burn::tensor::Tensor;
@@ -44,7 +46,10 @@ pub trait TanhOps: Backend {
 }
 
 /// `grad (1 - y^2)` from the backend's own elementwise ops.
-fn tanh_backward_by_ops<B: Backend>(y: FloatTensor<B>, grad: FloatTensor<B>) -> FloatTensor<B> {
+pub(crate) fn tanh_backward_by_ops<B: Backend>(
+    y: FloatTensor<B>,
+    grad: FloatTensor<B>,
+) -> FloatTensor<B> {
     let y2 = B::float_mul(y.clone(), y);
     let slope = B::float_add_scalar(B::float_neg(y2), 1f32.into());
     B::float_mul(grad, slope)

@@ -7,6 +7,8 @@ use burn::tensor::activation;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::layer::{dense, LayerActivation};
+
 /// The non-linearity between hidden layers; tanh, the paper's choice, by default (for every
 /// config of fairl: the library's, `fairl train`'s `[model]` and the clinical one).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -22,12 +24,13 @@ pub enum Activation {
 }
 
 impl Activation {
-    fn apply<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+    /// `act(x W + b)` for a hidden layer: one fused op for tanh and relu (`crate::layer`), the
+    /// affine map and burn's elu for elu.
+    fn layer(&self, layer: &Linear, x: Tensor<2>) -> Tensor<2> {
         match self {
-            Activation::Relu => activation::relu(x),
-            // Fused and vectorised on flex; see `crate::activation`.
-            Activation::Tanh => crate::activation::tanh(x),
-            Activation::Elu => activation::elu(x, 1.0),
+            Activation::Relu => affine(layer, x, LayerActivation::Relu),
+            Activation::Tanh => affine(layer, x, LayerActivation::Tanh),
+            Activation::Elu => activation::elu(affine(layer, x, LayerActivation::Identity), 1.0),
         }
     }
     /// The lowercase name that parsing accepts (`relu`, `tanh`, `elu`).
@@ -106,9 +109,25 @@ impl MlpVr {
     pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
         let mut x = features;
         for layer in &self.layers {
-            x = self.activation.apply(layer.forward(x));
+            x = self.activation.layer(layer, x);
         }
-        self.output.forward(x).squeeze_dim::<1>(1)
+        affine(&self.output, x, LayerActivation::Identity).squeeze_dim::<1>(1)
+    }
+}
+
+/// `act(x W + b)` of `layer` as one fused op (`crate::layer`); a layer without a bias (none
+/// that fairl builds) takes burn's `Linear` and separate activations.
+fn affine(layer: &Linear, x: Tensor<2>, act: LayerActivation) -> Tensor<2> {
+    match &layer.bias {
+        Some(bias) => dense(x, layer.weight.val(), bias.val(), act),
+        None => {
+            let z = layer.forward(x);
+            match act {
+                LayerActivation::Identity => z,
+                LayerActivation::Tanh => crate::activation::tanh(z),
+                LayerActivation::Relu => activation::relu(z),
+            }
+        }
     }
 }
 

@@ -1,0 +1,161 @@
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::*;
+
+fn inputs(n: usize, d: usize, device: &Device) -> Tensor<2> {
+    let x: Vec<f32> = (0..n * d)
+        .map(|i| ((i * 37 % 23) as f32 - 11.0) / 4.0)
+        .collect();
+    Tensor::from_data(TensorData::new(x, [n, d]), device)
+}
+
+/// What the layer replaces: burn's `Linear`, then the activation (fairl's fused tanh on flex).
+fn reference(layer: &Linear, x: Tensor<2>, activation: LayerActivation) -> Tensor<2> {
+    let z = layer.forward(x);
+    match activation {
+        LayerActivation::Identity => z,
+        LayerActivation::Tanh => crate::activation::tanh(z),
+        LayerActivation::Relu => burn::tensor::activation::relu(z),
+    }
+}
+
+fn fused(layer: &Linear, x: Tensor<2>, activation: LayerActivation) -> Tensor<2> {
+    let bias = layer.bias.as_ref().expect("a layer with a bias").val();
+    dense(x, layer.weight.val(), bias, activation)
+}
+
+const ACTIVATIONS: [LayerActivation; 3] = [
+    LayerActivation::Identity,
+    LayerActivation::Tanh,
+    LayerActivation::Relu,
+];
+
+/// The same values as burn's Linear and activation, bit for bit on flex (the same products,
+/// the same additions) and on ndarray.
+#[test]
+fn forward_equals_linear_and_activation() {
+    for device in [Device::flex(), Device::ndarray()] {
+        device.seed(7);
+        let layer = LinearConfig::new(5, 9).init(&device);
+        for activation in ACTIVATIONS {
+            let x = inputs(33, 5, &device);
+            let expected = reference(&layer, x.clone(), activation).into_data();
+            fused(&layer, x, activation)
+                .into_data()
+                .assert_eq(&expected, true);
+        }
+    }
+}
+
+/// The gradients of the input, weight and bias equal those through burn's nodes, bit for bit,
+/// when the layer is a hidden one (its input is another layer's output) and when it is not.
+#[test]
+fn gradients_equal_linear_and_activation() {
+    for device in [Device::flex().autodiff(), Device::ndarray().autodiff()] {
+        device.seed(11);
+        let first = LinearConfig::new(4, 6).init(&device);
+        let second = LinearConfig::new(6, 3).init(&device);
+        let weights = Tensor::<2>::from_data(
+            TensorData::new((0..21 * 3).map(|i| (i % 7) as f32 - 3.0).collect(), [21, 3]),
+            &device,
+        );
+        for activation in ACTIVATIONS {
+            let grads_of = |layer: &dyn Fn(&Linear, Tensor<2>, LayerActivation) -> Tensor<2>| {
+                let x = inputs(21, 4, &device);
+                let hidden = layer(&first, x, LayerActivation::Tanh);
+                let loss = (layer(&second, hidden, activation) * weights.clone()).sum();
+                let grads = loss.backward();
+                [
+                    first.weight.grad(&grads).unwrap(),
+                    first
+                        .bias
+                        .as_ref()
+                        .unwrap()
+                        .grad(&grads)
+                        .unwrap()
+                        .unsqueeze(),
+                    second.weight.grad(&grads).unwrap(),
+                    second
+                        .bias
+                        .as_ref()
+                        .unwrap()
+                        .grad(&grads)
+                        .unwrap()
+                        .unsqueeze(),
+                ]
+                .map(|g| g.into_data())
+            };
+            let expected = grads_of(&reference);
+            for (got, expected) in grads_of(&fused).iter().zip(&expected) {
+                got.assert_eq(expected, true);
+            }
+        }
+    }
+}
+
+/// The input's gradient when the input itself is tracked.
+#[test]
+fn input_gradient_equals_linear_and_activation() {
+    let device = Device::flex().autodiff();
+    device.seed(5);
+    let layer = LinearConfig::new(3, 4).init(&device);
+    for activation in ACTIVATIONS {
+        let grad_of = |f: &dyn Fn(&Linear, Tensor<2>, LayerActivation) -> Tensor<2>| {
+            let x = inputs(8, 3, &device).require_grad();
+            let loss = f(&layer, x.clone(), activation).sum();
+            x.grad(&loss.backward()).unwrap().into_data()
+        };
+        grad_of(&fused).assert_eq(&grad_of(&reference), true);
+    }
+}
+
+/// NaN in the input stays NaN in the output, as in burn's relu and tanh.
+#[test]
+fn nan_propagates() {
+    let device = Device::flex();
+    let layer = LinearConfig::new(2, 3).init(&device);
+    for activation in ACTIVATIONS {
+        let x = Tensor::<2>::from_floats([[f32::NAN, 1.0]], &device);
+        let y = fused(&layer, x, activation)
+            .into_data()
+            .to_vec::<f32>()
+            .unwrap();
+        assert!(y.iter().all(|v| v.is_nan()), "{activation:?}: {y:?}");
+    }
+}
+
+/// A layer as large as the 80 x 80 benchmark's ([2000, 64] by [64, 64], above the size from
+/// which the products run on every thread), and a transposed (strided) input: the same bits.
+#[test]
+fn large_and_strided_layers_equal_linear_and_activation() {
+    let device = Device::flex().autodiff();
+    device.seed(13);
+    let layer = LinearConfig::new(64, 64).init(&device);
+    let transposed = inputs(64, 2000, &device).transpose();
+    for x in [inputs(2000, 64, &device), transposed] {
+        for activation in ACTIVATIONS {
+            let run = |f: &dyn Fn(&Linear, Tensor<2>, LayerActivation) -> Tensor<2>| {
+                let x = x.clone().require_grad();
+                let y = f(&layer, x.clone(), activation);
+                let grads = (y.clone() * y.clone()).sum().backward();
+                [
+                    y.into_data(),
+                    x.grad(&grads).unwrap().into_data(),
+                    layer.weight.grad(&grads).unwrap().into_data(),
+                    layer
+                        .bias
+                        .as_ref()
+                        .unwrap()
+                        .grad(&grads)
+                        .unwrap()
+                        .into_data(),
+                ]
+            };
+            let expected = run(&reference);
+            for (got, expected) in run(&fused).iter().zip(&expected) {
+                got.assert_eq(expected, true);
+            }
+        }
+    }
+}
