@@ -6,9 +6,13 @@ fewer ensemble members (train.ensemble, the name's -eN), then to the setting of 
 A setting's name may start with its round's label (tuning-5x5.toml: `A-split-e1`, `P3-deep-wd0.1`).
 
     python3 scripts/tuning_summary.py runs/tuning/results.csv > scripts/results/tuning/summary.md
-    python3 scripts/tuning_summary.py runs/tuning-5x5/results.csv \
+    python3 scripts/tuning_summary.py scripts/results/tuning-5x5/results.csv \
+        scripts/results/tuning-5x5/round4/results.csv \
         "configs/sweeps/tuning-5x5.toml: the 5 x 5 setting x seeds 1001-1034" \
         > scripts/results/tuning-5x5/summary.md
+
+Several results.csv files (say the rounds of one tuning run separately with `fairl sweep --only`)
+are read as one; an argument that does not end in .csv names the source.
 """
 import csv
 import re
@@ -40,14 +44,15 @@ def members(setting):
     return int(match.group(1)) if match else 1
 
 
-def main(path, source=DEFAULT_SOURCE):
+def main(paths, source=DEFAULT_SOURCE):
     values = defaultdict(lambda: ([], []))
-    for row in csv.DictReader(open(path)):
-        pearson, evd = values[row["method"]]
-        pearson.append(float(row["pearson"]))
-        evd.append(float(row["evd"]))
+    for path in paths:
+        for row in csv.DictReader(open(path)):
+            pearson, evd = values[row["method"]]
+            pearson.append(float(row["pearson"]))
+            evd.append(float(row["evd"]))
     print("# Tuning summary\n")
-    print(f"From `{path}` ({source}).")
+    print(f"From {', '.join(f'`{p}`' for p in paths)} ({source}).")
     print("Mean ± sd over every world and seed of each setting; each method's pick in bold.\n")
     for prefix, title in FAMILIES:
         # values keeps the settings in the order of their first row: the earlier round first.
@@ -68,4 +73,5 @@ def main(path, source=DEFAULT_SOURCE):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "runs/tuning/results.csv", *sys.argv[2:3])
+    csvs = [a for a in sys.argv[1:] if a.endswith(".csv")] or ["runs/tuning/results.csv"]
+    main(csvs, *[a for a in sys.argv[1:] if not a.endswith(".csv")][:1])
