@@ -37,18 +37,27 @@ impl TanhOps for Flex {
         if y.dtype() != DType::F32 || grad.dtype() != DType::F32 {
             return super::tanh_backward_by_ops::<Flex>(y, grad);
         }
-        let y = y.to_contiguous();
-        let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
-        let mut grad = if grad.is_contiguous() {
-            grad
-        } else {
-            grad.to_contiguous()
-        };
-        let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
-        // Copy-on-write: in place when the gradient is not shared, which is the usual case.
-        slope_in_place(&mut grad.storage_mut::<f32>()[start..end], y);
-        grad
+        with_output_slope(y, grad, slope_in_place)
     }
+}
+
+/// Applies `slope(grads, y)` to the f32 gradient `grad` from the f32 output `y` of an
+/// elementwise op, in place when the gradient is not shared (copy-on-write, the usual case).
+pub(crate) fn with_output_slope(
+    y: FlexTensor,
+    grad: FlexTensor,
+    slope: impl FnOnce(&mut [f32], &[f32]),
+) -> FlexTensor {
+    let y = y.to_contiguous();
+    let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
+    let mut grad = if grad.is_contiguous() {
+        grad
+    } else {
+        grad.to_contiguous()
+    };
+    let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
+    slope(&mut grad.storage_mut::<f32>()[start..end], y);
+    grad
 }
 
 /// `tanh(x)` within 4e-7, branch-free.

@@ -20,7 +20,7 @@
 mod autodiff;
 mod flex;
 
-pub(crate) use flex::{slope_in_place, tanh_in_place};
+pub(crate) use flex::{slope_in_place, tanh_in_place, with_output_slope};
 
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Backend, Dispatch};

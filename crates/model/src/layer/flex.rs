@@ -16,7 +16,7 @@ use burn::backend::Flex;
 use burn::tensor::{DType, TensorData};
 
 use super::{slope_by_ops, DenseOps, LayerActivation};
-use crate::activation::{slope_in_place, tanh_in_place};
+use crate::activation::{slope_in_place, tanh_in_place, with_output_slope};
 
 /// flex's threshold (m n k) above which a product runs on every thread of the pool.
 const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
@@ -148,17 +148,7 @@ impl DenseOps for Flex {
         if y.dtype() != DType::F32 || grad.dtype() != DType::F32 {
             return slope_by_ops::<Flex>(y, grad, activation);
         }
-        let y = y.to_contiguous();
-        let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
-        let mut grad = if grad.is_contiguous() {
-            grad
-        } else {
-            grad.to_contiguous()
-        };
-        let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
-        // Copy-on-write: in place when the gradient is not shared, which is the usual case.
-        let grads = &mut grad.storage_mut::<f32>()[start..end];
-        match activation {
+        with_output_slope(y, grad, |grads, y| match activation {
             LayerActivation::Identity => {}
             LayerActivation::Tanh => slope_in_place(grads, y),
             // flex's relu backward: the gradient stays where the output is NaN or positive.
@@ -170,8 +160,7 @@ impl DenseOps for Flex {
                     }
                 }
             }
-        }
-        grad
+        })
     }
 
     fn dense_input_grad(dz: FloatTensor<Self>, weight: FloatTensor<Self>) -> FloatTensor<Self> {

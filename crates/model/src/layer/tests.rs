@@ -66,23 +66,12 @@ fn gradients_equal_linear_and_activation() {
                 let hidden = layer(&first, x, LayerActivation::Tanh);
                 let loss = (layer(&second, hidden, activation) * weights.clone()).sum();
                 let grads = loss.backward();
+                let bias = |l: &Linear| l.bias.as_ref().unwrap().grad(&grads).unwrap();
                 [
                     first.weight.grad(&grads).unwrap(),
-                    first
-                        .bias
-                        .as_ref()
-                        .unwrap()
-                        .grad(&grads)
-                        .unwrap()
-                        .unsqueeze(),
+                    bias(&first).unsqueeze(),
                     second.weight.grad(&grads).unwrap(),
-                    second
-                        .bias
-                        .as_ref()
-                        .unwrap()
-                        .grad(&grads)
-                        .unwrap()
-                        .unsqueeze(),
+                    bias(&second).unsqueeze(),
                 ]
                 .map(|g| g.into_data())
             };
