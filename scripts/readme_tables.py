@@ -6,7 +6,7 @@
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
         scripts/results/accuracy-default/results.csv
     python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv \
-        scripts/results/accuracy-default/results.csv
+        scripts/results/accuracy-default/results.csv scripts/results/accuracy-5x5-r4/results.csv
 
 Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
 added later) are read as one.
@@ -41,12 +41,14 @@ METHODS = {
     "accuracy-tuned": [
         ("fairl-split-cells-32", "FAIRL split, value head on the cell (default)"),
         ("fairl-split", "FAIRL split, round 8's default"),
-        ("fairl-split-cells", "round 8's default + value head on the cell"),
-        ("fairl-5x5", "FAIRL tuned on 5×5"),
+        ("fairl-5x5", "FAIRL tuned on 5×5, 3 rounds"),
+        ("fairl-5x5-r4", "FAIRL tuned on 5×5, 4 rounds"),
         ("maxent", "MaxEnt (shipped)"),
-        ("maxent-5x5", "MaxEnt tuned on 5×5"),
+        ("maxent-5x5", "MaxEnt tuned on 5×5, 3 rounds"),
+        ("maxent-5x5-r4", "MaxEnt tuned on 5×5, 4 rounds"),
         ("deep-maxent", "Deep MaxEnt (shipped)"),
-        ("deep-maxent-5x5", "Deep MaxEnt tuned on 5×5"),
+        ("deep-maxent-5x5", "Deep MaxEnt tuned on 5×5, 3 rounds"),
+        ("deep-maxent-5x5-r4", "Deep MaxEnt tuned on 5×5, 4 rounds"),
     ],
 }
 WORLDS = [
