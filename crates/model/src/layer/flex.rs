@@ -100,6 +100,22 @@ fn product(lhs: &Operand, rhs: &Operand, mut init: Vec<f32>, read_init: bool) ->
     FlexTensor::from_data(TensorData::new(init, [m, n]))
 }
 
+/// `xs[i] = relu(xs[i])` as flex's relu computes it: NaN propagates.
+fn relu_in_place(xs: &mut [f32]) {
+    xs.iter_mut()
+        .for_each(|x| *x = if x.is_nan() || *x > 0.0 { *x } else { 0.0 });
+}
+
+/// `grads[i] = 0` where `y[i]` is neither NaN nor positive, as flex's relu backward computes it.
+fn relu_slope_in_place(grads: &mut [f32], y: &[f32]) {
+    assert_eq!(grads.len(), y.len(), "relu backward: sizes differ");
+    for (g, y) in grads.iter_mut().zip(y) {
+        if !(y.is_nan() || *y > 0.0) {
+            *g = 0.0;
+        }
+    }
+}
+
 /// Whether a tensor's strides can be given to gemm as they are (no negative or broadcast ones).
 fn plain(o: &Operand) -> bool {
     o.row_stride > 0 && o.col_stride > 0
@@ -129,10 +145,7 @@ impl DenseOps for Flex {
         match activation {
             LayerActivation::Identity => {}
             LayerActivation::Tanh => tanh_in_place(out),
-            // flex's relu: NaN propagates.
-            LayerActivation::Relu => out
-                .iter_mut()
-                .for_each(|x| *x = if x.is_nan() || *x > 0.0 { *x } else { 0.0 }),
+            LayerActivation::Relu => relu_in_place(out),
         }
         z
     }
@@ -142,25 +155,15 @@ impl DenseOps for Flex {
         grad: FloatTensor<Self>,
         activation: LayerActivation,
     ) -> FloatTensor<Self> {
-        if activation == LayerActivation::Identity {
-            return grad;
-        }
+        let slope = match activation {
+            LayerActivation::Identity => return grad,
+            LayerActivation::Tanh => slope_in_place,
+            LayerActivation::Relu => relu_slope_in_place,
+        };
         if y.dtype() != DType::F32 || grad.dtype() != DType::F32 {
             return slope_by_ops::<Flex>(y, grad, activation);
         }
-        with_output_slope(y, grad, |grads, y| match activation {
-            LayerActivation::Identity => {}
-            LayerActivation::Tanh => slope_in_place(grads, y),
-            // flex's relu backward: the gradient stays where the output is NaN or positive.
-            LayerActivation::Relu => {
-                assert_eq!(grads.len(), y.len(), "relu backward: sizes differ");
-                for (g, y) in grads.iter_mut().zip(y) {
-                    if !(y.is_nan() || *y > 0.0) {
-                        *g = 0.0;
-                    }
-                }
-            }
-        })
+        with_output_slope(y, grad, slope)
     }
 
     fn dense_input_grad(dz: FloatTensor<Self>, weight: FloatTensor<Self>) -> FloatTensor<Self> {

@@ -116,19 +116,14 @@ impl MlpVr {
 }
 
 /// `act(x W + b)` of `layer` as one fused op (`crate::layer`); a layer without a bias (none
-/// that fairl builds) takes burn's `Linear` and separate activations.
+/// that fairl builds) adds zeros.
 fn affine(layer: &Linear, x: Tensor<2>, act: LayerActivation) -> Tensor<2> {
-    match &layer.bias {
-        Some(bias) => dense(x, layer.weight.val(), bias.val(), act),
-        None => {
-            let z = layer.forward(x);
-            match act {
-                LayerActivation::Identity => z,
-                LayerActivation::Tanh => crate::activation::tanh(z),
-                LayerActivation::Relu => activation::relu(z),
-            }
-        }
-    }
+    let weight = layer.weight.val();
+    let bias = match &layer.bias {
+        Some(bias) => bias.val(),
+        None => Tensor::zeros([weight.dims()[1]], &weight.device()),
+    };
+    dense(x, weight, bias, act)
 }
 
 #[cfg(test)]
