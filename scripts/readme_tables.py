@@ -8,8 +8,12 @@
     python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv \
         scripts/results/accuracy-default/results.csv scripts/results/accuracy-5x5-r4/results.csv
 
+    python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
+
 Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
-added later) are read as one.
+added later) are read as one. `paired A B CSV...` prints A - B over the worlds both ran (the
+same world, seed and, where the sweep has one, trajectory count): mean ± standard error of the
+difference in pearson and in evd, and on how many worlds A is better (higher pearson, lower evd).
 """
 
 import csv
@@ -106,5 +110,31 @@ def main(kind, paths):
         print()
 
 
+def world_key(r):
+    """What identifies one world of a sweep: every column but the method, the metrics and timings."""
+    keep = ("world", "data.generate.seed", "train.seed", "data.generate.trajectories", "trajectories")
+    return tuple(r.get(k, "") for k in keep)
+
+
+def paired(a, b, paths):
+    rows = [r for path in paths for r in csv.DictReader(open(path))]
+    side = {a: {}, b: {}}
+    for r in rows:
+        if r["method"] in side:
+            side[r["method"]][world_key(r)] = r
+    common = sorted(set(side[a]) & set(side[b]))
+    if not common:
+        sys.exit(f"no world has both {a} and {b} in {', '.join(paths)}")
+    for metric, better in (("pearson", lambda d: d > 0), ("evd", lambda d: d < 0)):
+        diffs = [float(side[a][k][metric]) - float(side[b][k][metric]) for k in common]
+        se = st.stdev(diffs) / len(diffs) ** 0.5 if len(diffs) > 1 else 0.0
+        wins = sum(1 for d in diffs if better(d))
+        print(f"{a} - {b}, {metric}: {st.mean(diffs):+.3f} ± {se:.3f} (mean ± standard error over "
+              f"{len(diffs)} worlds; {a} better on {wins})")
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2:])
+    if sys.argv[1] == "paired":
+        paired(sys.argv[2], sys.argv[3], sys.argv[4:])
+    else:
+        main(sys.argv[1], sys.argv[2:])
