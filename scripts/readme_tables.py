@@ -4,16 +4,18 @@
     python3 scripts/readme_tables.py defaults scripts/results/defaults/results.csv
     python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
-        scripts/results/accuracy-default/results.csv
+        scripts/results/accuracy-r10/results.csv
     python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv \
-        scripts/results/accuracy-default/results.csv scripts/results/accuracy-5x5-r4/results.csv
+        scripts/results/accuracy-default/results.csv scripts/results/accuracy-5x5-r4/results.csv \
+        scripts/results/accuracy-r10/results.csv
 
     python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
 
 Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
 added later) are read as one. `paired A B CSV...` prints A - B over the worlds both ran (the
-same world, seed and, where the sweep has one, trajectory count): mean ± standard error of the
-difference in pearson and in evd, and on how many worlds A is better (higher pearson, lower evd).
+same family and seed; in the 5 x 5 sweep each world's mean over 16, 32 and 64 trajectories): mean
+± standard error of the difference in pearson and in evd, and on how many worlds A is better
+(higher pearson, lower evd).
 """
 
 import csv
@@ -34,23 +36,23 @@ METHODS = {
     "accuracy": [
         ("fairl-nn", "FAIRL-NN"),
         ("fairl-nn-short", "FAIRL-NN at γ = 0.5"),
-        ("fairl-split-cells-32", "FAIRL split (default)"),
+        ("fairl-split-cells-32-raw", "FAIRL split (default)"),
         ("fairl-gp", "FAIRL-GP"),
-        ("maxent", "MaxEnt"),
-        ("deep-maxent", "Deep MaxEnt"),
+        ("maxent-raw", "MaxEnt"),
+        ("deep-maxent-raw", "Deep MaxEnt"),
         ("bgi-pnorm", "BGI pnorm"),
         ("bgi-gsoft", "BGI gsoft"),
     ],
     # The same sweep's rows of the option and of each method tuned on the 5 x 5 setting.
     "accuracy-tuned": [
-        ("fairl-split-cells-32", "FAIRL split, value head on the cell (default)"),
-        ("fairl-split", "FAIRL split, round 8's default"),
+        ("fairl-split-cells-32-raw", "FAIRL split (default)"),
+        ("fairl-split-cells-32", "FAIRL split, round 9's default"),
         ("fairl-5x5", "FAIRL tuned on 5×5, 3 rounds"),
         ("fairl-5x5-r4", "FAIRL tuned on 5×5, 4 rounds"),
-        ("maxent", "MaxEnt (shipped)"),
+        ("maxent-raw", "MaxEnt (shipped)"),
         ("maxent-5x5", "MaxEnt tuned on 5×5, 3 rounds"),
         ("maxent-5x5-r4", "MaxEnt tuned on 5×5, 4 rounds"),
-        ("deep-maxent", "Deep MaxEnt (shipped)"),
+        ("deep-maxent-raw", "Deep MaxEnt (shipped)"),
         ("deep-maxent-5x5", "Deep MaxEnt tuned on 5×5, 3 rounds"),
         ("deep-maxent-5x5-r4", "Deep MaxEnt tuned on 5×5, 4 rounds"),
     ],
@@ -110,23 +112,31 @@ def main(kind, paths):
         print()
 
 
+TRAJECTORY_COLUMNS = ("data.generate.trajectories", "trajectories")
+
+
 def world_key(r):
-    """What identifies one world of a sweep: every column but the method, the metrics and timings."""
-    keep = ("world", "data.generate.seed", "train.seed", "data.generate.trajectories", "trajectories")
-    return tuple(r.get(k, "") for k in keep)
+    """What identifies one world of a sweep: its family and seeds (not the method, not the metrics)."""
+    return tuple(r.get(k, "") for k in ("world", "data.generate.seed", "train.seed"))
 
 
 def paired(a, b, paths):
+    """A - B per world; a world of the 5 x 5 sweep is its seed, averaged over 16-64 trajectories
+    (as the README's tables from 16 trajectories on)."""
     rows = [r for path in paths for r in csv.DictReader(open(path))]
-    side = {a: {}, b: {}}
+    side = {a: defaultdict(list), b: defaultdict(list)}
     for r in rows:
-        if r["method"] in side:
-            side[r["method"]][world_key(r)] = r
+        counts = [int(r[k]) for k in TRAJECTORY_COLUMNS if r.get(k)]
+        if r["method"] in side and all(n >= 16 for n in counts):
+            side[r["method"]][world_key(r)].append(r)
     common = sorted(set(side[a]) & set(side[b]))
     if not common:
         sys.exit(f"no world has both {a} and {b} in {', '.join(paths)}")
     for metric, better in (("pearson", lambda d: d > 0), ("evd", lambda d: d < 0)):
-        diffs = [float(side[a][k][metric]) - float(side[b][k][metric]) for k in common]
+        def mean(method, key):
+            return st.mean(float(r[metric]) for r in side[method][key])
+
+        diffs = [mean(a, k) - mean(b, k) for k in common]
         se = st.stdev(diffs) / len(diffs) ** 0.5 if len(diffs) > 1 else 0.0
         wins = sum(1 for d in diffs if better(d))
         print(f"{a} - {b}, {metric}: {st.mean(diffs):+.3f} ± {se:.3f} (mean ± standard error over "

@@ -202,10 +202,13 @@ def numpy_f(tensors, meta, x, prefix="", inputs=None):
 def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
     from safetensors import safe_open
     ds = small_world()
-    # The value head on the features alone (test_value_coordinates_... has it on the cell).
+    # The value head on the features alone (test_value_coordinates_... has it on the cell); the
+    # split heads read raw features (the shipped config's), the joint network standardised ones,
+    # so that both ways of reading the features are exported.
     one = {**SHORT, "train.ensemble": 1, "model.value_coordinates": None}
     sets = one if heads == "split" else {
-        **one, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None}
+        **one, "model.heads": "joint", "irl.consistency": 0.0, "model.reward_hidden": None,
+        "model.normalize_features": True}
     run = fairl.train(data=ds, config=CONFIG, set=sets, out=tmp_path / "run")
     run.export_safetensors(tmp_path / "f.safetensors")
     tensors = safetensors_numpy.load_file(tmp_path / "f.safetensors")
@@ -213,6 +216,7 @@ def test_the_exported_vr_function_evaluates_in_numpy_as_vr(tmp_path, heads):
         meta = f.metadata()
     assert (meta["kind"], meta["heads"], meta["activation"]) == ("mlp", heads, "tanh")
     assert json.loads(meta["hidden"]) == [32, 32]
+    assert ("feature_mean" in tensors) == (heads == "joint")
     if heads == "split":
         assert json.loads(meta["reward_hidden"]) == [8]
     x = ds.features.astype(np.float64)
