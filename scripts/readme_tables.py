@@ -5,9 +5,9 @@
     python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
         scripts/results/accuracy-r10/results.csv
-    python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy/results.csv \
-        scripts/results/accuracy-default/results.csv scripts/results/accuracy-5x5-r4/results.csv \
-        scripts/results/accuracy-r10/results.csv
+    python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy-default/results.csv \
+        scripts/results/accuracy-5x5-r4/results.csv scripts/results/accuracy-r10/results.csv \
+        scripts/results/accuracy-5x5-r5/results.csv
 
     python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
 
@@ -47,14 +47,14 @@ METHODS = {
     "accuracy-tuned": [
         ("fairl-split-cells-32-raw", "FAIRL split (default)"),
         ("fairl-split-cells-32", "FAIRL split, round 9's default"),
-        ("fairl-5x5", "FAIRL tuned on 5×5, 3 rounds"),
         ("fairl-5x5-r4", "FAIRL tuned on 5×5, 4 rounds"),
+        ("fairl-5x5-r5", "FAIRL tuned on 5×5, 5 rounds"),
         ("maxent-raw", "MaxEnt (shipped)"),
-        ("maxent-5x5", "MaxEnt tuned on 5×5, 3 rounds"),
         ("maxent-5x5-r4", "MaxEnt tuned on 5×5, 4 rounds"),
+        ("maxent-5x5-r5", "MaxEnt tuned on 5×5, 5 rounds"),
         ("deep-maxent-raw", "Deep MaxEnt (shipped)"),
-        ("deep-maxent-5x5", "Deep MaxEnt tuned on 5×5, 3 rounds"),
         ("deep-maxent-5x5-r4", "Deep MaxEnt tuned on 5×5, 4 rounds"),
+        ("deep-maxent-5x5-r5", "Deep MaxEnt tuned on 5×5, 5 rounds"),
     ],
 }
 WORLDS = [
