@@ -65,6 +65,9 @@ WORLDS = [
     ("16-continuous-long", "16×16 continuous, 32 × 48 steps"),
 ]
 
+# The trajectory-count column of the 5 x 5 sweep, by its name in newer and older results.csv.
+TRAJECTORY_COLUMNS = ("data.generate.trajectories", "trajectories")
+
 
 def cell(values):
     if not values:
@@ -81,8 +84,17 @@ def table(first, rows, methods):
     print()
 
 
+def read_rows(paths):
+    """Every row of the results.csv files, read as one."""
+    rows = []
+    for path in paths:
+        with open(path, newline="") as f:
+            rows.extend(csv.DictReader(f))
+    return rows
+
+
 def main(kind, paths):
-    rows = [r for path in paths for r in csv.DictReader(open(path))]
+    rows = read_rows(paths)
     by = defaultdict(list)
     for r in rows:
         by[r["method"]].append(r)
@@ -102,7 +114,7 @@ def main(kind, paths):
                 print("|---|" + "---|" * len(methods))
             print(f"| {metric} | " + " | ".join(cell(values(m)) for m, _ in methods) + " |")
         else:
-            key = "data.generate.trajectories" if "data.generate.trajectories" in rows[0] else "trajectories"
+            key = next(k for k in TRAJECTORY_COLUMNS if k in rows[0])
             counts = sorted({int(r[key]) for r in rows})
             print(f"5×5 {metric}:\n")
             lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
@@ -112,18 +124,16 @@ def main(kind, paths):
         print()
 
 
-TRAJECTORY_COLUMNS = ("data.generate.trajectories", "trajectories")
-
-
 def world_key(r):
-    """What identifies one world of a sweep: its family and seeds (not the method, not the metrics)."""
-    return tuple(r.get(k, "") for k in ("world", "data.generate.seed", "train.seed"))
+    """What identifies one world of a sweep: its family, data and seeds (not the method, not the
+    metrics)."""
+    return tuple(r.get(k, "") for k in ("world", "data.dir", "data.generate.seed", "train.seed"))
 
 
 def paired(a, b, paths):
     """A - B per world; a world of the 5 x 5 sweep is its seed, averaged over 16-64 trajectories
     (as the README's tables from 16 trajectories on)."""
-    rows = [r for path in paths for r in csv.DictReader(open(path))]
+    rows = read_rows(paths)
     side = {a: defaultdict(list), b: defaultdict(list)}
     for r in rows:
         counts = [int(r[k]) for k in TRAJECTORY_COLUMNS if r.get(k)]
