@@ -154,7 +154,12 @@ def paired(a, b, paths):
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "paired":
-        paired(sys.argv[2], sys.argv[3], sys.argv[4:])
+    args = sys.argv[1:]
+    kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned")
+    if len(args) >= 4 and args[0] == "paired":
+        paired(args[1], args[2], args[3:])
+    elif len(args) >= 2 and args[0] in kinds:
+        main(args[0], args[1:])
     else:
-        main(sys.argv[1], sys.argv[2:])
+        sys.exit(f"usage: readme_tables.py {{{'|'.join(kinds)}}} CSV... | paired A B CSV... "
+                 "(see the docstring)")

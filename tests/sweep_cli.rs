@@ -354,7 +354,7 @@ fn the_repository_sweeps_expand() {
         ("extension", 96, 24),
         ("defaults", 700, 7),
         ("tuning", 8800, 4),
-        ("tuning-5x5", 5040, 3),
+        ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

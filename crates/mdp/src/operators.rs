@@ -209,6 +209,16 @@ pub enum MotionModel {
         /// Rationality b > 0: how sharply the demonstrator prefers actions of high Q.
         confidence: f64,
     },
+    /// Boltzmann on Q mixed with a uniform choice: p(a|s) = (1 - noise) softmax_a(b Q)(a) +
+    /// noise / A, a demonstrator who acts at random with probability `noise` (a departure from
+    /// the paper; `noise = 0` is [`MotionModel::BoltzmannQ`]). Under plain Boltzmann every observed
+    /// random action must be explained by a Q gap; here the gap of the preferred action is free.
+    NoisyBoltzmannQ {
+        /// Rationality b > 0 of the Boltzmann part.
+        confidence: f64,
+        /// The share of uniformly random actions, in [0, 1).
+        noise: f64,
+    },
     /// log p(a|s) = Q(s,a) - V(s) with V = logsumexp Q (Ziebart).
     MaxEntReward,
     /// Todorov's linearly solvable MDP with desirability z = exp(f) and uniform passive dynamics.
@@ -216,27 +226,47 @@ pub enum MotionModel {
 }
 
 impl MotionModel {
-    /// Parses a name (`boltzmann-q`, `maxent-reward`, `lmdp-value`); `confidence` is used by
-    /// `boltzmann-q` only, which needs it finite and positive.
-    pub fn from_name(name: &str, confidence: f64) -> Result<Self, String> {
+    /// Parses a name (`boltzmann-q`, `noisy-boltzmann-q`, `maxent-reward`, `lmdp-value`).
+    /// `confidence` is used by the two Boltzmann models, which need it finite and positive;
+    /// `noise` by `noisy-boltzmann-q` only, which needs it in [0, 1).
+    pub fn from_name(name: &str, confidence: f64, noise: f64) -> Result<Self, String> {
+        let check_confidence = || {
+            if confidence.is_finite() && confidence > 0.0 {
+                Ok(())
+            } else {
+                Err(format!(
+                    "motion `{name}` needs confidence > 0, got {confidence}"
+                ))
+            }
+        };
         match name {
             "boltzmann-q" => {
-                if !(confidence.is_finite() && confidence > 0.0) {
-                    return Err(format!("motion `boltzmann-q` needs confidence > 0, got {confidence}"));
-                }
+                check_confidence()?;
                 Ok(MotionModel::BoltzmannQ { confidence })
+            }
+            "noisy-boltzmann-q" => {
+                check_confidence()?;
+                if !(0.0..1.0).contains(&noise) {
+                    return Err(format!(
+                        "motion `noisy-boltzmann-q` needs noise in [0, 1), got {noise}"
+                    ));
+                }
+                Ok(MotionModel::NoisyBoltzmannQ { confidence, noise })
             }
             "maxent-reward" => Ok(MotionModel::MaxEntReward),
             "lmdp-value" => Ok(MotionModel::LmdpValue),
             other => Err(format!(
-                "unknown motion model `{other}`: expected one of boltzmann-q, maxent-reward, lmdp-value"
+                "unknown motion model `{other}`: expected one of boltzmann-q, noisy-boltzmann-q, \
+                 maxent-reward, lmdp-value"
             )),
         }
     }
-    /// The name [`MotionModel::from_name`] parses (`boltzmann-q`, `maxent-reward`, `lmdp-value`).
+    /// The name [`MotionModel::from_name`] parses (`boltzmann-q`, `noisy-boltzmann-q`,
+    /// `maxent-reward`, `lmdp-value`).
     pub fn name(&self) -> &'static str {
         match self {
             MotionModel::BoltzmannQ { .. } => "boltzmann-q",
+            MotionModel::NoisyBoltzmannQ { .. } => "noisy-boltzmann-q",
             MotionModel::MaxEntReward => "maxent-reward",
             MotionModel::LmdpValue => "lmdp-value",
         }
@@ -247,6 +277,9 @@ impl fmt::Display for MotionModel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             MotionModel::BoltzmannQ { confidence } => write!(f, "boltzmann-q(b={confidence})"),
+            MotionModel::NoisyBoltzmannQ { confidence, noise } => {
+                write!(f, "noisy-boltzmann-q(b={confidence}, noise={noise})")
+            }
             _ => f.write_str(self.name()),
         }
     }

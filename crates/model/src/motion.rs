@@ -26,6 +26,21 @@ pub fn log_likelihood(
             let q = expected_successor_values(succ_values, probs);
             log_softmax(q.mul_scalar(confidence), 1)
         }
+        MotionModel::NoisyBoltzmannQ { confidence, noise } => {
+            let q = expected_successor_values(succ_values, probs);
+            let actions = q.dims()[1];
+            let boltzmann = log_softmax(q.mul_scalar(confidence), 1).add_scalar((1.0 - noise).ln());
+            if noise == 0.0 {
+                boltzmann
+            } else {
+                // log((1 - noise) p + noise / A) = log(exp(a) + exp(c)), shifted by m = max(a, c)
+                // so that neither exponential overflows.
+                let uniform = (noise / actions as f64).ln();
+                let m = boltzmann.clone().clamp_min(uniform);
+                let sum = (boltzmann - m.clone()).exp() + m.clone().neg().add_scalar(uniform).exp();
+                m + sum.log()
+            }
+        }
         MotionModel::MaxEntReward => {
             let q = expected_successor_values(succ_values, probs);
             let v = log_sum_exp(q.clone(), 1).unsqueeze_dim::<2>(1);

@@ -128,6 +128,57 @@ fn boltzmann_q_log_p_is_a_softmax_of_b_q() {
 }
 
 #[test]
+fn noisy_boltzmann_q_mixes_the_softmax_with_a_uniform_choice() {
+    let (q, b, noise) = (q_by_hand(), 1.7, 0.3);
+    let want: Vec<f64> = pairs()
+        .iter()
+        .map(|p| {
+            let row = q[p.state as usize];
+            let softmax =
+                (b * row[p.action as usize]).exp() / ((b * row[0]).exp() + (b * row[1]).exp());
+            ((1.0 - noise) * softmax + noise / 2.0).ln()
+        })
+        .collect();
+    let got = log_likelihood(MotionModel::NoisyBoltzmannQ {
+        confidence: b,
+        noise,
+    });
+    assert_close(&got, &want, "noisy-boltzmann-q");
+    // No noise is plain Boltzmann.
+    let plain = log_likelihood(MotionModel::BoltzmannQ { confidence: b });
+    let zero = log_likelihood(MotionModel::NoisyBoltzmannQ {
+        confidence: b,
+        noise: 0.0,
+    });
+    assert_close(&zero, &plain, "noisy-boltzmann-q with noise 0");
+}
+
+#[test]
+fn noisy_boltzmann_q_stays_finite_where_the_softmax_underflows() {
+    // A Q gap of 2000 underflows exp in f32: the mixture keeps log(noise / A) for the
+    // dispreferred action instead of -inf.
+    let dev = Device::flex();
+    let model = VrFunctionConfig::Linear(LinearVrConfig::new(3)).init(&dev);
+    let model = params::assign(model, &[0.0, -1000.0, 1000.0, 0.0]);
+    let data = BatchBuilder::new(3).build(&transitions(), &pairs());
+    let batch = PairBatch::new(&data, &dev);
+    let motion = MotionModel::NoisyBoltzmannQ {
+        confidence: 1.0,
+        noise: 0.2,
+    };
+    let got: Vec<f64> =
+        graph::log_likelihood(&model, &feature_table(&one_hot(), &dev), &batch, motion)
+            .into_data()
+            .try_into_vec_as::<f64>()
+            .unwrap();
+    // s0, a1: Q = (-1000, 0): the preferred action, log(0.8 + 0.1).
+    assert!((got[0] - 0.9f64.ln()).abs() < 1e-5, "{got:?}");
+    // s1, a0: Q = (750, -1000): preferred; s2, a1: Q = (1000, 0): dispreferred, log(0.1).
+    assert!((got[1] - 0.9f64.ln()).abs() < 1e-5, "{got:?}");
+    assert!((got[2] - 0.1f64.ln()).abs() < 1e-5, "{got:?}");
+}
+
+#[test]
 fn split_heads_join_as_r_plus_gamma_v_and_report_r() {
     let dev = Device::flex();
     let features = common::random_features(3, 3, 5);

@@ -137,6 +137,8 @@ impl BackupName {
 pub enum MotionName {
     /// Boltzmann on Q with confidence b (the paper's).
     BoltzmannQ,
+    /// Boltzmann on Q mixed with uniformly random actions of share `irl.noise` (a departure).
+    NoisyBoltzmannQ,
     /// MaxEnt's soft policy of the reward.
     MaxentReward,
     /// The linearly solvable MDP's policy of the value.
@@ -148,6 +150,7 @@ impl MotionName {
     pub fn as_str(&self) -> &'static str {
         match self {
             MotionName::BoltzmannQ => "boltzmann-q",
+            MotionName::NoisyBoltzmannQ => "noisy-boltzmann-q",
             MotionName::MaxentReward => "maxent-reward",
             MotionName::LmdpValue => "lmdp-value",
         }
@@ -162,10 +165,14 @@ pub struct IrlConfig {
     pub backup: BackupName,
     /// Parameter of gsoft and pnorm.
     pub k: f64,
-    /// boltzmann-q, maxent-reward or lmdp-value.
+    /// boltzmann-q, noisy-boltzmann-q, maxent-reward or lmdp-value.
     pub motion: MotionName,
-    /// Confidence b of boltzmann-q.
+    /// Confidence b of boltzmann-q and noisy-boltzmann-q.
     pub confidence: f64,
+    /// noisy-boltzmann-q: the demonstrator's share of uniformly random actions, in [0, 1);
+    /// p(a|s) = (1 - noise) softmax_a(b Q)(a) + noise / A. Must stay 0 for the other motions.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub noise: f64,
     /// The discount of the reward, the dataset's (`mdp.toml` `gamma`, the paper's R) when absent.
     /// For FAIRL with one network (`model.heads = "joint"`) it does not change training at all:
     /// the likelihood depends on f alone and the discount enters only R = f - gamma V. It is not
@@ -191,6 +198,7 @@ impl Default for IrlConfig {
             k: fairl_mdp::operators::DEFAULT_K,
             motion: MotionName::BoltzmannQ,
             confidence: 1.0,
+            noise: 0.0,
             gamma: None,
             consistency: 0.0,
             reward_l2: 0.0,
@@ -204,11 +212,24 @@ impl IrlConfig {
     pub fn backup(&self) -> Result<Backup, String> {
         Backup::from_name(self.backup.as_str(), self.k)
     }
-    /// `irl.motion` with its confidence `irl.confidence`, parsed; an error when either is not
-    /// accepted.
+    /// `irl.motion` with its confidence `irl.confidence` and noise `irl.noise`, parsed; an error
+    /// when one is not accepted (a noise for a motion without one included).
     pub fn motion(&self) -> Result<MotionModel, String> {
-        MotionModel::from_name(self.motion.as_str(), self.confidence)
+        if self.noise != 0.0 && self.motion != MotionName::NoisyBoltzmannQ {
+            return Err(format!(
+                "irl.noise = {} applies to irl.motion = \"noisy-boltzmann-q\" only (got \"{}\"); \
+                 remove it or change the motion",
+                self.noise,
+                self.motion.as_str()
+            ));
+        }
+        MotionModel::from_name(self.motion.as_str(), self.confidence, self.noise)
     }
+}
+
+/// serde's skip test for a key whose default is 0 (older resolved configs lack it).
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// `train.optimizer`: the gradient optimiser.

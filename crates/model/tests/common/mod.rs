@@ -78,6 +78,10 @@ pub fn all_motions() -> Vec<fairl_mdp::MotionModel> {
     use fairl_mdp::MotionModel;
     vec![
         MotionModel::BoltzmannQ { confidence: 1.7 },
+        MotionModel::NoisyBoltzmannQ {
+            confidence: 1.3,
+            noise: 0.25,
+        },
         MotionModel::MaxEntReward,
         MotionModel::LmdpValue,
     ]
