@@ -6,13 +6,13 @@
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
         scripts/results/accuracy-r10/results.csv
     python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy-default/results.csv \
-        scripts/results/accuracy-5x5-r4/results.csv scripts/results/accuracy-r10/results.csv \
-        scripts/results/accuracy-5x5-r5/results.csv
+        scripts/results/accuracy-r10/results.csv scripts/results/accuracy-5x5-r5/results.csv \
+        scripts/results/accuracy-5x5-r7/results.csv
 
     python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
 
 Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
-added later) are read as one. `paired A B CSV...` prints A - B over the worlds both ran (the
+added later) are read as one; a cell in more than one of them is read from the last. `paired A B CSV...` prints A - B over the worlds both ran (the
 same family and seed; in the 5 x 5 sweep each world's mean over 16, 32 and 64 trajectories): mean
 ± standard error of the difference in pearson and in evd, and on how many worlds A is better
 (higher pearson, lower evd).
@@ -47,14 +47,13 @@ METHODS = {
     "accuracy-tuned": [
         ("fairl-split-cells-32-raw", "FAIRL split (default)"),
         ("fairl-split-cells-32", "FAIRL split, round 9's default"),
-        ("fairl-5x5-r4", "FAIRL tuned on 5×5, 4 rounds"),
         ("fairl-5x5-r5", "FAIRL tuned on 5×5, 5 rounds"),
+        ("fairl-5x5-r7", "FAIRL tuned on 5×5, 7 rounds"),
         ("maxent-raw", "MaxEnt (shipped)"),
-        ("maxent-5x5-r4", "MaxEnt tuned on 5×5, 4 rounds"),
-        ("maxent-5x5-r5", "MaxEnt tuned on 5×5, 5 rounds"),
+        ("maxent-5x5-r5", "MaxEnt tuned on 5×5, 5 and 7 rounds"),
         ("deep-maxent-raw", "Deep MaxEnt (shipped)"),
-        ("deep-maxent-5x5-r4", "Deep MaxEnt tuned on 5×5, 4 rounds"),
         ("deep-maxent-5x5-r5", "Deep MaxEnt tuned on 5×5, 5 rounds"),
+        ("deep-maxent-5x5-r7", "Deep MaxEnt tuned on 5×5, 7 rounds"),
     ],
 }
 WORLDS = [
@@ -85,12 +84,14 @@ def table(first, rows, methods):
 
 
 def read_rows(paths):
-    """Every row of the results.csv files, read as one."""
-    rows = []
+    """Every row of the results.csv files, read as one; a cell that several files hold (a row
+    rerun at a later commit) is read once, from the last file that has it."""
+    rows = {}
     for path in paths:
         with open(path, newline="") as f:
-            rows.extend(csv.DictReader(f))
-    return rows
+            for r in csv.DictReader(f):
+                rows[r["cell"]] = r
+    return list(rows.values())
 
 
 def main(kind, paths):
