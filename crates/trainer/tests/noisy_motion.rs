@@ -5,26 +5,8 @@ mod common;
 
 use common::{config_error, read, train, write_config};
 
-const BASE: &str = r#"
-[data.generate]
-env = "objectworld"
-grid = 6
-objects = 6
-trajectories = 8
-length = 6
-seed = 1
-
-[model]
-kind = "mlp"
-hidden = [8]
-
-[train]
-epochs = 3
-seed = 2
-
-[train.early_stopping]
-patience = 0
-"#;
+/// The shared small MLP config (36 states, 3 epochs).
+const BASE: &str = common::SMALL_MLP;
 
 #[test]
 fn fairl_trains_with_the_noisy_motion_and_records_its_noise() {

@@ -41,6 +41,28 @@ seed = 5
 patience = 0
 "#;
 
+/// 36 states, an MLP of one layer of 8, three epochs: a config to vary by overrides.
+pub const SMALL_MLP: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 6
+objects = 6
+trajectories = 8
+length = 6
+seed = 1
+
+[model]
+kind = "mlp"
+hidden = [8]
+
+[train]
+epochs = 3
+seed = 2
+
+[train.early_stopping]
+patience = 0
+"#;
+
 /// Writes `text` to `dir/exp.toml` and returns its path.
 pub fn write_config(dir: &Path, text: &str) -> PathBuf {
     let path = dir.join("exp.toml");
