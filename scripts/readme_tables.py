@@ -4,10 +4,10 @@
     python3 scripts/readme_tables.py defaults scripts/results/defaults/results.csv
     python3 scripts/readme_tables.py second-family scripts/results/second-family/results.csv
     python3 scripts/readme_tables.py accuracy scripts/results/accuracy/results.csv \
-        scripts/results/accuracy-r10/results.csv
+        scripts/results/accuracy-r10/results.csv scripts/results/accuracy-r11/results.csv
     python3 scripts/readme_tables.py accuracy-tuned scripts/results/accuracy-default/results.csv \
         scripts/results/accuracy-r10/results.csv scripts/results/accuracy-5x5-r5/results.csv \
-        scripts/results/accuracy-5x5-r7/results.csv
+        scripts/results/accuracy-5x5-r7/results.csv scripts/results/accuracy-r11/results.csv
 
     python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
 
@@ -38,8 +38,8 @@ METHODS = {
         ("fairl-nn-short", "FAIRL-NN at γ = 0.5"),
         ("fairl-split-cells-32-raw", "FAIRL split (default)"),
         ("fairl-gp", "FAIRL-GP"),
-        ("maxent-raw", "MaxEnt"),
-        ("deep-maxent-raw", "Deep MaxEnt"),
+        ("maxent-raw-r11", "MaxEnt"),
+        ("deep-maxent-raw-r11", "Deep MaxEnt"),
         ("bgi-pnorm", "BGI pnorm"),
         ("bgi-gsoft", "BGI gsoft"),
     ],
@@ -49,9 +49,9 @@ METHODS = {
         ("fairl-split-cells-32", "FAIRL split, round 9's default"),
         ("fairl-5x5-r5", "FAIRL tuned on 5×5, 5 rounds"),
         ("fairl-5x5-r7", "FAIRL tuned on 5×5, 7 rounds"),
-        ("maxent-raw", "MaxEnt (shipped)"),
+        ("maxent-raw-r11", "MaxEnt (shipped)"),
         ("maxent-5x5-r5", "MaxEnt tuned on 5×5, 5 and 7 rounds"),
-        ("deep-maxent-raw", "Deep MaxEnt (shipped)"),
+        ("deep-maxent-raw-r11", "Deep MaxEnt (shipped)"),
         ("deep-maxent-5x5-r5", "Deep MaxEnt tuned on 5×5, 5 rounds"),
         ("deep-maxent-5x5-r7", "Deep MaxEnt tuned on 5×5, 7 rounds"),
     ],
