@@ -24,16 +24,12 @@ network. Exits with status 1 when the mean Pearson difference (fairl - reference
 --tolerance (0.02) in absolute value.
 """
 import argparse
-import csv
-import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
 import tomllib
-
-import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -48,24 +44,11 @@ FIXED = ["train.ensemble=1", "train.early_stopping.folds=0", "train.validation_f
 
 
 def fairl_run(fairl, config, data, out, overrides):
-    """`fairl train` then `fairl export`: (summary, reward [S], train_nll per epoch)."""
-    command = [fairl, "train", "--config", config, "--data", data, "--out", out, "--force",
-               "--quiet"]
-    for o in overrides:
-        command += ["--set", o]
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    """`fairl train` then `fairl export` (to OUT.safetensors): (summary, reward [S], train_nll)."""
+    result = cm.train_and_read(fairl, config, overrides, data, out)
     subprocess.run([fairl, "export", out, "--out", out + ".safetensors"], check=True,
                    stdout=subprocess.DEVNULL)
-    with open(os.path.join(out, "summary.json")) as f:
-        summary = json.load(f)
-    with open(os.path.join(out, "reward.csv")) as f:
-        rows = list(csv.DictReader(f))
-    reward = np.zeros(len(rows))
-    for r in rows:
-        reward[int(r["state"])] = float(r["reward"])
-    with open(os.path.join(out, "metrics.csv")) as f:
-        nll = [float(r["train_nll"]) for r in csv.DictReader(f)]
-    return summary, reward, nll
+    return result
 
 
 def settings(config_path, overrides):

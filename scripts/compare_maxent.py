@@ -138,14 +138,14 @@ def check_run(out, want):
                              f"{value!r}")
 
 
-def run_fairl(fairl, config_path, overrides, data, out, want):
-    """fairl maxent on every trajectory: (summary, reward, train_nll)."""
+def train_and_read(fairl, config_path, overrides, data, out):
+    """`fairl train` on `data` into `out` (also used by compare_deep_maxent.py): its summary.json,
+    reward [S] and train_nll per epoch."""
     command = [fairl, "train", "--config", config_path, "--data", data, "--out", out,
                "--force", "--quiet"]
     for o in overrides:
         command += ["--set", o]
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-    check_run(out, want)
     with open(os.path.join(out, "summary.json")) as f:
         summary = json.load(f)
     with open(os.path.join(out, "reward.csv")) as f:
@@ -155,6 +155,13 @@ def run_fairl(fairl, config_path, overrides, data, out, want):
         reward[int(r["state"])] = float(r["reward"])
     with open(os.path.join(out, "metrics.csv")) as f:
         nll = [float(r["train_nll"]) for r in csv.DictReader(f)]
+    return summary, reward, nll
+
+
+def run_fairl(fairl, config_path, overrides, data, out, want):
+    """fairl maxent on every trajectory: (summary, reward, train_nll)."""
+    summary, reward, nll = train_and_read(fairl, config_path, overrides, data, out)
+    check_run(out, want)
     if len(nll) != want["epochs"] or summary.get("valid_pairs", 0) != 0:
         raise SystemExit(f"{out}: fairl trained {len(nll)} epochs with "
                          f"{summary.get('valid_pairs')} validation pairs; the comparison needs "
