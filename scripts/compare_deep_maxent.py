@@ -119,19 +119,7 @@ def main():
             ("agreement", "r(fairl, reference)"), ("start_gap", "first-epoch loss gap"),
             ("nll_gap", "max abs train_nll gap")]
     formats = {"diff": "+.1e", "start_gap": ".1e", "nll_gap": ".1e", "agreement": ".6f"}
-    lines = ["| world | " + " | ".join(c[1] for c in cols) + " |", "|---|" + "---|" * len(cols)]
-    for r in rows:
-        lines.append(f"| {r['world']} | " + " | ".join(
-            format(r[k], formats.get(k, ".4f")) for k, _ in cols) + " |")
-    stats = {k: cm.mean_sd([r[k] for r in rows]) for k, _ in cols}
-    lines.append("| **mean ± sd** | " + " | ".join(
-        f"{format(m, formats.get(k, '.4f'))} ± {format(s, formats.get(k, '.4f').lstrip('+'))}"
-        for k, (m, s) in stats.items()) + " |")
-    table = "\n".join(lines)
-    mean_diff = stats["diff"][0]
-    ok = abs(mean_diff) <= args.tolerance
-    verdict = (f"Mean Pearson difference (fairl - reference): {mean_diff:+.1e}; tolerance "
-               f"±{args.tolerance}: {'PASS' if ok else 'FAIL'}.")
+    table, verdict, ok = cm.summary_table(rows, cols, formats, args.tolerance)
     print(table + "\n\n" + verdict)
     if args.results:
         head = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short=12", "HEAD"],

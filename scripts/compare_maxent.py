@@ -187,6 +187,25 @@ def mean_sd(xs):
     return statistics.mean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
 
 
+def summary_table(rows, cols, formats, tolerance):
+    """(markdown table of `rows` per world with a mean ± sd row, verdict line, passed): the
+    mean of the column `diff` against `tolerance` (also used by compare_deep_maxent.py)."""
+    lines = ["| world | " + " | ".join(c[1] for c in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append(f"| {r['world']} | " + " | ".join(
+            format(r[k], formats.get(k, ".4f")) for k, _ in cols) + " |")
+    stats = {k: mean_sd([r[k] for r in rows]) for k, _ in cols}
+    lines.append("| **mean ± sd** | " + " | ".join(
+        f"{format(m, formats.get(k, '.4f'))} ± {format(s, formats.get(k, '.4f').lstrip('+'))}"
+        for k, (m, s) in stats.items()) + " |")
+    mean_diff = stats["diff"][0]
+    ok = abs(mean_diff) <= tolerance
+    verdict = (f"Mean Pearson difference (fairl - reference): {mean_diff:+.1e}; tolerance "
+               f"±{tolerance}: {'PASS' if ok else 'FAIL'}.")
+    return "\n".join(lines), verdict, ok
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--fairl", default=os.path.join(ROOT, "target", "release", "fairl"),
@@ -258,21 +277,8 @@ def main():
     cols = [("fairl_pearson", "fairl pearson"), ("ref_pearson", "reference pearson"),
             ("diff", "difference"), ("fairl_evd", "fairl evd"), ("ref_evd", "reference evd"),
             ("agreement", "r(fairl, reference)"), ("nll_gap", "max abs train_nll gap")]
-    lines = ["| world | " + " | ".join(c[1] for c in cols) + " |",
-             "|---|" + "---|" * len(cols)]
     formats = {"diff": "+.1e", "nll_gap": ".1e", "agreement": ".6f"}
-    for r in rows:
-        lines.append(f"| {r['world']} | " + " | ".join(
-            format(r[k], formats.get(k, ".4f")) for k, _ in cols) + " |")
-    stats = {k: mean_sd([r[k] for r in rows]) for k, _ in cols}
-    lines.append("| **mean ± sd** | " + " | ".join(
-        f"{format(m, formats.get(k, '.4f'))} ± {format(s, formats.get(k, '.4f').lstrip('+'))}"
-        for k, (m, s) in stats.items()) + " |")
-    table = "\n".join(lines)
-    mean_diff = stats["diff"][0]
-    ok = abs(mean_diff) <= args.tolerance
-    verdict = (f"Mean Pearson difference (fairl - reference): {mean_diff:+.1e}; tolerance "
-               f"±{args.tolerance}: {'PASS' if ok else 'FAIL'}.")
+    table, verdict, ok = summary_table(rows, cols, formats, args.tolerance)
     print(table)
     print()
     print(verdict)
