@@ -37,18 +37,19 @@ sys.path.insert(0, HERE)
 sys.dont_write_bytecode = True  # no scripts/__pycache__ in the tree
 import compare_maxent as cm  # noqa: E402
 import deep_maxent_reference as deep  # noqa: E402
-import maxent_reference as ref  # noqa: E402
 
 FIXED = ["train.ensemble=1", "train.early_stopping.folds=0", "train.validation_fraction=0",
          "train.early_stopping.patience=0", "train.early_stopping.restore_best=false"]
 
 
-def fairl_run(fairl, config, data, out, overrides):
-    """`fairl train` then `fairl export` (to OUT.safetensors): (summary, reward [S], train_nll)."""
-    result = cm.train_and_read(fairl, config, overrides, data, out)
+def export_initial_network(fairl, config, data, out):
+    """fairl's initial network for `data`: one epoch at learning rate 1e-30 (no f32 weight moves),
+    exported to OUT.safetensors, whose path is returned."""
+    cm.train_and_read(fairl, config, FIXED + ["train.epochs=1", "train.learning_rate=1e-30"],
+                      data, out)
     subprocess.run([fairl, "export", out, "--out", out + ".safetensors"], check=True,
                    stdout=subprocess.DEVNULL)
-    return result
+    return out + ".safetensors"
 
 
 def settings(config_path, overrides):
@@ -90,26 +91,19 @@ def main():
             name = f"{features}-{seed}"
             data_dir = os.path.join(work, "data", name)
             cm.generate(args.fairl, data_dir, features, seed, grid)
-            init = os.path.join(work, "runs", name + "-init")
-            fairl_run(args.fairl, args.config, data_dir, init,
-                      FIXED + ["train.epochs=1", "train.learning_rate=1e-30"])
-            summary, f_reward, f_nll = fairl_run(args.fairl, args.config, data_dir,
-                                                 os.path.join(work, "runs", name), overrides)
+            init = export_initial_network(args.fairl, args.config, data_dir,
+                                          os.path.join(work, "runs", name + "-init"))
+            summary, f_reward, f_nll = cm.train_and_read(args.fairl, args.config, overrides,
+                                                         data_dir, os.path.join(work, "runs", name))
             if len(f_nll) != args.epochs:
                 raise SystemExit(f"{name}: fairl trained {len(f_nll)} epochs, not {args.epochs}")
-            data, r_reward, r_nll = deep.run(data_dir, init + ".safetensors", args.epochs, lr,
+            data, r_reward, r_nll = deep.run(data_dir, init, args.epochs, lr,
                                              weight_decay)
             row = {
-                "world": name,
-                "fairl_pearson": summary["pearson"],
-                "ref_pearson": ref.pearson(r_reward, data.reward),
-                "fairl_evd": summary["evd"],
-                "ref_evd": ref.evd(data.mdp, data.reward, r_reward),
-                "agreement": ref.pearson(f_reward, r_reward),
+                **cm.compared(name, summary, f_reward, data, r_reward),
                 "start_gap": abs(f_nll[0] - r_nll[0]),
                 "nll_gap": max(abs(a - b) for a, b in zip(f_nll, r_nll)),
             }
-            row["diff"] = row["fairl_pearson"] - row["ref_pearson"]
             rows.append(row)
             print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
                   f"(r between them {row['agreement']:.6f})", file=sys.stderr)

@@ -187,6 +187,22 @@ def mean_sd(xs):
     return statistics.mean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
 
 
+def compared(world, summary, fairl_reward, data, ref_reward):
+    """The columns every comparison table has (also used by compare_deep_maxent.py): fairl's
+    pearson and evd (its summary.json), the reference's, their difference, and the correlation of
+    the two learned rewards."""
+    row = {
+        "world": world,
+        "fairl_pearson": summary["pearson"],
+        "ref_pearson": ref.pearson(ref_reward, data.reward),
+        "fairl_evd": summary["evd"],
+        "ref_evd": ref.evd(data.mdp, data.reward, ref_reward),
+        "agreement": ref.pearson(fairl_reward, ref_reward),
+    }
+    row["diff"] = row["fairl_pearson"] - row["ref_pearson"]
+    return row
+
+
 def summary_table(rows, cols, formats, tolerance):
     """(markdown table of `rows` per world with a mean ± sd row, verdict line, passed): the
     mean of the column `diff` against `tolerance` (also used by compare_deep_maxent.py)."""
@@ -257,19 +273,13 @@ def main():
             data, r_reward, r_nll = run_reference(data_dir, want, args.adam_eps)
             n = min(len(f_nll), len(r_nll))
             row = {
-                "world": name,
-                "fairl_pearson": summary["pearson"],
-                "ref_pearson": ref.pearson(r_reward, data.reward),
-                "fairl_evd": summary["evd"],
-                "ref_evd": ref.evd(data.mdp, data.reward, r_reward),
-                "agreement": ref.pearson(f_reward, r_reward),
+                **compared(name, summary, f_reward, data, r_reward),
                 "nll_gap": max(abs(a - b) for a, b in zip(f_nll[:n], r_nll[:n])),
                 "fairl_nll_last": f_nll[-1],
                 "ref_nll_last": r_nll[-1],
                 # fairl's own pearson, recomputed from its reward.csv (f32): a consistency check.
                 "fairl_pearson_csv": ref.pearson(f_reward, data.reward),
             }
-            row["diff"] = row["fairl_pearson"] - row["ref_pearson"]
             rows.append(row)
             print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
                   f"(r between them {row['agreement']:.6f})", file=sys.stderr)

@@ -134,12 +134,18 @@ def train(objective, net, theta, x, epochs, optimizer):
     return theta, net.forward(theta, x)[0], history
 
 
-def run(data_dir, init, epochs, lr, weight_decay, adam_eps=1e-5):
-    """The reference on a dataset from the exported network `init`: (data, reward, history)."""
+def setup(data_dir, init):
+    """The dataset, the exported network and its parameters, the network's inputs (z-scored as the
+    export says) and the MaxEnt objective of the demonstrations."""
     data = ref.Dataset(data_dir)
     net, theta, scale = Mlp.from_export(init)
     x = data.features if scale is None else (data.features - scale[0]) / scale[1]
-    objective = ref.MaxEntObjective(data.mdp, data.trajectories)
+    return data, net, theta, x, ref.MaxEntObjective(data.mdp, data.trajectories)
+
+
+def run(data_dir, init, epochs, lr, weight_decay, adam_eps=1e-5):
+    """The reference on a dataset from the exported network `init`: (data, reward, history)."""
+    data, net, theta, x, objective = setup(data_dir, init)
     optimizer = ref.Adam(lr, eps=adam_eps, weight_decay=weight_decay)
     _, reward, history = train(objective, net, theta, x, epochs, optimizer)
     return data, reward, history
@@ -148,10 +154,7 @@ def run(data_dir, init, epochs, lr, weight_decay, adam_eps=1e-5):
 def check_gradient(data_dir, init, coords=6, h=1e-6, seed=0):
     """The largest relative gap between the back-propagated gradient and central differences of
     the loss, over `coords` random parameters (prints and returns it)."""
-    data = ref.Dataset(data_dir)
-    net, theta, scale = Mlp.from_export(init)
-    x = data.features if scale is None else (data.features - scale[0]) / scale[1]
-    objective = ref.MaxEntObjective(data.mdp, data.trajectories)
+    _, net, theta, x, objective = setup(data_dir, init)
     reward, hidden = net.forward(theta, x)
     _, g_r = objective.loss_and_gradient(reward)
     grad = net.backward(theta, hidden, g_r)

@@ -12,8 +12,9 @@
     python3 scripts/readme_tables.py paired fairl maxent scripts/results/defaults/results.csv
 
 Several results.csv files of one sweep (say a run of the whole grid and one of `--only` rows
-added later) are read as one; a cell in more than one of them is read from the last. `paired A B CSV...` prints A - B over the worlds both ran (the
-same family and seed; in the 5 x 5 sweep each world's mean over 16, 32 and 64 trajectories): mean
+added later) are read as one; a cell in more than one of them is read from the last.
+`paired A B CSV...` prints A - B over the worlds both ran (the same family and seed; in the
+5 x 5 sweep each world's mean over 16, 32 and 64 trajectories): mean
 ± standard error of the difference in pearson and in evd, and on how many worlds A is better
 (higher pearson, lower evd).
 """
