@@ -49,6 +49,8 @@ pub struct Fairl<'a> {
     table_ad: Tensor<2>,
     table: Tensor<2>,
     builder: BatchBuilder,
+    /// The builder of the minibatch described ahead of the current step ([`Method::train_epoch`]).
+    prefetch_builder: BatchBuilder,
     batch_size: BatchSize,
     learning_rate: f64,
     seed: u64,
@@ -83,6 +85,7 @@ impl<'a> Fairl<'a> {
             table_ad: session.table(&session.ad),
             table: session.table(&session.device),
             builder: BatchBuilder::new(session.states()),
+            prefetch_builder: BatchBuilder::new(session.states()),
             batch_size: train.batch_size,
             learning_rate: train.learning_rate,
             seed: train.seed,
@@ -241,19 +244,43 @@ impl Method for Fairl<'_> {
             return result;
         }
         let order = epoch_order(s.train_pairs.len(), self.seed, epoch);
+        let chunks: Vec<&[usize]> = order
+            .chunks(self.batch_size.pairs(s.train_pairs.len()))
+            .collect();
+        // The next minibatch is described on another thread of the pool while this one steps
+        // (its description depends on the epoch's order alone, not on the model), so the host's
+        // share of a step overlaps the tensor work; the builder is lent to that thread and
+        // returned whatever the step's outcome.
+        let mut builder = std::mem::replace(&mut self.prefetch_builder, BatchBuilder::new(0));
+        let describe = |builder: &mut BatchBuilder, chunk: &[usize]| {
+            let pairs: Vec<Step> = chunk.iter().map(|&i| s.train_pairs[i]).collect();
+            builder.build(transitions, &pairs)
+        };
+        let mut next = chunks.first().map(|chunk| describe(&mut builder, chunk));
         let mut total = 0.0;
-        let batch_size = self.batch_size.pairs(s.train_pairs.len());
-        let mut pairs: Vec<Step> = Vec::with_capacity(batch_size);
-        for (step, chunk) in order.chunks(batch_size).enumerate() {
-            pairs.clear();
-            pairs.extend(chunk.iter().map(|&i| s.train_pairs[i]));
-            let batch = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
-            let (stepped, nll) = self.step(model, optim, &batch, epoch, step)?;
-            model = stepped;
+        for step in 0..chunks.len() {
+            let data = next.take().expect("the minibatch described ahead");
+            let batch = PairBatch::new(&data, &s.ad);
+            let stepped = rayon::in_place_scope(|scope| {
+                if let Some(chunk) = chunks.get(step + 1) {
+                    let (builder, next) = (&mut builder, &mut next);
+                    scope.spawn(move |_| *next = Some(describe(builder, chunk)));
+                }
+                self.step(model, optim, &batch, epoch, step)
+            });
+            let nll;
+            (model, nll) = match stepped {
+                Ok(stepped) => stepped,
+                Err(e) => {
+                    self.prefetch_builder = builder;
+                    return Err(e);
+                }
+            };
             // Report the likelihood alone; the prior and the penalty are in the gradient, not in
             // the figure.
-            total += nll * pairs.len() as f64;
+            total += nll * data.batch as f64;
         }
+        self.prefetch_builder = builder;
         Ok((model, total / s.train_pairs.len() as f64))
     }
 

@@ -396,3 +396,42 @@ fn a_session_works_on_a_pool_of_backend_threads() {
         assert!(in_pool.1.is_some(), "in_pool runs on a thread of the pool");
     }
 }
+
+/// The products and elementwise passes that split their rows over the pool's threads, and the
+/// minibatch described ahead on another thread, give the same run whatever the thread count:
+/// a world large enough for every split (about 1,000 distinct successors per batch of 400).
+#[test]
+fn the_number_of_backend_threads_does_not_change_a_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = r#"
+[data.generate]
+env = "objectworld"
+grid = 32
+objects = 60
+trajectories = 120
+length = 10
+seed = 4
+
+[model]
+hidden = [64, 64]
+
+[train]
+batch_size = 400
+epochs = 3
+seed = 2
+
+[train.early_stopping]
+patience = 0
+"#;
+    let config = write_config(tmp.path(), text);
+    let rewards: Vec<String> = [1, 2, 3]
+        .iter()
+        .map(|threads| {
+            let out = tmp.path().join(format!("threads-{threads}"));
+            train(&config, &out, &[&format!("backend.threads={threads}")]);
+            read(&out.join("reward.csv"))
+        })
+        .collect();
+    assert_eq!(rewards[0], rewards[1], "1 and 2 threads");
+    assert_eq!(rewards[0], rewards[2], "1 and 3 threads");
+}

@@ -41,12 +41,18 @@ impl TanhOps for Flex {
     }
 }
 
+/// Elementwise passes over at least this many elements are split over the threads of the pool
+/// (each part a multiple of 64 elements, so every part but the last runs whole vectors).
+const SPLIT_ELEMENTS: usize = 1 << 15;
+
 /// Applies `slope(grads, y)` to the f32 gradient `grad` from the f32 output `y` of an
 /// elementwise op, in place when the gradient is not shared (copy-on-write, the usual case).
+/// Large gradients are split into one part per thread; the slope is elementwise, so the parts
+/// give the same bits as one pass.
 pub(crate) fn with_output_slope(
     y: FlexTensor,
     grad: FlexTensor,
-    slope: impl FnOnce(&mut [f32], &[f32]),
+    slope: impl Fn(&mut [f32], &[f32]) + Sync,
 ) -> FlexTensor {
     let y = y.to_contiguous();
     let y = y.as_slice::<f32>().expect("a contiguous f32 tensor");
@@ -56,8 +62,33 @@ pub(crate) fn with_output_slope(
         grad.to_contiguous()
     };
     let (start, end) = grad.layout().contiguous_offsets().expect("contiguous");
-    slope(&mut grad.storage_mut::<f32>()[start..end], y);
+    let grads = &mut grad.storage_mut::<f32>()[start..end];
+    assert_eq!(
+        grads.len(),
+        y.len(),
+        "slope: gradient and output differ in size"
+    );
+    match part_len(grads.len()) {
+        None => slope(grads, y),
+        Some(len) => {
+            use rayon::prelude::*;
+            grads
+                .par_chunks_mut(len)
+                .zip(y.par_chunks(len))
+                .for_each(|(g, y)| slope(g, y));
+        }
+    }
     grad
+}
+
+/// The length of each part of a split elementwise pass over `len` elements, `None` to run it in
+/// one piece (small, or a pool of one thread).
+pub(crate) fn part_len(len: usize) -> Option<usize> {
+    let threads = rayon::current_num_threads();
+    if len < SPLIT_ELEMENTS || threads <= 1 {
+        return None;
+    }
+    Some(len.div_ceil(threads).next_multiple_of(64))
 }
 
 /// `tanh(x)` within 4e-7, branch-free.

@@ -9,19 +9,28 @@
 //! value (gemm's `dst := dst + lhs rhs`), which gives the sum flex's broadcast add gives (the
 //! product is accumulated apart and added last) in one pass fewer.
 
+use std::mem::MaybeUninit;
+
 use burn::backend::flex::FlexTensor;
 use burn::backend::ops::FloatTensorOps;
 use burn::backend::tensor::FloatTensor;
 use burn::backend::Flex;
 use burn::tensor::{DType, TensorData};
+use rayon::prelude::*;
 
 use super::{slope_by_ops, DenseOps, LayerActivation};
 use crate::activation::{slope_in_place, tanh_in_place, with_output_slope};
 
-/// flex's threshold (m n k) above which a product runs on every thread of the pool.
-const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
+/// Products of at least this many multiply-adds (m n k) are split by output rows over the
+/// threads of the pool; below it a split costs more in waking a thread than it saves.
+const SPLIT_WORK: usize = 1 << 18;
+
+/// The fewest output rows a part of a split product gets: gemm's f32 microkernel is 16 rows
+/// tall on AVX2 (two 8-lane registers), so thinner parts would run it half empty.
+const MIN_PART_ROWS: usize = 16;
 
 /// A 2-D f32 operand of a product: its data, offset and (row, column) strides.
+#[derive(Clone, Copy)]
 struct Operand<'a> {
     data: &'a [f32],
     offset: usize,
@@ -49,6 +58,16 @@ impl<'a> Operand<'a> {
         })
     }
 
+    /// Rows `start..start + rows` of the operand (a view).
+    fn rows(&self, start: usize, rows: usize) -> Self {
+        debug_assert!(start + rows <= self.rows, "dense layer: rows out of range");
+        Self {
+            offset: (self.offset as isize + start as isize * self.row_stride) as usize,
+            rows,
+            ..*self
+        }
+    }
+
     /// The operand transposed (a view: the strides swap).
     fn t(self) -> Self {
         Self {
@@ -61,25 +80,89 @@ impl<'a> Operand<'a> {
     }
 }
 
-/// `init + lhs rhs` as a fresh row-major `[m, n]` tensor, `init` row-major `[m, n]` (zeros for a
-/// plain product).
-fn product(lhs: &Operand, rhs: &Operand, mut init: Vec<f32>, read_init: bool) -> FlexTensor {
+/// What every row of a product's output starts as: nothing (the product alone) or the bias.
+#[derive(Clone, Copy)]
+enum RowStart<'a> {
+    Zero,
+    Bias(&'a [f32]),
+}
+
+/// `act(start + lhs rhs)` as a fresh row-major `[m, n]` tensor, `act` applied in place to each
+/// part of the output.
+///
+/// A large product is split by output rows into one part per thread of the pool (rayon's
+/// current one: the session's); each part writes its rows' start (zeros or the bias), runs one
+/// single-threaded gemm over them and `act` while they are in cache. Every output element is then
+/// computed by the same sequence of multiply-adds as in one gemm over all rows (gemm's depth
+/// blocking depends on `k` alone), so the result is the same to the bit whatever the number of
+/// threads. gemm's own threading splits these thin products (64 columns) into many small jobs
+/// and spent more in synchronisation than it saved: on the 80 x 80 tanh step (2 cores) it took
+/// 5 % off the single-threaded products, this split about 20 %.
+fn product(
+    lhs: &Operand,
+    rhs: &Operand,
+    start: RowStart,
+    act: impl Fn(&mut [f32]) + Sync,
+) -> FlexTensor {
     let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
     assert_eq!(k, rhs.rows, "dense layer: inner sizes differ");
-    assert_eq!(init.len(), m * n, "dense layer: output buffer size");
-    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
+    if let RowStart::Bias(b) = start {
+        assert_eq!(b.len(), n, "dense layer: one bias per output");
+    }
+    let mut out: Vec<f32> = Vec::with_capacity(m * n);
+    let part = |first_row: usize, part: &mut [MaybeUninit<f32>]| {
+        match start {
+            RowStart::Zero => part.iter_mut().for_each(|x| {
+                x.write(0.0);
+            }),
+            RowStart::Bias(b) => part.chunks_mut(n).for_each(|row| {
+                row.iter_mut().zip(b).for_each(|(x, b)| {
+                    x.write(*b);
+                });
+            }),
+        }
+        // SAFETY: every element of `part` was written just above.
+        let part = unsafe { &mut *(part as *mut [MaybeUninit<f32>] as *mut [f32]) };
+        let rows = part.len() / n;
+        let read_start = matches!(start, RowStart::Bias(_));
+        product_into(&lhs.rows(first_row, rows), rhs, part, read_start);
+        act(part);
     };
+    let parts = if m.saturating_mul(n).saturating_mul(k) >= SPLIT_WORK {
+        rayon::current_num_threads().min(m / MIN_PART_ROWS).max(1)
+    } else {
+        1
+    };
+    let spare = &mut out.spare_capacity_mut()[..m * n];
+    if n > 0 && m > 0 {
+        if parts <= 1 {
+            part(0, spare);
+        } else {
+            let rows_per_part = m.div_ceil(parts);
+            spare
+                .par_chunks_mut(rows_per_part * n)
+                .enumerate()
+                .for_each(|(i, out)| part(i * rows_per_part, out));
+        }
+    }
+    // SAFETY: the parts cover the first m n elements and each wrote all of its own.
+    unsafe { out.set_len(m * n) };
+    FlexTensor::from_data(TensorData::new(out, [m, n]))
+}
+
+/// `out := out + lhs rhs` (`read_init`) or `out := lhs rhs`, on this thread; `out` row-major
+/// `[lhs.rows, rhs.cols]`.
+fn product_into(lhs: &Operand, rhs: &Operand, out: &mut [f32], read_init: bool) {
+    let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
+    assert_eq!(out.len(), m * n, "dense layer: output part size");
     // SAFETY: the pointers address `m x k`, `k x n` and `m x n` elements within their slices at
-    // the given strides (flex's layouts describe their storage; `init` is contiguous `m x n`).
+    // the given strides (flex's layouts describe their storage; `out` is contiguous `m x n`).
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            init.as_mut_ptr(),
+            out.as_mut_ptr(),
             1,
             n as isize,
             read_init,
@@ -94,10 +177,9 @@ fn product(lhs: &Operand, rhs: &Operand, mut init: Vec<f32>, read_init: bool) ->
             false,
             false,
             false,
-            parallelism,
+            gemm::Parallelism::None,
         );
     }
-    FlexTensor::from_data(TensorData::new(init, [m, n]))
 }
 
 /// `xs[i] = relu(xs[i])` as flex's relu computes it: NaN propagates.
@@ -107,12 +189,12 @@ fn relu_in_place(xs: &mut [f32]) {
 }
 
 /// `grads[i] = 0` where `y[i]` is neither NaN nor positive, as flex's relu backward computes it.
+/// Written as a select, not a conditional store, so that it vectorises (a branch per element
+/// mispredicted on half of them: 18 % of the 80 x 80 relu step).
 fn relu_slope_in_place(grads: &mut [f32], y: &[f32]) {
     assert_eq!(grads.len(), y.len(), "relu backward: sizes differ");
     for (g, y) in grads.iter_mut().zip(y) {
-        if !(y.is_nan() || *y > 0.0) {
-            *g = 0.0;
-        }
+        *g = if y.is_nan() || *y > 0.0 { *g } else { 0.0 };
     }
 }
 
@@ -136,18 +218,12 @@ impl DenseOps for Flex {
         ) else {
             return super::dense_by_ops::<Flex>(x, weight, bias, activation);
         };
-        let (m, n) = (lhs.rows, rhs.cols);
-        assert_eq!(b.len(), n, "dense layer: one bias per output");
-        // Every row starts as the bias (`repeat` copies in doubling blocks).
-        let init = b.repeat(m);
-        let mut z = product(&lhs, &rhs, init, true);
-        let out = z.storage_mut::<f32>();
-        match activation {
-            LayerActivation::Identity => {}
-            LayerActivation::Tanh => tanh_in_place(out),
-            LayerActivation::Relu => relu_in_place(out),
-        }
-        z
+        let act: fn(&mut [f32]) = match activation {
+            LayerActivation::Identity => |_| {},
+            LayerActivation::Tanh => tanh_in_place,
+            LayerActivation::Relu => relu_in_place,
+        };
+        product(&lhs, &rhs, RowStart::Bias(b), act)
     }
 
     fn dense_slope(
@@ -171,10 +247,7 @@ impl DenseOps for Flex {
             Operand::of(&dz).filter(plain),
             Operand::of(&weight).filter(plain),
         ) {
-            (Some(dz), Some(w)) => {
-                let len = dz.rows * w.rows;
-                product(&dz, &w.t(), vec![0.0; len], false)
-            }
+            (Some(dz), Some(w)) => product(&dz, &w.t(), RowStart::Zero, |_| {}),
             _ => Flex::float_matmul(dz, Flex::float_transpose(weight)),
         }
     }
@@ -184,10 +257,7 @@ impl DenseOps for Flex {
             Operand::of(&x).filter(plain),
             Operand::of(&dz).filter(plain),
         ) {
-            (Some(x), Some(dz)) => {
-                let len = x.cols * dz.cols;
-                product(&x.t(), &dz, vec![0.0; len], false)
-            }
+            (Some(x), Some(dz)) => product(&x.t(), &dz, RowStart::Zero, |_| {}),
             _ => Flex::float_matmul(Flex::float_transpose(x), dz),
         }
     }

@@ -148,3 +148,43 @@ fn large_and_strided_layers_equal_linear_and_activation() {
         }
     }
 }
+
+/// The large layer's output and gradients on pools of 1, 2 and 3 threads: the products split
+/// their rows over the threads, and the bits do not depend on how many there are.
+#[test]
+fn thread_count_does_not_change_the_bits() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let device = Device::flex().autodiff();
+            device.seed(17);
+            let first = LinearConfig::new(4, 64).init(&device);
+            let second = LinearConfig::new(64, 64).init(&device);
+            let x = inputs(1999, 4, &device);
+            let hidden = fused(&first, x, LayerActivation::Tanh);
+            let y = fused(&second, hidden, LayerActivation::Relu);
+            let grads = (y.clone() * y.clone()).sum().backward();
+            [
+                y.into_data(),
+                first.weight.grad(&grads).unwrap().into_data(),
+                second.weight.grad(&grads).unwrap().into_data(),
+                second
+                    .bias
+                    .as_ref()
+                    .unwrap()
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data(),
+            ]
+        })
+    };
+    let one = run(1);
+    for threads in [2, 3] {
+        for (got, expected) in run(threads).iter().zip(&one) {
+            got.assert_eq(expected, true);
+        }
+    }
+}
