@@ -5,6 +5,7 @@ use fairl_mdp::{Backup, Features, Transitions};
 use rayon::prelude::*;
 
 use crate::backup::backup;
+use crate::gather::gather;
 use crate::successors::{expected_successor_values, padded_successors};
 use crate::vr::VrFunction;
 
@@ -117,7 +118,7 @@ pub fn extract(
         let (idx, probs) = padded_successors(transitions, start..end, k, |n| n as i32);
         let idx = Tensor::<1, Int>::from_data(TensorData::new(idx, [rows * n_actions * k]), device);
         let probs = Tensor::<3>::from_data(TensorData::new(probs, [rows, n_actions, k]), device);
-        let succ = f_all.clone().select(0, idx).reshape([rows, n_actions, k]);
+        let succ = gather(f_all.clone(), idx).reshape([rows, n_actions, k]);
         let q = expected_successor_values(succ, probs);
         let v = backup(q.clone(), op);
         let f = f_all.clone().narrow(0, start, rows);

@@ -5,6 +5,7 @@ use fairl_mdp::{Backup, MotionModel};
 
 use crate::backup::backup;
 use crate::batch::PairBatch;
+use crate::gather::gather;
 use crate::motion;
 use crate::successors::expected_successor_values;
 use crate::vr::VrFunction;
@@ -14,9 +15,7 @@ use crate::vr::VrFunction;
 /// `[rows, actions, k]`.
 pub fn successor_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<3> {
     let f_distinct = model.forward(features.clone().select(0, batch.successors.clone()));
-    f_distinct
-        .select(0, batch.slots.clone())
-        .reshape([batch.rows, batch.n_actions, batch.k])
+    gather(f_distinct, batch.slots.clone()).reshape([batch.rows, batch.n_actions, batch.k])
 }
 
 /// Q(s, a) = sum_s' P(s'|s,a) f(s') for every distinct state of the batch (`batch.states`) and every
@@ -110,7 +109,7 @@ pub fn consistency_penalty(
     let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
     let mut v = backup(q_values(model, features, batch), op);
     if let Some(c) = continuing {
-        v = v * c.clone().select(0, batch.states.clone());
+        v = v * gather(c.clone(), batch.states.clone());
     }
     let gap = v_head - v;
     Some((gap.clone() * gap).mean())

@@ -35,6 +35,7 @@ pub mod activation;
 pub mod backup;
 pub mod batch;
 pub mod extract;
+pub mod gather;
 pub mod graph;
 pub mod layer;
 pub mod motion;
