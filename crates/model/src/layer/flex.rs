@@ -110,16 +110,17 @@ fn product(
         assert_eq!(b.len(), n, "dense layer: one bias per output");
     }
     let mut out: Vec<f32> = Vec::with_capacity(m * n);
+    // The bias as a row of the uninitialised output, so that each row is one copy (a memcpy).
+    let bias_row: Vec<MaybeUninit<f32>> = match start {
+        RowStart::Zero => Vec::new(),
+        RowStart::Bias(b) => b.iter().map(|&x| MaybeUninit::new(x)).collect(),
+    };
     let part = |first_row: usize, part: &mut [MaybeUninit<f32>]| {
         match start {
-            RowStart::Zero => part.iter_mut().for_each(|x| {
-                x.write(0.0);
-            }),
-            RowStart::Bias(b) => part.chunks_mut(n).for_each(|row| {
-                row.iter_mut().zip(b).for_each(|(x, b)| {
-                    x.write(*b);
-                });
-            }),
+            RowStart::Zero => part.fill(MaybeUninit::new(0.0)),
+            RowStart::Bias(_) => part
+                .chunks_mut(n)
+                .for_each(|row| row.copy_from_slice(&bias_row)),
         }
         // SAFETY: every element of `part` was written just above.
         let part = unsafe { &mut *(part as *mut [MaybeUninit<f32>] as *mut [f32]) };
