@@ -2,6 +2,7 @@
 //! indices (other dtypes fall back to flex's select).
 
 use burn::backend::flex::FlexTensor;
+use burn::backend::ops::FloatTensorOps;
 use burn::backend::tensor::{FloatTensor, IntTensor};
 use burn::backend::Flex;
 use burn::tensor::{DType, TensorData};
@@ -54,10 +55,7 @@ impl GatherOps for Flex {
                 let m = out.len();
                 FlexTensor::from_data(TensorData::new(out, [m]))
             }
-            None => {
-                use burn::backend::ops::FloatTensorOps;
-                Flex::float_select(values, 0, index)
-            }
+            None => Flex::float_select(values, 0, index),
         }
     }
 
@@ -78,22 +76,7 @@ impl GatherOps for Flex {
         };
         match out {
             Some(out) => FlexTensor::from_data(TensorData::new(out, [n])),
-            None => {
-                use burn::backend::ops::FloatTensorOps;
-                use burn::backend::TensorMetadata;
-                let zeros = Flex::float_zeros(
-                    burn::tensor::Shape::new([n]),
-                    &grad.device(),
-                    grad.dtype().into(),
-                );
-                Flex::float_select_assign(
-                    zeros,
-                    0,
-                    index,
-                    grad,
-                    burn::tensor::IndexingUpdateOp::Add,
-                )
-            }
+            None => super::scatter_add_by_ops::<Flex>(grad, index, n),
         }
     }
 }

@@ -49,9 +49,19 @@ pub trait GatherOps: Backend {
         index: IntTensor<Self>,
         n: usize,
     ) -> FloatTensor<Self> {
-        let zeros = Self::float_zeros(Shape::new([n]), &grad.device(), grad.dtype().into());
-        Self::float_select_assign(zeros, 0, index, grad, IndexingUpdateOp::Add)
+        scatter_add_by_ops::<Self>(grad, index, n)
     }
+}
+
+/// `out[index[i]] += grad[i]` from zeros `[n]` by the backend's own ops, as burn's select
+/// backward computes it.
+fn scatter_add_by_ops<B: Backend>(
+    grad: FloatTensor<B>,
+    index: IntTensor<B>,
+    n: usize,
+) -> FloatTensor<B> {
+    let zeros = B::float_zeros(Shape::new([n]), &grad.device(), grad.dtype().into());
+    B::float_select_assign(zeros, 0, index, grad, IndexingUpdateOp::Add)
 }
 
 impl GatherOps for burn::backend::NdArray {}

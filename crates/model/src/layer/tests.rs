@@ -1,5 +1,5 @@
 use burn::nn::{Linear, LinearConfig};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use super::*;
 
@@ -23,6 +23,14 @@ fn reference(layer: &Linear, x: Tensor<2>, activation: LayerActivation) -> Tenso
 fn fused(layer: &Linear, x: Tensor<2>, activation: LayerActivation) -> Tensor<2> {
     let bias = layer.bias.as_ref().expect("a layer with a bias").val();
     dense(x, layer.weight.val(), bias, activation)
+}
+
+/// The gradient at `layer`'s bias.
+fn bias_grad(layer: &Linear, grads: &Gradients) -> TensorData {
+    let bias = layer.bias.as_ref().expect("a layer with a bias");
+    bias.grad(grads)
+        .expect("a gradient at the bias")
+        .into_data()
 }
 
 const ACTIVATIONS: [LayerActivation; 3] = [
@@ -132,13 +140,7 @@ fn large_and_strided_layers_equal_linear_and_activation() {
                     y.into_data(),
                     x.grad(&grads).unwrap().into_data(),
                     layer.weight.grad(&grads).unwrap().into_data(),
-                    layer
-                        .bias
-                        .as_ref()
-                        .unwrap()
-                        .grad(&grads)
-                        .unwrap()
-                        .into_data(),
+                    bias_grad(&layer, &grads),
                 ]
             };
             let expected = run(&reference);
@@ -171,13 +173,7 @@ fn thread_count_does_not_change_the_bits() {
                 y.into_data(),
                 first.weight.grad(&grads).unwrap().into_data(),
                 second.weight.grad(&grads).unwrap().into_data(),
-                second
-                    .bias
-                    .as_ref()
-                    .unwrap()
-                    .grad(&grads)
-                    .unwrap()
-                    .into_data(),
+                bias_grad(&second, &grads),
             ]
         })
     };
