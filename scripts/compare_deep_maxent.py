@@ -86,27 +86,22 @@ def main():
     lr, weight_decay = settings(args.config, overrides)
     work = args.work or tempfile.mkdtemp(prefix="compare-deep-maxent-")
     rows = []
-    for features in args.features.split(","):
-        for seed in (int(s) for s in args.seeds.split(",")):
-            name = f"{features}-{seed}"
-            data_dir = os.path.join(work, "data", name)
-            cm.generate(args.fairl, data_dir, features, seed, grid)
-            init = export_initial_network(args.fairl, args.config, data_dir,
-                                          os.path.join(work, "runs", name + "-init"))
-            summary, f_reward, f_nll = cm.train_and_read(args.fairl, args.config, overrides,
-                                                         data_dir, os.path.join(work, "runs", name))
-            if len(f_nll) != args.epochs:
-                raise SystemExit(f"{name}: fairl trained {len(f_nll)} epochs, not {args.epochs}")
-            data, r_reward, r_nll = deep.run(data_dir, init, args.epochs, lr,
-                                             weight_decay)
-            row = {
-                **cm.compared(name, summary, f_reward, data, r_reward),
-                "start_gap": abs(f_nll[0] - r_nll[0]),
-                "nll_gap": max(abs(a - b) for a, b in zip(f_nll, r_nll)),
-            }
-            rows.append(row)
-            print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
-                  f"(r between them {row['agreement']:.6f})", file=sys.stderr)
+    for name, data_dir in cm.worlds(args.fairl, work, args.features, args.seeds, grid):
+        init = export_initial_network(args.fairl, args.config, data_dir,
+                                      os.path.join(work, "runs", name + "-init"))
+        summary, f_reward, f_nll = cm.train_and_read(args.fairl, args.config, overrides,
+                                                     data_dir, os.path.join(work, "runs", name))
+        if len(f_nll) != args.epochs:
+            raise SystemExit(f"{name}: fairl trained {len(f_nll)} epochs, not {args.epochs}")
+        data, r_reward, r_nll = deep.run(data_dir, init, args.epochs, lr, weight_decay)
+        row = {
+            **cm.compared(name, summary, f_reward, data, r_reward),
+            "start_gap": abs(f_nll[0] - r_nll[0]),
+            "nll_gap": max(abs(a - b) for a, b in zip(f_nll, r_nll)),
+        }
+        rows.append(row)
+        print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
+              f"(r between them {row['agreement']:.6f})", file=sys.stderr)
 
     cols = [("fairl_pearson", "fairl pearson"), ("ref_pearson", "reference pearson"),
             ("diff", "difference"), ("fairl_evd", "fairl evd"), ("ref_evd", "reference evd"),

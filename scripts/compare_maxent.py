@@ -68,6 +68,18 @@ def generate(fairl, out, features, seed, args):
         check=True, stdout=subprocess.DEVNULL)
 
 
+def worlds(fairl, work, features, seeds, grid):
+    """The objectworlds of a comparison, generated under `work`: (name, dataset folder) for each
+    of the comma-separated `features` and `seeds`, with `grid`'s size (grid, objects,
+    trajectories, length)."""
+    for kind in features.split(","):
+        for seed in (int(s) for s in seeds.split(",")):
+            name = f"{kind}-{seed}"
+            data_dir = os.path.join(work, "data", name)
+            generate(fairl, data_dir, kind, seed, grid)
+            yield name, data_dir
+
+
 # fairl's defaults for the keys the reference reads (crates/trainer/src/config.rs, `TrainConfig`
 # and `ModelConfig`), used when the config leaves them out.
 TRAIN_DEFAULTS = {"optimizer": "adam", "learning_rate": 0.01, "epochs": 100,
@@ -263,26 +275,22 @@ def main():
 
     work = args.work or tempfile.mkdtemp(prefix="compare-maxent-")
     rows = []
-    for features in args.features.split(","):
-        for seed in (int(s) for s in args.seeds.split(",")):
-            name = f"{features}-{seed}"
-            data_dir = os.path.join(work, "data", name)
-            generate(args.fairl, data_dir, features, seed, args)
-            summary, f_reward, f_nll = run_fairl(args.fairl, args.config, overrides, data_dir,
-                                                 os.path.join(work, "runs", name), want)
-            data, r_reward, r_nll = run_reference(data_dir, want, args.adam_eps)
-            n = min(len(f_nll), len(r_nll))
-            row = {
-                **compared(name, summary, f_reward, data, r_reward),
-                "nll_gap": max(abs(a - b) for a, b in zip(f_nll[:n], r_nll[:n])),
-                "fairl_nll_last": f_nll[-1],
-                "ref_nll_last": r_nll[-1],
-                # fairl's own pearson, recomputed from its reward.csv (f32): a consistency check.
-                "fairl_pearson_csv": ref.pearson(f_reward, data.reward),
-            }
-            rows.append(row)
-            print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
-                  f"(r between them {row['agreement']:.6f})", file=sys.stderr)
+    for name, data_dir in worlds(args.fairl, work, args.features, args.seeds, args):
+        summary, f_reward, f_nll = run_fairl(args.fairl, args.config, overrides, data_dir,
+                                             os.path.join(work, "runs", name), want)
+        data, r_reward, r_nll = run_reference(data_dir, want, args.adam_eps)
+        n = min(len(f_nll), len(r_nll))
+        row = {
+            **compared(name, summary, f_reward, data, r_reward),
+            "nll_gap": max(abs(a - b) for a, b in zip(f_nll[:n], r_nll[:n])),
+            "fairl_nll_last": f_nll[-1],
+            "ref_nll_last": r_nll[-1],
+            # fairl's own pearson, recomputed from its reward.csv (f32): a consistency check.
+            "fairl_pearson_csv": ref.pearson(f_reward, data.reward),
+        }
+        rows.append(row)
+        print(f"{name}: fairl {row['fairl_pearson']:.4f} reference {row['ref_pearson']:.4f} "
+              f"(r between them {row['agreement']:.6f})", file=sys.stderr)
 
     cols = [("fairl_pearson", "fairl pearson"), ("ref_pearson", "reference pearson"),
             ("diff", "difference"), ("fairl_evd", "fairl evd"), ("ref_evd", "reference evd"),

@@ -83,7 +83,7 @@ pub(crate) fn with_output_slope(
 
 /// The length of each part of a split elementwise pass over `len` elements, `None` to run it in
 /// one piece (small, or a pool of one thread).
-pub(crate) fn part_len(len: usize) -> Option<usize> {
+fn part_len(len: usize) -> Option<usize> {
     let threads = rayon::current_num_threads();
     if len < SPLIT_ELEMENTS || threads <= 1 {
         return None;

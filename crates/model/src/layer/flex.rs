@@ -80,18 +80,11 @@ impl<'a> Operand<'a> {
     }
 }
 
-/// What every row of a product's output starts as: nothing (the product alone) or the bias.
-#[derive(Clone, Copy)]
-enum RowStart<'a> {
-    Zero,
-    Bias(&'a [f32]),
-}
-
-/// `act(start + lhs rhs)` as a fresh row-major `[m, n]` tensor, `act` applied in place to each
-/// part of the output.
+/// `act(bias + lhs rhs)` as a fresh row-major `[m, n]` tensor (`bias` `[n]` added to every row;
+/// without one, the product alone), `act` applied in place to each part of the output.
 ///
 /// A large product is split by output rows into one part per thread of the pool (rayon's
-/// current one: the session's); each part writes its rows' start (zeros or the bias), runs one
+/// current one: the session's); each part writes its rows' start (the bias, or zeros), runs one
 /// single-threaded gemm over them and `act` while they are in cache. Every output element is then
 /// computed by the same sequence of multiply-adds as in one gemm over all rows (gemm's depth
 /// blocking depends on `k` alone), so the result is the same to the bit whatever the number of
@@ -101,32 +94,26 @@ enum RowStart<'a> {
 fn product(
     lhs: &Operand,
     rhs: &Operand,
-    start: RowStart,
+    bias: Option<&[f32]>,
     act: impl Fn(&mut [f32]) + Sync,
 ) -> FlexTensor {
     let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
     assert_eq!(k, rhs.rows, "dense layer: inner sizes differ");
-    if let RowStart::Bias(b) = start {
-        assert_eq!(b.len(), n, "dense layer: one bias per output");
-    }
     let mut out: Vec<f32> = Vec::with_capacity(m * n);
     // The bias as a row of the uninitialised output, so that each row is one copy (a memcpy).
-    let bias_row: Vec<MaybeUninit<f32>> = match start {
-        RowStart::Zero => Vec::new(),
-        RowStart::Bias(b) => b.iter().map(|&x| MaybeUninit::new(x)).collect(),
-    };
+    let bias_row: Option<Vec<MaybeUninit<f32>>> = bias.map(|b| {
+        assert_eq!(b.len(), n, "dense layer: one bias per output");
+        b.iter().map(|&x| MaybeUninit::new(x)).collect()
+    });
     let part = |first_row: usize, part: &mut [MaybeUninit<f32>]| {
-        match start {
-            RowStart::Zero => part.fill(MaybeUninit::new(0.0)),
-            RowStart::Bias(_) => part
-                .chunks_mut(n)
-                .for_each(|row| row.copy_from_slice(&bias_row)),
+        match &bias_row {
+            None => part.fill(MaybeUninit::new(0.0)),
+            Some(b) => part.chunks_mut(n).for_each(|row| row.copy_from_slice(b)),
         }
         // SAFETY: every element of `part` was written just above.
         let part = unsafe { &mut *(part as *mut [MaybeUninit<f32>] as *mut [f32]) };
         let rows = part.len() / n;
-        let read_start = matches!(start, RowStart::Bias(_));
-        product_into(&lhs.rows(first_row, rows), rhs, part, read_start);
+        product_into(&lhs.rows(first_row, rows), rhs, part, bias.is_some());
         act(part);
     };
     let parts = if m.saturating_mul(n).saturating_mul(k) >= SPLIT_WORK {
@@ -224,7 +211,7 @@ impl DenseOps for Flex {
             LayerActivation::Tanh => tanh_in_place,
             LayerActivation::Relu => relu_in_place,
         };
-        product(&lhs, &rhs, RowStart::Bias(b), act)
+        product(&lhs, &rhs, Some(b), act)
     }
 
     fn dense_slope(
@@ -248,7 +235,7 @@ impl DenseOps for Flex {
             Operand::of(&dz).filter(plain),
             Operand::of(&weight).filter(plain),
         ) {
-            (Some(dz), Some(w)) => product(&dz, &w.t(), RowStart::Zero, |_| {}),
+            (Some(dz), Some(w)) => product(&dz, &w.t(), None, |_| {}),
             _ => Flex::float_matmul(dz, Flex::float_transpose(weight)),
         }
     }
@@ -258,7 +245,7 @@ impl DenseOps for Flex {
             Operand::of(&x).filter(plain),
             Operand::of(&dz).filter(plain),
         ) {
-            (Some(x), Some(dz)) => product(&x.t(), &dz, RowStart::Zero, |_| {}),
+            (Some(x), Some(dz)) => product(&x.t(), &dz, None, |_| {}),
             _ => Flex::float_matmul(Flex::float_transpose(x), dz),
         }
     }
