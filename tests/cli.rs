@@ -141,7 +141,7 @@ fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
     fs::write(
         &config,
         "[data.generate]\nenv = \"objectworld\"\ngrid = 16\ntrajectories = 200\nlength = 20\n\n\
-         [train]\nepochs = 8\nbatch_size = 16\nkeep_checkpoints = 2\nground_truth_every = 0\n\n\
+         [train]\nepochs = 8\nbatch_size = 16\nkeep_checkpoints = 2\ncheckpoint_every = 1\nground_truth_every = 0\n\n\
          [train.early_stopping]\npatience = 0\n",
     )
     .unwrap();
@@ -400,4 +400,60 @@ fn export_writes_safetensors_and_refuses_a_gp() {
         s(&tmp.path().join("gp.safetensors")),
     ]);
     assert!(err.contains("GP run cannot be exported"), "{err}");
+}
+
+#[test]
+fn generate_then_inspect_a_terrain_world() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("terrain");
+    let printed = ok(&[
+        "generate",
+        "terrain",
+        "--grid",
+        "12",
+        "--fields",
+        "5",
+        "--smoothness",
+        "2",
+        "--trajectories",
+        "6",
+        "--length",
+        "5",
+        "--out",
+        s(&dir),
+    ]);
+    assert!(printed.contains("144 states"), "{printed}");
+    assert!(!dir.join("objects.csv").exists());
+    let summary = ok(&["inspect", s(&dir)]);
+    for want in [
+        "terrain",
+        "12 x 12 grid",
+        "field0, field1",
+        "field4",
+        "6 trajectories",
+    ] {
+        assert!(summary.contains(want), "{want} not in {summary}");
+    }
+    let err = fails(&[
+        "generate",
+        "terrain",
+        "--fields",
+        "3",
+        "--out",
+        s(&tmp.path().join("bad")),
+    ]);
+    assert!(err.contains("fields = 3"), "{err}");
+    // configs/terrain.toml is configs/objectworld.toml on a 64 x 64 terrain world.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let load = |name: &str| fairl_trainer::ExperimentConfig::load(&root.join(name), &[]).unwrap();
+    let (default, terrain) = (load("objectworld.toml"), load("terrain.toml"));
+    assert_eq!(terrain.model, default.model, "[model]");
+    assert_eq!(terrain.irl, default.irl, "[irl]");
+    assert_eq!(terrain.train, default.train, "[train]");
+    match terrain.data.generate {
+        Some(fairl_trainer::config::GenerateConfig::Terrain(c)) => {
+            assert_eq!((c.grid, c.trajectories, c.length), (64, 200, 40))
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -26,8 +26,8 @@ fn train(data: &Path, out: &Path) -> String {
     ])
 }
 
-/// As [`train`], the value head on the features alone (the dataset has no grid).
-fn train_without_cells(data: &Path, out: &Path) -> String {
+/// The default for 3 epochs without cross-validation.
+fn train_briefly(data: &Path, out: &Path) -> String {
     ok(&[
         "train",
         "--config",
@@ -38,8 +38,6 @@ fn train_without_cells(data: &Path, out: &Path) -> String {
         "train.epochs=3",
         "--set",
         "train.early_stopping.folds=0",
-        "--set",
-        "model.value_coordinates=false",
         "--out",
         s(out),
         "--quiet",
@@ -83,21 +81,7 @@ fn train_draws_the_reward_and_plot_redraws_it() {
     fs::write(data.join("mdp.toml"), no_grid).unwrap();
     fs::remove_file(data.join("objects.csv")).ok();
     let plain = tmp.path().join("plain");
-    // The default's value head reads the cell, which needs a grid.
-    let err = fails(&[
-        "train",
-        "--config",
-        "configs/objectworld.toml",
-        "--data",
-        s(&data),
-        "--out",
-        s(&plain),
-    ]);
-    assert!(
-        err.contains("model.value_coordinates") && err.contains("grid"),
-        "{err}"
-    );
-    let printed = train_without_cells(&data, &plain);
+    let printed = train_briefly(&data, &plain);
     assert!(!printed.contains("reward.svg"), "{printed}");
     assert!(!plain.join("reward.svg").exists());
     let err = fails(&["plot", s(&plain)]);

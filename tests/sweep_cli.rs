@@ -353,6 +353,7 @@ fn the_repository_sweeps_expand() {
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 700, 7),
+        ("fallbacks", 300, 3),
         ("tuning", 9600, 4),
         ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),

@@ -7,6 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
 use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
+use fairl_mdp::env::terrain::TerrainConfig;
 
 #[derive(Subcommand, Debug)]
 pub enum GenerateCommand {
@@ -15,14 +16,17 @@ pub enum GenerateCommand {
     Objectworld(ObjectworldArgs),
     /// A windy gridworld with a goal cell (reward 1) or random sparse rewards.
     Gridworld(GridworldArgs),
+    /// A windy grid whose features are smooth random fields in [0, 1] and whose reward is a
+    /// nonlinear rule of four of them (default grid 32).
+    Terrain(TerrainArgs),
 }
 
 /// Flags shared by every environment.
 #[derive(Args, Debug)]
 pub struct CommonArgs {
-    /// Side N of the N x N grid.
-    #[arg(long, default_value_t = 10)]
-    pub grid: usize,
+    /// Side N of the N x N grid [default: 10; terrain: 32].
+    #[arg(long)]
+    pub grid: Option<usize>,
     /// Wind: the probability mass spread over the five moves' cells, and the demonstrator's
     /// random-action probability.
     #[arg(long, default_value_t = 0.3)]
@@ -79,6 +83,18 @@ pub struct GridworldArgs {
     pub features: GridFeatures,
 }
 
+#[derive(Args, Debug)]
+pub struct TerrainArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Number of smooth feature fields (at least 4; the reward uses the first four).
+    #[arg(long, default_value_t = 6)]
+    pub fields: usize,
+    /// Length scale of the fields in cells (0: grid / 8).
+    #[arg(long, default_value_t = 0.0)]
+    pub smoothness: f64,
+}
+
 fn parse_cell(s: &str) -> Result<[usize; 2], String> {
     let (x, y) = s
         .split_once(',')
@@ -106,7 +122,7 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
         GenerateCommand::Objectworld(a) => {
             let c = &a.common;
             let config = ObjectworldConfig {
-                grid: c.grid,
+                grid: c.grid.unwrap_or(ObjectworldConfig::default().grid),
                 objects: a.objects,
                 colours: a.colours,
                 wind: c.wind,
@@ -122,7 +138,7 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
         GenerateCommand::Gridworld(a) => {
             let c = &a.common;
             let config = GridworldConfig {
-                grid: c.grid,
+                grid: c.grid.unwrap_or(GridworldConfig::default().grid),
                 wind: c.wind,
                 gamma: c.gamma,
                 trajectories: c.trajectories,
@@ -130,6 +146,21 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
                 goal: a.goal,
                 random_rewards: a.random_rewards,
                 features: a.features,
+                seed: c.seed,
+            };
+            config.validate().map_err(anyhow::Error::msg)?;
+            (config.generate()?, a.common)
+        }
+        GenerateCommand::Terrain(a) => {
+            let c = &a.common;
+            let config = TerrainConfig {
+                grid: c.grid.unwrap_or(TerrainConfig::default().grid),
+                fields: a.fields,
+                smoothness: a.smoothness,
+                wind: c.wind,
+                gamma: c.gamma,
+                trajectories: c.trajectories,
+                length: c.length,
                 seed: c.seed,
             };
             config.validate().map_err(anyhow::Error::msg)?;

@@ -45,7 +45,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Generate a benchmark dataset directory (objectworld or gridworld) with its true reward.
+    /// Generate a benchmark dataset directory (objectworld, gridworld or terrain) with its true
+    /// reward.
     #[command(subcommand)]
     Generate(generate::GenerateCommand),
     /// Validate a dataset directory and print a summary (exit code 0 when valid).

@@ -79,12 +79,19 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     if let Some(e) = s.evd {
         line.push_str(&format!("  evd {e:.4}"));
     }
-    line.push_str(&format!(
-        "  valid nll {:.4}  {}/epoch",
-        s.valid_nll,
-        fairl_experiments::bench::format_seconds(s.seconds_per_epoch)
-    ));
+    line.push_str(&format!("  valid nll {:.4}", s.valid_nll));
+    let per_epoch = fairl_experiments::bench::format_seconds(s.seconds_per_epoch);
+    match s.wall_seconds {
+        Some(wall) => line.push_str(&format!(
+            "  {} in all ({per_epoch}/epoch)",
+            fairl_experiments::bench::format_seconds(wall)
+        )),
+        None => line.push_str(&format!("  {per_epoch}/epoch")),
+    }
     println!("{line}");
+    for fallback in &s.fallbacks {
+        println!("  fallback: {fallback}");
+    }
     let folds = if s.cross_validation.is_some() {
         ", cross-validation.csv (the folds' held-out NLL per epoch)"
     } else {

@@ -62,8 +62,8 @@ class Dataset:
     def grid(self) -> Optional[Tuple[int, int]]: ...
 
 def generate(env: str, **flags: Any) -> Dataset:
-    """A benchmark dataset with the flags of `fairl generate` (env: "objectworld" or
-    "gridworld")."""
+    """A benchmark dataset with the flags of `fairl generate` (env: "objectworld", "gridworld"
+    or "terrain")."""
 
 def train(
     data: Union[Dataset, _Path, None] = None,
@@ -103,9 +103,18 @@ class Run:
         train.ensemble > 1: the members' mean f). With model.value_coordinates (the default
         config's) the value head also reads each row's cell: give states [n] (states of the
         run's grid, state = x + y * width), or rows that end with their grid_x and grid_y (the
-        run's last two feature columns); states is refused for any other run. With terminal states the
-        run's reward, value and q are those of f + summary["f_shift"] (the least-norm reward of
-        the family f + c that the data cannot tell apart)."""
+        run's last two feature columns); states is refused for any other run, and rows of the
+        features alone raise FairlError saying so. On a dataset without a grid the default's
+        value head reads the features alone (summary["fallbacks"] says so) and no states are
+        needed. With terminal states the run's reward, value and q are those of
+        f + summary["f_shift"] (the least-norm reward of the family f + c that the data cannot
+        tell apart)."""
+    def reward_of(self, features: npt.ArrayLike) -> np.ndarray:
+        """The reward head of a split-heads run (the default config's) on feature rows [n, d] ->
+        [n]: the features alone, in the dataset's units; the value head's cell coordinates are
+        not needed (of an ensemble: the members' mean reward). A run of one network for f (the
+        paper's joint heads, linear, GP) has no reward head, since its reward
+        R = f - gamma V(next state) needs the MDP: FairlError, pointing to reward and evaluate."""
     def export_safetensors(self, path: _Path) -> None:
         """The VR function as safetensors (as `fairl export`): layer{i}.weight [in, out],
         layer{i}.bias [out] (split heads: reward./value. prefixes, f = r + gamma V),

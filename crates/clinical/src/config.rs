@@ -452,11 +452,13 @@ impl CopConfig {
             min_delta: 0.0,
             restore_best: false,
             folds: 0,
+            ..EarlyStoppingConfig::default()
         };
         train.weight_decay = t.weight_decay;
         train.grad_clip = t.grad_clip;
         // One checkpoint, at the end: the loop saves on the last epoch anyway.
         train.checkpoint_every = t.iterations.max(1);
+        train.checkpoint_seconds = 0.0;
         train.keep_checkpoints = 1;
         // There is no ground truth; the scores are computed afterwards.
         train.ground_truth_every = 0;

@@ -27,6 +27,7 @@ kind = "linear"
 epochs = 3
 batch_size = 16
 keep_checkpoints = 10
+checkpoint_every = 1
 seed = 0
 
 [train.early_stopping]

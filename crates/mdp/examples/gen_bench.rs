@@ -4,6 +4,7 @@
 //! cargo run --release -p fairl-mdp --example gen_bench                 # 128 x 128 objectworld, 1000 x 50
 //! cargo run --release -p fairl-mdp --example gen_bench -- grid 1000 2000 50 /tmp/gw
 //! cargo run --release -p fairl-mdp --example gen_bench -- objectworld 128 1000 50 [dir]
+//! cargo run --release -p fairl-mdp --example gen_bench -- terrain 1000 800 60 [dir]
 //! cargo run --release -p fairl-mdp --example gen_bench -- read /tmp/gw
 //! ```
 //! With a directory the dataset is also written there and read back (and compared).
@@ -13,6 +14,7 @@ use std::time::Instant;
 
 use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
 use fairl_mdp::env::objectworld::ObjectworldConfig;
+use fairl_mdp::env::terrain::TerrainConfig;
 use fairl_mdp::env::{DEMO_MAX_ITERATIONS, DEMO_TOLERANCE};
 use fairl_mdp::planning::value_iteration;
 use fairl_mdp::{Backup, Dataset};
@@ -56,7 +58,14 @@ fn main() {
             ..Default::default()
         }
         .generate(),
-        other => panic!("unknown kind `{other}` (objectworld or grid)"),
+        "terrain" => TerrainConfig {
+            grid,
+            trajectories,
+            length,
+            ..Default::default()
+        }
+        .generate(),
+        other => panic!("unknown kind `{other}` (objectworld, grid or terrain)"),
     }
     .expect("generation failed");
     println!(

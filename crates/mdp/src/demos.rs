@@ -101,4 +101,35 @@ impl Demonstrations {
         }
         (Demonstrations::new(train), Demonstrations::new(valid))
     }
+
+    /// Fold `fold` of `folds` for k-fold cross-validation over time blocks: every pair, trajectory
+    /// after trajectory, cut into `folds` contiguous blocks that differ in length by at most one;
+    /// block `fold` is held out, and the pairs before and after it are the training part (two
+    /// trajectories at most, both with the id of the first pair's trajectory). For a dataset of
+    /// one trajectory or of loose (state, action) pairs, where whole trajectories cannot be
+    /// dealt into folds: contiguous blocks keep neighbouring, correlated pairs on one side.
+    /// Panics unless `fold < folds <= self.steps()` (callers validate the counts).
+    pub fn fold_time_blocks(&self, fold: usize, folds: usize) -> (Demonstrations, Demonstrations) {
+        let n = self.steps();
+        assert!(
+            fold < folds && folds <= n,
+            "time block {fold} of {folds} over {n} pairs"
+        );
+        let start = |i: usize| i * n / folds;
+        let (lo, hi) = (start(fold), start(fold + 1));
+        let pairs: Vec<Step> = self.pairs().collect();
+        let id = self.trajectories.first().map_or(0, |t| t.id);
+        let part = |steps: &[Step]| {
+            (!steps.is_empty()).then(|| Trajectory {
+                id,
+                steps: steps.to_vec(),
+            })
+        };
+        let train = [part(&pairs[..lo]), part(&pairs[hi..])]
+            .into_iter()
+            .flatten()
+            .collect();
+        let held_out = part(&pairs[lo..hi]).into_iter().collect();
+        (Demonstrations::new(train), Demonstrations::new(held_out))
+    }
 }

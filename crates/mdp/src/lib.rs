@@ -2,8 +2,8 @@
 //!
 //! Everything of fairl that needs no neural network: finite MDPs with sparse (CSR) transitions,
 //! state features and demonstrations, planning with every Bellman backup operator, trajectory
-//! sampling, the gridworld and objectworld environments, metrics (Pearson correlation, expected
-//! value difference) and the dataset directory format (SPEC section 4).
+//! sampling, the gridworld, objectworld and terrain environments, metrics (Pearson correlation,
+//! expected value difference) and the dataset directory format (SPEC section 4).
 //!
 //! ```no_run
 //! use fairl_mdp::env::objectworld::ObjectworldConfig;

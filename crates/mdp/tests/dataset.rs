@@ -227,6 +227,43 @@ fn folds_hold_out_every_trajectory_once() {
 }
 
 #[test]
+fn time_blocks_hold_out_every_pair_once_in_contiguous_blocks() {
+    let data = GridworldConfig {
+        trajectories: 3,
+        length: 7,
+        ..Default::default()
+    }
+    .generate()
+    .unwrap();
+    let pairs: Vec<_> = data.demos.pairs().collect();
+    assert_eq!(pairs.len(), 21);
+    let mut held_out = Vec::new();
+    for fold in 0..4 {
+        let (train, valid) = data.demos.fold_time_blocks(fold, 4);
+        assert_eq!(
+            data.demos.fold_time_blocks(fold, 4),
+            (train.clone(), valid.clone())
+        );
+        // One contiguous block, 5 or 6 of the 21 pairs, and the pairs around it for training.
+        let block: Vec<_> = valid.pairs().collect();
+        assert!(
+            [5, 6].contains(&block.len()),
+            "fold {fold}: {}",
+            block.len()
+        );
+        assert!(valid.len() == 1 && train.len() <= 2);
+        let rest: Vec<_> = train.pairs().collect();
+        let start = held_out.len();
+        assert_eq!(block, pairs[start..start + block.len()]);
+        let mut around = pairs[..start].to_vec();
+        around.extend_from_slice(&pairs[start + block.len()..]);
+        assert_eq!(rest, around);
+        held_out.extend(block);
+    }
+    assert_eq!(held_out, pairs);
+}
+
+#[test]
 fn terminal_states_round_trip_and_are_checked() {
     let mut data = small();
     data.mdp.set_terminal(vec![8, 2, 8]).unwrap();

@@ -1,9 +1,10 @@
-//! Gridworld and objectworld: transitions, reward, features, configs and determinism.
+//! Gridworld, objectworld and terrain: transitions, reward, features, configs and determinism.
 
 use fairl_mdp::env::gridworld::{gridworld_features, GridFeatures, GridworldConfig};
 use fairl_mdp::env::objectworld::{
     objectworld_features, objectworld_reward, FeatureKind, Object, ObjectworldConfig,
 };
+use fairl_mdp::env::terrain::{terrain_features, terrain_reward, TerrainConfig};
 use fairl_mdp::env::{grid_transitions, ACTIONS};
 use fairl_mdp::planning::{greedy_policy_from_values, value_iteration};
 use fairl_mdp::Backup;
@@ -388,4 +389,206 @@ fn configs_validate_and_parse_from_toml() {
         ..Default::default()
     };
     assert!(outside.validate().unwrap_err().contains("goal"));
+}
+
+/// A 24 x 24 terrain world with enough demonstrations to check where they go.
+fn small_terrain() -> TerrainConfig {
+    TerrainConfig {
+        grid: 24,
+        trajectories: 40,
+        length: 30,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn terrain_is_deterministic_per_seed() {
+    let cfg = small_terrain();
+    let a = cfg.generate().unwrap();
+    assert_eq!(a, cfg.generate().unwrap());
+    let mut other = cfg.clone();
+    other.seed = 1;
+    let b = other.generate().unwrap();
+    assert_ne!(a.features, b.features);
+    assert_ne!(a.demos, b.demos);
+    // More trajectories do not change the fields (demonstrations use their own stream).
+    let mut more = cfg.clone();
+    more.trajectories = 80;
+    let more = more.generate().unwrap();
+    assert_eq!(more.features, a.features);
+    assert_eq!(more.reward, a.reward);
+}
+
+#[test]
+fn terrain_features_are_smooth_fields_in_the_unit_interval() {
+    let cfg = TerrainConfig {
+        fields: 7,
+        ..small_terrain()
+    };
+    let data = cfg.generate().unwrap();
+    let (n, f) = (cfg.grid, &data.features);
+    assert_eq!((f.states(), f.dim()), (n * n, 7));
+    let names: Vec<String> = (0..7).map(|j| format!("field{j}")).collect();
+    assert_eq!(f.names(), names.as_slice());
+    assert_eq!(data.features, terrain_features(n, 7, cfg.length_scale(), 0));
+    assert_eq!(cfg.length_scale(), 3.0, "default grid / 8");
+    for j in 0..7 {
+        let col: Vec<f32> = (0..n * n).map(|s| f.row(s)[j]).collect();
+        assert!(col.iter().all(|v| (0.0..=1.0).contains(v)), "field{j}");
+        // Min-max scaled: both ends are reached.
+        assert_eq!(col.iter().cloned().fold(1.0, f32::min), 0.0, "field{j}");
+        assert_eq!(col.iter().cloned().fold(0.0, f32::max), 1.0, "field{j}");
+        // Smooth: neighbours differ far less than the field's range.
+        let step = (0..n * n)
+            .filter(|s| s % n + 1 < n)
+            .map(|s| (col[s + 1] - col[s]).abs())
+            .sum::<f32>()
+            / (n * (n - 1)) as f32;
+        assert!(step < 0.15, "field{j}: mean neighbour step {step}");
+    }
+    assert_eq!(data.mdp.grid, Some([n, n]));
+    assert_eq!(data.mdp.name.as_deref(), Some("terrain"));
+    assert!(data.objects.is_none());
+}
+
+/// Residual sum of squares over total sum of squares of the least-squares fit of `y` by an
+/// intercept and the columns of `x` (normal equations, Gaussian elimination with pivoting).
+fn linear_fit_unexplained(x: &fairl_mdp::Features, y: &[f64]) -> f64 {
+    let d = x.dim() + 1;
+    let row = |s: usize| {
+        let mut r = vec![1.0];
+        r.extend(x.row(s).iter().map(|&v| v as f64));
+        r
+    };
+    let (mut a, mut b) = (vec![vec![0.0; d]; d], vec![0.0; d]);
+    for (s, &ys) in y.iter().enumerate() {
+        let r = row(s);
+        for i in 0..d {
+            b[i] += r[i] * ys;
+            for j in 0..d {
+                a[i][j] += r[i] * r[j];
+            }
+        }
+    }
+    for c in 0..d {
+        let p = (c..d)
+            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
+            .unwrap();
+        a.swap(c, p);
+        b.swap(c, p);
+        let (upper, lower) = a.split_at_mut(c + 1);
+        let (pivot, bc) = (&upper[c], b[c]);
+        for (row, bi) in lower.iter_mut().zip(&mut b[c + 1..]) {
+            let m = row[c] / pivot[c];
+            for (v, p) in row[c..].iter_mut().zip(&pivot[c..]) {
+                *v -= m * p;
+            }
+            *bi -= m * bc;
+        }
+    }
+    let mut w = vec![0.0; d];
+    for c in (0..d).rev() {
+        w[c] = (b[c] - (c + 1..d).map(|j| a[c][j] * w[j]).sum::<f64>()) / a[c][c];
+    }
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    let (mut rss, mut tss) = (0.0, 0.0);
+    for (s, &ys) in y.iter().enumerate() {
+        let fit: f64 = row(s).iter().zip(&w).map(|(r, w)| r * w).sum();
+        rss += (ys - fit).powi(2);
+        tss += (ys - mean).powi(2);
+    }
+    rss / tss
+}
+
+#[test]
+fn terrain_reward_is_bounded_and_not_linear_in_the_features() {
+    let data = TerrainConfig {
+        grid: 48,
+        ..small_terrain()
+    }
+    .generate()
+    .unwrap();
+    let r = data.reward.as_deref().unwrap();
+    assert_eq!(r, terrain_reward(&data.features));
+    assert!(r.iter().all(|v| (-1.0..=1.0).contains(v)));
+    // Both signs, and a real spread.
+    assert!(r.iter().any(|&v| v > 0.5) && r.iter().any(|&v| v < -0.5));
+    // The rule by hand on one state.
+    let f: Vec<f64> = data.features.row(77).iter().map(|&v| v as f64).collect();
+    let z = f[0] * f[1] - f[2] + 0.25 + 0.5 * (std::f64::consts::TAU * f[3]).sin();
+    assert!((r[77] - (3.0 * z).tanh()).abs() < 1e-12);
+    let unexplained = linear_fit_unexplained(&data.features, r);
+    assert!(
+        unexplained > 0.1,
+        "a linear fit explains too much: {unexplained}"
+    );
+}
+
+#[test]
+fn terrain_demonstrations_are_valid_and_seek_reward() {
+    let cfg = small_terrain();
+    let data = cfg.generate().unwrap();
+    data.validate().unwrap();
+    assert_eq!(data.demos.len(), cfg.trajectories);
+    assert!(data
+        .demos
+        .trajectories
+        .iter()
+        .all(|t| t.steps.len() == cfg.length));
+    let states = cfg.grid * cfg.grid;
+    assert!(data
+        .demos
+        .pairs()
+        .all(|p| (p.state as usize) < states && (p.action as usize) < ACTIONS));
+    // The optimal demonstrator ends up on better cells than the average one.
+    let r = data.reward.as_deref().unwrap();
+    let mean = r.iter().sum::<f64>() / states as f64;
+    let late: Vec<f64> = data
+        .demos
+        .trajectories
+        .iter()
+        .flat_map(|t| {
+            t.steps[cfg.length / 2..]
+                .iter()
+                .map(|p| r[p.state as usize])
+        })
+        .collect();
+    let late_mean = late.iter().sum::<f64>() / late.len() as f64;
+    assert!(late_mean > mean + 0.2, "visited {late_mean} vs mean {mean}");
+}
+
+#[test]
+fn terrain_config_validates_and_parses_from_toml() {
+    let cfg: TerrainConfig = toml::from_str("grid = 40\nfields = 5\nsmoothness = 2.5").unwrap();
+    assert_eq!((cfg.grid, cfg.fields, cfg.length_scale()), (40, 5, 2.5));
+    assert_eq!(TerrainConfig::default().grid, 32);
+    assert_eq!(TerrainConfig::default().fields, 6);
+    assert_eq!(TerrainConfig::default().length_scale(), 4.0);
+    assert!(toml::from_str::<TerrainConfig>("feilds = 3").is_err());
+    let text = toml::to_string(&cfg).unwrap();
+    assert_eq!(toml::from_str::<TerrainConfig>(&text).unwrap(), cfg);
+
+    type Edit = fn(&mut TerrainConfig);
+    let cases: [(Edit, &str); 9] = [
+        (|c| c.grid = 0, "grid"),
+        (|c| c.wind = -0.1, "wind"),
+        (|c| c.gamma = 1.0, "gamma"),
+        (|c| c.fields = 3, "fields"),
+        (|c| c.smoothness = -1.0, "smoothness"),
+        (|c| c.smoothness = f64::NAN, "smoothness"),
+        (|c| c.trajectories = 0, "trajectories"),
+        (|c| c.length = 0, "length"),
+        (|c| (c.grid, c.fields) = (1000, 300), "fields"),
+    ];
+    for (edit, key) in cases {
+        let mut c = TerrainConfig::default();
+        edit(&mut c);
+        let e = c.validate().unwrap_err();
+        assert!(e.contains(key), "{key}: {e}");
+    }
+    let d = TerrainConfig::default;
+    assert!(TerrainConfig { fields: 2, ..d() }.generate().is_err());
+    // A 1 x 1 world has constant (zero) fields and still generates.
+    let one = TerrainConfig { grid: 1, ..d() }.generate().unwrap();
+    assert!(one.features.data().iter().all(|&v| v == 0.0));
 }

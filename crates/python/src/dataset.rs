@@ -389,8 +389,9 @@ impl Dataset {
 }
 
 /// `fairl.generate(env, **flags)`: a benchmark dataset with the flags of `fairl generate`
-/// (`grid`, `objects`, `colours`, `wind`, `gamma`, `trajectories`, `length`, `features`, `seed`
-/// for objectworld; `goal`, `random_rewards` for gridworld).
+/// (`grid`, `wind`, `gamma`, `trajectories`, `length`, `seed` for every env; `objects`, `colours`,
+/// `features` for objectworld; `goal`, `random_rewards`, `features` for gridworld; `fields`,
+/// `smoothness` for terrain).
 #[pyfunction]
 #[pyo3(signature = (env, **flags))]
 pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Dataset> {
@@ -413,6 +414,10 @@ pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Datase
             c.generate()
         }
         GenerateConfig::Gridworld(c) => {
+            c.validate().map_err(bad)?;
+            c.generate()
+        }
+        GenerateConfig::Terrain(c) => {
             c.validate().map_err(bad)?;
             c.generate()
         }

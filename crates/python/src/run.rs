@@ -217,6 +217,20 @@ pub struct Run {
 }
 
 /// The second column of `state,value` rows: `[states]`.
+/// A float array `[n, d]` as row-major f32 rows and `d`; `what` names the method in the error.
+fn feature_rows(
+    py: Python<'_>,
+    features: &Bound<'_, PyAny>,
+    what: &str,
+) -> PyResult<(Vec<f32>, usize)> {
+    let np = py.import("numpy")?;
+    let x = np.call_method1("ascontiguousarray", (features, np.getattr("float32")?))?;
+    let x: PyReadonlyArray2<f32> = x.extract().map_err(|_| {
+        crate::errors::FairlError::new_err(format!("{what}: expected a float array [n, d]"))
+    })?;
+    Ok((x.as_slice()?.to_vec(), x.shape()[1]))
+}
+
 fn column(path: &Path) -> PyResult<Vec<f64>> {
     let text = std::fs::read_to_string(path).map_err(|e| errors::train(TrainError::io(path, e)))?;
     text.lines()
@@ -347,18 +361,29 @@ impl Run {
         features: &Bound<'py, PyAny>,
         states: Option<Vec<usize>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let np = py.import("numpy")?;
-        let x = np.call_method1("ascontiguousarray", (features, np.getattr("float32")?))?;
-        let x: PyReadonlyArray2<f32> = x
-            .extract()
-            .map_err(|_| crate::errors::FairlError::new_err("vr: expected a float array [n, d]"))?;
-        let dim = x.shape()[1];
-        let rows = x.as_slice()?.to_vec();
+        let (rows, dim) = feature_rows(py, features, "vr")?;
         let dir = self.dir.clone();
         let f = py
             .detach(|| evaluate::vr_values(&dir, rows, dim, states.as_deref()))
             .map_err(errors::train)?;
         Ok(PyArray1::from_vec(py, f))
+    }
+
+    /// The reward head of a split-heads run on feature rows `[n, d]` (in the dataset's units, the
+    /// features alone: a value head's cell coordinates are not needed): `[n]`. A run of one
+    /// network for f (the paper's joint heads, linear, GP) has no reward head: its reward needs
+    /// the MDP, so this raises FairlError and says to use `reward` or `evaluate`.
+    fn reward_of<'py>(
+        &self,
+        py: Python<'py>,
+        features: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let (rows, dim) = feature_rows(py, features, "reward_of")?;
+        let dir = self.dir.clone();
+        let r = py
+            .detach(|| evaluate::reward_values(&dir, rows, dim))
+            .map_err(errors::train)?;
+        Ok(PyArray1::from_vec(py, r))
     }
 
     /// pearson, evd and the NLL of every demonstrated pair on another dataset with the same

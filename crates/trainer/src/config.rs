@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use fairl_mdp::env::gridworld::GridworldConfig;
 use fairl_mdp::env::objectworld::ObjectworldConfig;
+use fairl_mdp::env::terrain::TerrainConfig;
 use fairl_mdp::{Backup, MotionModel};
 use serde::{Deserialize, Serialize};
 
@@ -66,6 +67,8 @@ pub enum GenerateConfig {
     Objectworld(ObjectworldConfig),
     /// `env = "gridworld"`: a gridworld dataset ([`GridworldConfig`]).
     Gridworld(GridworldConfig),
+    /// `env = "terrain"`: a terrain dataset ([`TerrainConfig`]).
+    Terrain(TerrainConfig),
 }
 
 /// `[method] name`.
@@ -264,8 +267,15 @@ pub struct TrainConfig {
     /// Largest gradient norm; no clipping when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
-    /// Write a checkpoint every this many epochs.
+    /// Write a checkpoint every this many epochs (0: by time alone, `checkpoint_seconds`).
     pub checkpoint_every: usize,
+    /// Also write a checkpoint when this many seconds have passed since the last one (0: by epoch
+    /// count alone). The default (10 s, with `checkpoint_every = 0`) bounds both what a crash
+    /// loses and what checkpoints cost: a small run spends most of its time writing them when
+    /// they come every epoch. Either way a run also checkpoints at its last epoch and when
+    /// interrupted, and a resumed run continues bit for bit from whichever checkpoint it finds.
+    #[serde(default)]
+    pub checkpoint_seconds: f64,
     /// Checkpoints kept besides the best one.
     pub keep_checkpoints: usize,
     /// Compute pearson and evd every this many epochs when the dataset has a ground truth (0:
@@ -302,7 +312,8 @@ impl Default for TrainConfig {
             early_stopping: EarlyStoppingConfig::default(),
             weight_decay: 0.0,
             grad_clip: None,
-            checkpoint_every: 1,
+            checkpoint_every: 0,
+            checkpoint_seconds: 10.0,
             keep_checkpoints: 2,
             ground_truth_every: 1,
             evd: true,
@@ -333,6 +344,24 @@ pub struct EarlyStoppingConfig {
     /// model. Needs `train.validation_fraction = 0`; costs about k + 1 trainings. A dataset of
     /// fewer than k trajectories gets one fold per trajectory (leave-one-out).
     pub folds: usize,
+    /// What the folds hold out: whole trajectories, or contiguous time blocks of the pairs (every
+    /// pair, trajectory after trajectory, cut into k blocks). `auto` (the default) folds over
+    /// trajectories when there are two or more, and over time blocks otherwise (one trajectory,
+    /// or loose (state, action) pairs), named in `summary.json` ([`crate::fallback`]).
+    pub fold_by: FoldBy,
+}
+
+/// `train.early_stopping.fold_by`: the unit that the cross-validation's folds hold out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FoldBy {
+    /// Trajectories when the dataset has two or more, time blocks otherwise.
+    #[default]
+    Auto,
+    /// Whole trajectories (the folds of [`fairl_mdp::Demonstrations::fold`]); needs two or more.
+    Trajectories,
+    /// Contiguous time blocks of the pairs ([`fairl_mdp::Demonstrations::fold_time_blocks`]).
+    TimeBlocks,
 }
 
 impl Default for EarlyStoppingConfig {
@@ -342,6 +371,7 @@ impl Default for EarlyStoppingConfig {
             min_delta: 0.0,
             restore_best: true,
             folds: 0,
+            fold_by: FoldBy::Auto,
         }
     }
 }
@@ -397,6 +427,7 @@ impl ExperimentConfig {
             match g {
                 GenerateConfig::Objectworld(c) => c.validate(),
                 GenerateConfig::Gridworld(c) => c.validate(),
+                GenerateConfig::Terrain(c) => c.validate(),
             }
             .map_err(|e| format!("[data.generate]: {e}"))?;
         }
@@ -428,8 +459,11 @@ impl ExperimentConfig {
         if let Some(c) = t.grad_clip {
             positive("train.grad_clip", c)?;
         }
-        if t.checkpoint_every == 0 {
-            return Err("train.checkpoint_every must be at least 1".into());
+        if !(t.checkpoint_seconds >= 0.0 && t.checkpoint_seconds.is_finite()) {
+            return Err(format!(
+                "train.checkpoint_seconds = {} must be >= 0 (0: by train.checkpoint_every alone)",
+                t.checkpoint_seconds
+            ));
         }
         if t.ensemble == 0 {
             return Err("train.ensemble = 0 has no model; use 1 (one model) or more".into());

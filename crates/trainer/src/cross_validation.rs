@@ -21,6 +21,7 @@ use burn::module::Module;
 use fairl_model::VrFunction;
 
 use crate::error::TrainError;
+pub use crate::folds::{FoldUnit, Folds};
 use crate::methods;
 use crate::observer::Observer;
 use crate::output::write_atomic;
@@ -33,21 +34,23 @@ pub const FILE: &str = "cross-validation.csv";
 /// The held-out objective of every fold at every epoch: `curves[epoch - 1][fold]`.
 type Curves = Vec<Vec<f64>>;
 
-/// Runs the fold phase for `config` over `session`'s trajectories, or reads its outcome back from
+/// Runs the fold phase of `folds` over `session`'s trajectories, or reads its outcome back from
 /// `run_dir` when an earlier attempt of this run finished it.
 pub fn epochs(
     session: &Session,
+    folds: Folds,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<CrossValidation, TrainError> {
     let config = &session.config;
-    let folds = effective_folds(session)?;
     let path = run_dir.join(FILE);
     let curves = if path.exists() {
-        read(&path, folds)?
+        read(&path, folds.count)?
     } else {
         observer.note(&format!(
-            "choosing the epoch count by {folds}-fold cross-validation"
+            "choosing the epoch count by {}-fold cross-validation over {}",
+            folds.count,
+            folds.unit.name()
         ));
         let curves = train_folds(session, folds, run_dir, observer)?;
         write_atomic(&path, render(&curves).as_bytes())?;
@@ -57,26 +60,13 @@ pub fn epochs(
     let (epochs, nll) = best(&curves, min_delta)
         .ok_or_else(|| TrainError::Invalid(format!("{}: no epoch recorded", path.display())))?;
     Ok(CrossValidation {
-        folds,
+        folds: folds.count,
+        unit: folds.unit,
         fold_epochs: curves.len(),
         stopped_early: curves.len() < config.train.epochs,
         epochs,
         nll,
     })
-}
-
-/// `train.early_stopping.folds`, at most one fold per trajectory (leave-one-out on smaller
-/// datasets); a dataset of one trajectory cannot be cross-validated.
-fn effective_folds(session: &Session) -> Result<usize, TrainError> {
-    let folds = session.config.train.early_stopping.folds;
-    let trajectories = session.dataset.demos.len();
-    if trajectories < 2 {
-        return Err(TrainError::Invalid(format!(
-            "train.early_stopping.folds = {folds} needs at least 2 trajectories; the dataset \
-             has {trajectories} (use folds = 0)"
-        )));
-    }
-    Ok(folds.min(trajectories))
 }
 
 /// The mean over folds of each epoch's held-out objective.
@@ -103,15 +93,19 @@ fn best(curves: &Curves, min_delta: f64) -> Option<(usize, f64)> {
 /// phase without a trace: a resumed run repeats it.
 fn train_folds(
     session: &Session,
-    folds: usize,
+    folds: Folds,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Curves, TrainError> {
     let t = &session.config.train;
     let demos = &session.dataset.demos;
+    let Folds { count: folds, unit } = folds;
     let sessions = (0..folds)
         .map(|fold| {
-            let (train, held_out) = demos.fold(fold, folds, t.seed);
+            let (train, held_out) = match unit {
+                FoldUnit::Trajectories => demos.fold(fold, folds, t.seed),
+                FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, folds),
+            };
             session.with_split(train, held_out)
         })
         .collect::<Result<Vec<_>, _>>()?;

@@ -30,6 +30,7 @@ pub fn load(
         }
         (None, Some(GenerateConfig::Objectworld(c))) => Ok(c.generate()?),
         (None, Some(GenerateConfig::Gridworld(c))) => Ok(c.generate()?),
+        (None, Some(GenerateConfig::Terrain(c))) => Ok(c.generate()?),
         (None, None) => Err(TrainError::Invalid(
             "[data] names neither `dir` nor `[data.generate]`".into(),
         )),
@@ -96,6 +97,17 @@ pub fn feature_tensor(features: &Features, device: &Device) -> Tensor<2> {
 /// The names of the columns that `model.value_coordinates` appends to the features.
 pub const COORDINATE_COLUMNS: [&str; 2] = ["grid_x", "grid_y"];
 
+/// Whether feature column `names` end with [`COORDINATE_COLUMNS`]: the columns of a run whose
+/// value head reads each state's cell (its saved [`FeatureScaling`]'s names).
+pub fn ends_with_coordinates(names: &[String]) -> bool {
+    let n = COORDINATE_COLUMNS.len();
+    names.len() >= n
+        && names[names.len() - n..]
+            .iter()
+            .zip(COORDINATE_COLUMNS)
+            .all(|(a, b)| a == b)
+}
+
 /// `features` with two more columns, [`COORDINATE_COLUMNS`]: each state's cell (x, y) on `grid`
 /// (`[width, height]`, state index x + y * width). An error when the dataset has no grid, or
 /// already has a column of either name.
@@ -106,7 +118,7 @@ pub fn with_grid_coordinates(
     let Some([width, _]) = grid else {
         return Err(TrainError::Invalid(
             "model.value_coordinates = true needs a grid dataset (mdp.toml `grid = [width, \
-             height]`), and this dataset has none: set model.value_coordinates = false"
+             height]`), and this dataset has none"
                 .into(),
         ));
     };

@@ -107,23 +107,105 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
 ///
 /// With `model.value_coordinates` the run's columns end with each row's `grid_x` and `grid_y`:
 /// either the rows have them, or `states` gives each row's state on the run's own grid and they
-/// are appended here (state = x + y * width). `states` is refused for any other run.
+/// are appended here (state = x + y * width). `states` is refused for any other run, and rows of
+/// the features alone without `states` get an error that says what to pass.
 pub fn vr_values(
     run_dir: &Path,
     rows: Vec<f32>,
     dim: usize,
     states: Option<&[usize]>,
 ) -> Result<Vec<f32>, TrainError> {
-    let FinishedRun {
-        run: opened,
-        session,
-        model,
-    } = open_finished(run_dir, None)?;
-    let names = opened.scaling.names;
+    let finished = open_finished(run_dir, None)?;
+    let session = &finished.session;
+    let names = &finished.run.scaling.names;
     let (rows, dim) = match states {
         None => (rows, dim),
-        Some(states) => with_cells(&session, rows, dim, states)?,
+        Some(states) => with_cells(session, rows, dim, states)?,
     };
+    let cells = session.config.model.value_coordinates();
+    let coordinates = data::COORDINATE_COLUMNS.len();
+    if cells && dim + coordinates == names.len() {
+        let [width, height] = session.dataset.mdp.grid.unwrap_or_default();
+        return Err(TrainError::Invalid(format!(
+            "this run's value head also reads each state's cell, so f needs it: pass states (one \
+             state index per feature row, on the run's {width} x {height} grid), or append the \
+             columns grid_x, grid_y to the {dim} feature columns; the reward head alone reads the \
+             features alone (Python: Run.reward_of(features))"
+        )));
+    }
+    let f = on_rows(&finished, rows, dim, |model, scaled, device| {
+        Some(fairl_model::extract::vr_values(
+            model,
+            scaled,
+            device,
+            fairl_model::extract::DEFAULT_CHUNK,
+        ))
+    })?;
+    Ok(f.expect("f is defined for every family"))
+}
+
+/// The reward head of the final model of `run_dir` on feature rows in the run's own units
+/// (row-major, `dim` columns: the features alone, without the cell coordinates that a value head
+/// with `model.value_coordinates` reads): `[n]`. For split heads only, whose reward is a function
+/// of the features; the other families learn f alone, and their reward R = f - gamma V needs the
+/// MDP's transitions, so the error says to evaluate on a dataset instead (the Python
+/// `Run.reward_of`).
+pub fn reward_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f32>, TrainError> {
+    let finished = open_finished(run_dir, None)?;
+    let session = &finished.session;
+    let names = &finished.run.scaling.names;
+    if session.config.model.heads() != crate::config::VrHeads::Split {
+        return Err(TrainError::Invalid(
+            "this run learns f alone (no reward head: model.heads is not \"split\"), and its \
+             reward R = f - gamma V(next state) needs the MDP's transitions: read the run's \
+             reward.csv (Python: Run.reward) or evaluate it on a dataset (Run.evaluate)"
+                .into(),
+        ));
+    }
+    // The reward head never reads the cell columns: zeros stand in for them.
+    let features = names.len()
+        - if session.config.model.value_coordinates() {
+            data::COORDINATE_COLUMNS.len()
+        } else {
+            0
+        };
+    if dim != features {
+        return Err(TrainError::Invalid(format!(
+            "the reward head reads the run's {features} feature columns ({}), got {dim}",
+            names[..features].join(", ")
+        )));
+    }
+    let n = rows.len().checked_div(dim).unwrap_or(0);
+    let mut padded = Vec::with_capacity(n * names.len());
+    for row in rows.chunks_exact(dim.max(1)) {
+        padded.extend_from_slice(row);
+        padded.resize(padded.len() + names.len() - features, 0.0);
+    }
+    let r = on_rows(&finished, padded, names.len(), |model, scaled, device| {
+        fairl_model::extract::reward_head_values(
+            model,
+            scaled,
+            device,
+            fairl_model::extract::DEFAULT_CHUNK,
+        )
+    })?;
+    Ok(r.expect("split heads have a reward head"))
+}
+
+/// `head` of the finished run's model on `rows` (`dim` columns, the run's own, unscaled), read
+/// back; `None` when `head` gives none.
+fn on_rows(
+    finished: &FinishedRun,
+    rows: Vec<f32>,
+    dim: usize,
+    head: impl FnOnce(
+            &VrFunction,
+            &fairl_mdp::Features,
+            &burn::tensor::Device,
+        ) -> Option<burn::tensor::Tensor<1>>
+        + Send,
+) -> Result<Option<Vec<f32>>, TrainError> {
+    let names = &finished.run.scaling.names;
     if dim != names.len() {
         return Err(TrainError::Invalid(format!(
             "the run was trained on {} feature columns ({}), got {dim}",
@@ -131,19 +213,17 @@ pub fn vr_values(
             names.join(", ")
         )));
     }
-    let features = fairl_mdp::Features::new(names, rows).map_err(TrainError::Data)?;
+    let session = &finished.session;
+    let features = fairl_mdp::Features::new(names.clone(), rows).map_err(TrainError::Data)?;
     let scaled = session.scaling.apply(&features)?;
-    let f = session.in_pool(|| {
-        fairl_model::extract::vr_values(
-            &model,
-            &scaled,
-            &session.device,
-            fairl_model::extract::DEFAULT_CHUNK,
-        )
-    });
-    f.into_data()
-        .try_to_vec::<f32>()
-        .map_err(|e| TrainError::Invalid(format!("reading f back from the device: {e:?}")))
+    let values = session.in_pool(|| head(&finished.model, &scaled, &session.device));
+    values
+        .map(|v| {
+            v.into_data().try_to_vec::<f32>().map_err(|e| {
+                TrainError::Invalid(format!("reading values back from the device: {e:?}"))
+            })
+        })
+        .transpose()
 }
 
 /// `rows` (`dim` columns each) with each row's cell of `states` on the run's grid appended, as

@@ -29,9 +29,13 @@ use crate::output::write_atomic;
 /// Writes the VR function of the finished run `run_dir` to `out` (atomically).
 pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> {
     let FinishedRun {
-        run: opened, model, ..
+        run: opened,
+        model,
+        session,
     } = open_finished(run_dir, None)?;
-    let model_config = opened.config.model.clone();
+    // The session's model config has the run's fallbacks applied (no cell coordinates for the
+    // value head of a run on a dataset without a grid).
+    let model_config = session.config.model.clone();
     // An ensemble is exported member by member, `member{i}.` before each member's names.
     let members: Vec<&VrFunction> = match &model {
         VrFunction::Ensemble(e) => e.members().iter().collect(),

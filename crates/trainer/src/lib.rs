@@ -27,6 +27,8 @@ pub mod error;
 pub mod evaluate;
 pub mod export;
 pub mod fairl;
+pub mod fallback;
+pub mod folds;
 pub mod inducing;
 mod loading;
 pub mod lock;

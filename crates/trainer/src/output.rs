@@ -75,8 +75,12 @@ pub fn read_state_column(path: &Path, states: usize) -> Result<Vec<f64>, TrainEr
 /// The outcome of the fold phase, part of `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CrossValidation {
-    /// The folds used: `train.early_stopping.folds`, or the number of trajectories if smaller.
+    /// The folds used: `train.early_stopping.folds`, or the number of trajectories (time
+    /// blocks: pairs) if smaller.
     pub folds: usize,
+    /// What each fold held out: whole trajectories, or time blocks of the pairs.
+    #[serde(default)]
+    pub unit: crate::folds::FoldUnit,
     /// Epochs the fold models ran (fewer than `train.epochs` when patience stopped them).
     pub fold_epochs: usize,
     /// Whether patience stopped the fold phase before `train.epochs`.
@@ -151,6 +155,15 @@ pub struct Summary {
     /// f + f_shift. Absent without terminal states.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub f_shift: Option<f64>,
+    /// The settings of the config that could not apply to the dataset, and what the run did
+    /// instead ([`crate::fallback`]); absent when every setting applied.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fallbacks: Vec<crate::fallback::Fallback>,
+    /// Wall-clock seconds of the attempt that finished the run, from its start to `summary.json`:
+    /// the fold phase, every member, checkpoints, per-epoch metrics and the outputs included
+    /// (a resumed run: of the last attempt only). Absent in summaries of older runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_seconds: Option<f64>,
 }
 
 impl Summary {

@@ -14,13 +14,22 @@ use fairl_model::VrFunctionConfig;
 use crate::config::{ExperimentConfig, GpConfig, ModelConfig, OptimizerKind, TrainConfig, VrHeads};
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
+use crate::fallback::Fallback;
+use crate::folds::{self, Folds};
 
 /// A run's config and its dataset made ready for training: scaled features, the train/validation
 /// split, operators, devices. Every layer below the run (the methods, the training loop, the
 /// cross-validation, the benchmarks) reads the config from here.
 pub struct Session {
-    /// The validated config the session was made for.
+    /// The validated config the session was made for, with the fallbacks of `fallbacks` applied
+    /// (a value head without cell coordinates on a dataset without a grid).
     pub config: ExperimentConfig,
+    /// The settings of the config that could not apply to the dataset, and what the session does
+    /// instead ([`crate::fallback`]): reported in `summary.json`.
+    pub fallbacks: Vec<Fallback>,
+    /// The cross-validation's folds (`train.early_stopping.folds`) as they apply to the dataset;
+    /// `None` without cross-validation.
+    pub folds: Option<Folds>,
     /// The dataset, its features scaled with `scaling`.
     pub dataset: Dataset,
     /// The feature scaling applied: an existing run's, or one fitted on this dataset.
@@ -60,9 +69,35 @@ impl Session {
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
         let scaling_given = scaling.is_some();
+        let mut config = config.clone();
+        let mut fallbacks = Vec::new();
         if config.model.value_coordinates() {
-            dataset.features = data::with_grid_coordinates(&dataset.features, dataset.mdp.grid)?;
+            // An existing run repeats its own choice, which its saved scaling records.
+            let trained_on_cells = scaling
+                .as_ref()
+                .map(|s| data::ends_with_coordinates(&s.names));
+            match (trained_on_cells, dataset.mdp.grid) {
+                (Some(false), _) | (None, None) => {
+                    if let Some(mlp) = config.model.mlp_mut() {
+                        mlp.value_coordinates = false;
+                    }
+                    fallbacks.push(Fallback::value_head_on_features(scaling_given));
+                }
+                (Some(true), None) => {
+                    return Err(TrainError::Invalid(
+                        "this run's value head reads each state's cell (grid_x, grid_y), and                          this dataset has no grid (mdp.toml `grid = [width, height]`): use a                          grid dataset with the same features, or the reward head alone                          (Python: Run.reward_of(features))"
+                            .into(),
+                    ))
+                }
+                _ => {
+                    dataset.features =
+                        data::with_grid_coordinates(&dataset.features, dataset.mdp.grid)?;
+                }
+            }
         }
+        let (folds, folds_fallback) = folds::plan(&config.train, &dataset.demos)?;
+        fallbacks.extend(folds_fallback);
+        let config = &config;
         let scaling = scaling.unwrap_or_else(|| {
             FeatureScaling::fit(&dataset.features, config.model.normalize_features())
         });
@@ -93,6 +128,8 @@ impl Session {
         };
         Ok(Self {
             config: config.clone(),
+            fallbacks,
+            folds,
             scaling,
             train_pairs,
             valid_pairs: data::pairs(&valid),
@@ -125,6 +162,8 @@ impl Session {
         }
         Ok(Session {
             config: self.config.clone(),
+            fallbacks: self.fallbacks.clone(),
+            folds: self.folds,
             dataset: self.dataset.clone(),
             scaling: self.scaling.clone(),
             train_pairs,

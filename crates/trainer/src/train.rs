@@ -28,11 +28,14 @@ pub fn run(
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Summary, TrainError> {
+    let started = Instant::now();
     session.in_pool(|| {
-        let cv = if session.config.train.early_stopping.folds < 2 {
-            None
-        } else {
-            Some(cross_validation::epochs(session, run_dir, observer)?)
+        for fallback in &session.fallbacks {
+            observer.note(&format!("fallback: {fallback}"));
+        }
+        let cv = match session.folds {
+            None => None,
+            Some(folds) => Some(cross_validation::epochs(session, folds, run_dir, observer)?),
         };
         let epochs = cv
             .as_ref()
@@ -44,15 +47,32 @@ pub fn run(
         let mut method = methods::build(session)?;
         let first = train_model(session, method.as_mut(), run_dir, observer, epochs)?;
         if members <= 1 {
-            return finish(session, method.as_mut(), run_dir, first, cv, None);
+            return finish(session, method.as_mut(), run_dir, first, cv, None, started);
         }
         let rest =
             crate::ensemble::train_members(session, run_dir, observer, |member, dir, obs| {
+                let member_started = Instant::now();
                 let mut method = methods::build(member)?;
                 let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
-                finish(member, method.as_mut(), dir, trained, None, None)
+                finish(
+                    member,
+                    method.as_mut(),
+                    dir,
+                    trained,
+                    None,
+                    None,
+                    member_started,
+                )
             })?;
-        finish(session, method.as_mut(), run_dir, first, cv, Some(rest))
+        finish(
+            session,
+            method.as_mut(),
+            run_dir,
+            first,
+            cv,
+            Some(rest),
+            started,
+        )
     })
 }
 
@@ -99,6 +119,7 @@ fn train_model(
         0
     };
     observer.start(epochs, state.epoch);
+    let mut last_checkpoint = Instant::now();
 
     while !state.stopped && state.epoch < epochs {
         let epoch = state.epoch + 1;
@@ -147,13 +168,17 @@ fn train_model(
         state.train_seconds += seconds;
         state.pending.push(record.clone());
         let interrupted = !state.stopped && observer.interrupted();
-        if epoch % t.checkpoint_every == 0 || state.stopped || interrupted {
+        let due = (t.checkpoint_every > 0 && epoch % t.checkpoint_every == 0)
+            || (t.checkpoint_seconds > 0.0
+                && last_checkpoint.elapsed().as_secs_f64() >= t.checkpoint_seconds);
+        if due || state.stopped || interrupted {
             // The checkpoint's epochs reach metrics.csv before the checkpoint does, so the file
             // always covers the state a resumed run continues from.
             append_metrics(&metrics_path, &state.pending, truth.is_some())?;
             state.pending.clear();
             state.warm_start = method.warm_start();
             ck.save(&model, &optim, &state, t.keep_checkpoints)?;
+            last_checkpoint = Instant::now();
         }
         observer.epoch(&record, &state);
         if interrupted {
@@ -177,7 +202,8 @@ fn train_model(
 }
 
 /// Writes reward, value, Q, the model and, last, `summary.json` of the trained `first` model,
-/// or of the ensemble of `first` and `rest` ([`crate::ensemble`]).
+/// or of the ensemble of `first` and `rest` ([`crate::ensemble`]); `started` is when this
+/// attempt at the run began.
 fn finish(
     session: &Session,
     method: &mut dyn Method,
@@ -185,6 +211,7 @@ fn finish(
     first: Trained,
     cv: Option<CrossValidation>,
     rest: Option<crate::ensemble::Members>,
+    started: Instant,
 ) -> Result<Summary, TrainError> {
     let config = &session.config;
     let restore = config.train.early_stopping.restore_best;
@@ -254,6 +281,8 @@ fn finish(
         cross_validation: cv,
         ensemble: members,
         f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
+        fallbacks: session.fallbacks.clone(),
+        wall_seconds: Some(started.elapsed().as_secs_f64()),
     };
     summary.write(&run_dir.join("summary.json"))?;
     Ok(summary)

@@ -214,7 +214,7 @@ fn a_resumed_baseline_run_equals_the_uninterrupted_one_bit_for_bit() {
     let tmp = tempfile::tempdir().unwrap();
     for (name, method) in METHODS {
         let text = format!(
-            "{GRID}{method}\n[train]\nepochs = 6\nkeep_checkpoints = 100\nseed = 2\n\
+            "{GRID}{method}\n[train]\nepochs = 6\nkeep_checkpoints = 100\ncheckpoint_every = 1\nseed = 2\n\
              [train.early_stopping]\npatience = 0\n"
         );
         let config = write_config(tmp.path(), &text);

@@ -6,6 +6,7 @@ mod common;
 use std::fs;
 use std::path::Path;
 
+use fairl_trainer::cross_validation::FoldUnit;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
@@ -33,6 +34,7 @@ epochs = 15
 learning_rate = 0.03
 validation_fraction = 0.0
 keep_checkpoints = 100
+checkpoint_every = 1
 ground_truth_every = 0
 seed = 5
 
@@ -223,14 +225,38 @@ fn folds_adapt_to_small_datasets_and_bad_settings_are_refused() {
         header.starts_with("epoch,fold_1,")
             && header.lines().next().unwrap().contains("fold_9,mean")
     );
-    // One trajectory cannot be cross-validated: refused before any training.
-    let overrides = vec!["data.generate.trajectories=1".to_string()];
+    // One trajectory cannot be dealt into folds: the folds hold out time blocks of its pairs
+    // instead, and the summary names the fallback.
+    let one = train(
+        &config,
+        &tmp.path().join("one"),
+        &["data.generate.trajectories=1"],
+    );
+    let cv = one.cross_validation.unwrap();
+    assert_eq!((cv.folds, cv.unit), (3, FoldUnit::TimeBlocks));
+    assert_eq!(one.fallbacks.len(), 1, "{:?}", one.fallbacks);
+    assert_eq!(one.fallbacks[0].key, "train.early_stopping.folds");
+    assert!(one.fallbacks[0].instead.contains("time blocks"));
+    // Asked for by name, folds over trajectories are refused on one trajectory, before any
+    // training.
+    let overrides = vec![
+        "data.generate.trajectories=1".to_string(),
+        "train.early_stopping.fold_by=\"trajectories\"".to_string(),
+    ];
     let prepared = run::prepare(&config, &overrides, None).unwrap();
-    let e = run::train(prepared, &tmp.path().join("one"), false, &mut Silent)
+    let e = run::train(prepared, &tmp.path().join("refused"), false, &mut Silent)
         .unwrap_err()
         .to_string();
     assert!(
         e.contains("folds = 3") && e.contains("at least 2 trajectories"),
         "{e}"
     );
+    // Time blocks on many trajectories, by name: no fallback to report.
+    let blocks = train(
+        &config,
+        &tmp.path().join("blocks"),
+        &["train.early_stopping.fold_by=\"time-blocks\""],
+    );
+    assert_eq!(blocks.cross_validation.unwrap().unit, FoldUnit::TimeBlocks);
+    assert!(blocks.fallbacks.is_empty());
 }

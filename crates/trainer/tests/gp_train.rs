@@ -26,6 +26,7 @@ kind = "gp"
 inducing = 48
 
 [train]
+checkpoint_every = 1
 batch_size = 200
 epochs = 40
 learning_rate = 0.05

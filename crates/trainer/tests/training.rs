@@ -27,6 +27,7 @@ batch_size = 32
 epochs = 12
 learning_rate = 0.01
 keep_checkpoints = 100
+checkpoint_every = 1
 seed = 5
 
 [train.early_stopping]

@@ -114,7 +114,7 @@ fn a_run_with_coordinates_resumes_bit_for_bit() {
 }
 
 #[test]
-fn coordinates_are_refused_without_split_heads_or_without_a_grid() {
+fn coordinates_are_refused_without_split_heads_and_fall_back_without_a_grid() {
     let joint = SPLIT
         .replace("heads = \"split\"", "heads = \"joint\"")
         .replace("consistency = 0.1\n", "");
@@ -123,7 +123,8 @@ fn coordinates_are_refused_without_split_heads_or_without_a_grid() {
         e.contains("model.value_coordinates") && e.contains("split"),
         "{e}"
     );
-    // A dataset without `grid` in mdp.toml has no cells to give.
+    // A dataset without `grid` in mdp.toml has no cells to give: the value head reads the
+    // features alone, and the summary names the fallback; the run's columns are the dataset's.
     let tmp = tempfile::tempdir().unwrap();
     let config = write_config(tmp.path(), SPLIT);
     let data = tmp.path().join("data");
@@ -141,12 +142,17 @@ fn coordinates_are_refused_without_split_heads_or_without_a_grid() {
     let overrides = vec!["model.value_coordinates=true".to_string()];
     let prepared = run::prepare(&config, &overrides, Some(&data)).unwrap();
     let out = tmp.path().join("run");
-    let e = run::train(prepared, &out, false, &mut Silent)
-        .expect_err("a dataset without a grid is refused")
-        .to_string();
-    assert!(
-        e.contains("model.value_coordinates") && e.contains("grid"),
-        "{e}"
+    let summary = run::train(prepared, &out, false, &mut Silent).unwrap();
+    assert_eq!(summary.fallbacks.len(), 1, "{:?}", summary.fallbacks);
+    assert_eq!(summary.fallbacks[0].key, "model.value_coordinates");
+    assert!(!read(&out.join("scaling.json")).contains("grid_x"));
+    // The same model as a run that turns the option off: the fallback is that setting.
+    let off = vec!["model.value_coordinates=false".to_string()];
+    let prepared = run::prepare(&config, &off, Some(&data)).unwrap();
+    let plain = run::train(prepared, &tmp.path().join("off"), false, &mut Silent).unwrap();
+    assert!(plain.fallbacks.is_empty());
+    assert_eq!(
+        read(&out.join("reward.csv")),
+        read(&tmp.path().join("off/reward.csv"))
     );
-    assert!(!out.exists(), "a refused run left {}", out.display());
 }

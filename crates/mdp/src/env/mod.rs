@@ -1,6 +1,7 @@
-//! Synthetic environments of SPEC section 2: the windy gridworld and Levine's objectworld.
+//! Synthetic environments of SPEC section 2: the windy gridworld, Levine's objectworld and the
+//! terrain world (smooth random fields as features, a nonlinear reward of them).
 //!
-//! Both live on an N x N grid with state index `x + y * N` and the five actions of
+//! All three live on an N x N grid with state index `x + y * N` and the five actions of
 //! [`MOVES`]. Each environment has a serde config (embeddable in TOML experiment files) whose
 //! `generate()` builds a complete [`crate::Dataset`]: MDP, features, ground-truth reward and
 //! demonstrations of a noisy optimal demonstrator.
@@ -8,9 +9,11 @@
 pub mod gridworld;
 pub mod objectworld;
 pub mod pose;
+pub mod terrain;
 
 pub use gridworld::{grid_transitions, GridFeatures, GridworldConfig};
 pub use objectworld::{FeatureKind, Object, ObjectworldConfig};
+pub use terrain::TerrainConfig;
 
 use crate::mdp::Mdp;
 use crate::planning::{greedy_policy_from_values, value_iteration};
@@ -68,7 +71,7 @@ pub(crate) fn demonstrate(
     sample_trajectories_with_rng(mdp, &policy, &cfg, &mut rng)
 }
 
-/// Checks the settings shared by both grid environments.
+/// Checks the settings shared by the grid environments.
 pub(crate) fn validate_common(
     grid: usize,
     wind: f64,

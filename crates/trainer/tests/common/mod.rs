@@ -35,6 +35,7 @@ consistency_states = 20
 batch_size = 32
 epochs = 8
 keep_checkpoints = 100
+checkpoint_every = 1
 seed = 5
 
 [train.early_stopping]

@@ -1,0 +1,86 @@
+//! The folds of `train.early_stopping.folds` as they apply to a dataset: how many, and whether
+//! they hold out whole trajectories or time blocks of the pairs ([`plan`]).
+
+use fairl_mdp::Demonstrations;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{FoldBy, TrainConfig};
+use crate::error::TrainError;
+use crate::fallback::Fallback;
+
+/// The folds of a run's cross-validation as they apply to its dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Folds {
+    /// How many: `train.early_stopping.folds`, at most one per trajectory (or pair).
+    pub count: usize,
+    /// What each holds out.
+    pub unit: FoldUnit,
+}
+
+/// What a fold holds out ([`crate::config::FoldBy`] resolved for a dataset).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FoldUnit {
+    /// Whole trajectories ([`fairl_mdp::Demonstrations::fold`]).
+    #[default]
+    Trajectories,
+    /// Contiguous time blocks of the pairs ([`fairl_mdp::Demonstrations::fold_time_blocks`]).
+    TimeBlocks,
+}
+
+impl FoldUnit {
+    /// The unit's name in messages, plural.
+    pub fn name(self) -> &'static str {
+        match self {
+            FoldUnit::Trajectories => "trajectories",
+            FoldUnit::TimeBlocks => "time blocks",
+        }
+    }
+}
+
+/// The folds of `train` (`train.early_stopping.folds` and `fold_by`) for `demos`, and the
+/// fallback taken when they do not apply as configured ([`crate::fallback`]): `fold_by = "auto"`
+/// folds over trajectories when there are two or more, over time blocks of the pairs otherwise,
+/// and without a second pair does not cross-validate. At most one fold per trajectory (or pair):
+/// leave-one-out on small datasets. An explicit `fold_by = "trajectories"` on one trajectory is
+/// refused.
+pub fn plan(
+    train: &TrainConfig,
+    demos: &Demonstrations,
+) -> Result<(Option<Folds>, Option<Fallback>), TrainError> {
+    let folds = train.early_stopping.folds;
+    if folds < 2 {
+        return Ok((None, None));
+    }
+    let (trajectories, pairs) = (demos.len(), demos.steps());
+    let over_blocks = |fallback: bool| {
+        let count = folds.min(pairs);
+        let folds = Some(Folds {
+            count,
+            unit: FoldUnit::TimeBlocks,
+        });
+        (
+            folds,
+            fallback.then(|| Fallback::folds_over_time_blocks(count, trajectories, pairs)),
+        )
+    };
+    Ok(match train.early_stopping.fold_by {
+        _ if pairs < 2 => (None, Some(Fallback::no_cross_validation(train.epochs))),
+        FoldBy::TimeBlocks => over_blocks(false),
+        FoldBy::Auto if trajectories < 2 => over_blocks(true),
+        FoldBy::Trajectories if trajectories < 2 => {
+            return Err(TrainError::Invalid(format!(
+                "train.early_stopping.folds = {folds} with fold_by = \"trajectories\" needs at \
+                 least 2 trajectories; the dataset has {trajectories} (use fold_by = \"auto\" or \
+                 \"time-blocks\", or folds = 0)"
+            )))
+        }
+        FoldBy::Auto | FoldBy::Trajectories => (
+            Some(Folds {
+                count: folds.min(trajectories),
+                unit: FoldUnit::Trajectories,
+            }),
+            None,
+        ),
+    })
+}
