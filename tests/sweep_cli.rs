@@ -354,6 +354,7 @@ fn the_repository_sweeps_expand() {
         ("extension", 96, 24),
         ("defaults", 700, 7),
         ("fallbacks", 300, 3),
+        ("scale", 320, 4),
         ("tuning", 9600, 4),
         ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),

@@ -278,9 +278,14 @@ pub struct TrainConfig {
     pub checkpoint_seconds: f64,
     /// Checkpoints kept besides the best one.
     pub keep_checkpoints: usize,
-    /// Compute pearson and evd every this many epochs when the dataset has a ground truth (0:
-    /// only at the end). They are reported, never used for stopping.
+    /// Compute pearson every this many epochs when the dataset has a ground truth (0: only at
+    /// the end), for `metrics.csv`. Reported, never used for stopping.
     pub ground_truth_every: usize,
+    /// Also compute the expected value difference every this many epochs (0, the default: only
+    /// at the end, in `summary.json`). Each one solves two MDPs: at 4,096 states one per epoch
+    /// took 35 of a 116-second default run, against 64 s without any per-epoch metric.
+    #[serde(default)]
+    pub evd_every: usize,
     /// Also compute the expected value difference with the ground truth (it solves two MDPs,
     /// which dominates the cost on a million states); pearson is always computed.
     pub evd: bool,
@@ -316,6 +321,7 @@ impl Default for TrainConfig {
             checkpoint_seconds: 10.0,
             keep_checkpoints: 2,
             ground_truth_every: 1,
+            evd_every: 0,
             evd: true,
             write_q: true,
             seed: 0,

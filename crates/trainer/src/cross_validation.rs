@@ -18,10 +18,13 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use burn::module::Module;
+use burn::optim::ModuleOptimizer;
 use fairl_model::VrFunction;
+use rayon::prelude::*;
 
 use crate::error::TrainError;
 pub use crate::folds::{FoldUnit, Folds};
+use crate::method::Method;
 use crate::methods;
 use crate::observer::Observer;
 use crate::output::write_atomic;
@@ -109,32 +112,28 @@ fn train_folds(
             session.with_split(train, held_out)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let mut methods = sessions
+    let mut fold_models = sessions
         .iter()
-        .map(methods::build)
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut models: Vec<Option<VrFunction>> = sessions
-        .iter()
-        .map(|s| Some(s.init_model(&s.ad, t.seed)))
-        .collect();
-    let mut optims: Vec<_> = (0..folds).map(|_| optimizer(t)).collect();
+        .map(|s| {
+            Ok(FoldModel {
+                method: methods::build(s)?,
+                model: Some(s.init_model(&s.ad, t.seed)),
+                optim: optimizer(t),
+            })
+        })
+        .collect::<Result<Vec<_>, TrainError>>()?;
     let mut curves = Curves::new();
     let (mut best_mean, mut since_best) = (f64::INFINITY, 0);
     for epoch in 1..=t.epochs {
-        let mut row = Vec::with_capacity(folds);
-        for (fold, method) in methods.iter_mut().enumerate() {
-            let model = models[fold].take().expect("every fold holds its model");
-            let (model, _) = method.train_epoch(model, &mut optims[fold], epoch)?;
-            let held_out = method.selection_nll(&model.valid());
-            if !held_out.is_finite() {
-                return Err(TrainError::Diverged {
-                    epoch,
-                    loss: held_out,
-                });
-            }
-            models[fold] = Some(model);
-            row.push(held_out);
-        }
+        // The folds' epochs are independent computations, run side by side on the session's
+        // threads; each gives the bits it gives alone (no product's bits depend on the thread
+        // count: fairl_model's dense layer), and errors are taken in fold order, so the outcome does not
+        // depend on which thread finishes first.
+        let outcomes: Vec<Result<f64, TrainError>> = fold_models
+            .par_iter_mut()
+            .map(|fold| fold.train_epoch(epoch))
+            .collect();
+        let row = outcomes.into_iter().collect::<Result<Vec<f64>, _>>()?;
         let mean = row.iter().sum::<f64>() / folds as f64;
         curves.push(row);
         if mean < best_mean - t.early_stopping.min_delta {
@@ -153,6 +152,31 @@ fn train_folds(
         }
     }
     Ok(curves)
+}
+
+/// One fold's model in the lockstep of [`train_folds`].
+struct FoldModel<'s> {
+    method: Box<dyn Method + 's>,
+    /// Taken while an epoch trains it.
+    model: Option<VrFunction>,
+    optim: ModuleOptimizer,
+}
+
+impl FoldModel<'_> {
+    /// Trains one epoch; its held-out objective, which must be finite.
+    fn train_epoch(&mut self, epoch: usize) -> Result<f64, TrainError> {
+        let model = self.model.take().expect("every fold holds its model");
+        let (model, _) = self.method.train_epoch(model, &mut self.optim, epoch)?;
+        let held_out = self.method.selection_nll(&model.valid());
+        self.model = Some(model);
+        if !held_out.is_finite() {
+            return Err(TrainError::Diverged {
+                epoch,
+                loss: held_out,
+            });
+        }
+        Ok(held_out)
+    }
 }
 
 /// `epoch,fold_1,...,fold_k,mean`, one row per epoch; f64 written in full (Rust's shortest

@@ -10,15 +10,18 @@
 //!
 //! Member i is the run of one model with `train.seed + i`: its initial parameters, minibatch order
 //! and penalty states differ, its data (the validation split, the folds' epoch count) are the
-//! run's. A run interrupted in any member resumes in that member, from its own checkpoints.
+//! run's. The members train side by side on the session's threads; a run interrupted while they train
+//! resumes each member that had not finished from its own checkpoints.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use burn::module::Module;
 use fairl_model::VrFunction;
+use rayon::prelude::*;
 
 use crate::error::TrainError;
-use crate::observer::Observer;
+use crate::observer::{Observer, Relay};
 use crate::output::{Summary, SUMMARY_FILE};
 use crate::session::Session;
 
@@ -40,34 +43,42 @@ pub(crate) struct Members {
     pub epochs: usize,
 }
 
-/// Trains (or reads back, when finished) members 1 to `train.ensemble - 1`: `train_one` trains
-/// the member session it is given in the folder it is given to its end and writes its outputs
-/// there, `summary.json` last, as a run of one model ([`crate::train`]).
+/// Trains (or reads back, when finished) members 1 to `train.ensemble - 1`, side by side on the
+/// session's threads: `train_one` trains the member session it is given in the folder it is
+/// given to its end and writes its outputs there, `summary.json` last, as a run of one model
+/// ([`crate::train`]). The members report to `observer` without progress bars
+/// ([`Relay::quiet`]); an error is the first member's in seed order.
 pub(crate) fn train_members(
     session: &Session,
     run_dir: &Path,
-    observer: &mut dyn Observer,
-    mut train_one: impl FnMut(&Session, &Path, &mut dyn Observer) -> Result<Summary, TrainError>,
+    observer: &Mutex<&mut dyn Observer>,
+    train_one: impl Fn(&Session, &Path, &mut dyn Observer) -> Result<Summary, TrainError> + Sync,
 ) -> Result<Members, TrainError> {
     let count = session.config.train.ensemble;
+    let summaries: Vec<Result<Summary, TrainError>> = (1..count)
+        .into_par_iter()
+        .map(|i| {
+            let dir = member_dir(run_dir, i);
+            let summary_path = dir.join(SUMMARY_FILE);
+            if summary_path.is_file() {
+                return Summary::read(&summary_path);
+            }
+            let mut relay = Relay::quiet(observer);
+            relay.note(&format!("ensemble member {} of {count}", i + 1));
+            std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
+            let member = session.member(i as u64)?;
+            train_one(&member, &dir, &mut relay).map_err(|e| resumed_from(e, run_dir))
+        })
+        .collect();
     let mut members = Members {
         models: Vec::with_capacity(count - 1),
         train_seconds: 0.0,
         epochs: 0,
     };
-    for i in 1..count {
-        let dir = member_dir(run_dir, i);
-        let summary_path = dir.join(SUMMARY_FILE);
-        let summary = if summary_path.is_file() {
-            Summary::read(&summary_path)?
-        } else {
-            observer.note(&format!("ensemble member {} of {count}", i + 1));
-            std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
-            let member = session.member(i as u64)?;
-            train_one(&member, &dir, observer).map_err(|e| resumed_from(e, run_dir))?
-        };
+    for (i, summary) in (1..count).zip(summaries) {
+        let summary = summary?;
         // A member's VR function configuration and devices are the run's.
-        let path = dir.join("model.bpk");
+        let path = member_dir(run_dir, i).join("model.bpk");
         let model = session
             .vr_config
             .init(&session.device)

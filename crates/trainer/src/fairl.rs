@@ -304,6 +304,28 @@ impl Method for Fairl<'_> {
         self.nll(model, valid)
     }
 
+    fn reward(&mut self, model: &VrFunction) -> Vec<f32> {
+        let s = self.session;
+        // Split heads report their reward head, the same values (the same chunks) as the full
+        // pass, without Q and V; terminal states shift the reward (end_episodes), so they take
+        // the full pass.
+        let head = s.dataset.mdp.terminal().is_empty().then(|| {
+            fairl_model::extract::reward_head_values(
+                model,
+                &s.dataset.features,
+                &s.device,
+                fairl_model::extract::DEFAULT_CHUNK,
+            )
+        });
+        match head.flatten() {
+            Some(r) => r
+                .into_data()
+                .try_into_vec_as::<f32>()
+                .expect("a float tensor"),
+            None => self.extract(model).r,
+        }
+    }
+
     fn extract(&mut self, model: &VrFunction) -> Extraction {
         let s = self.session;
         let mut ex = fairl_model::extract(

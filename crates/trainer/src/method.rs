@@ -49,6 +49,12 @@ pub trait Method: Send {
     /// f, Q, V and R on every state for the inference module `model`.
     fn extract(&mut self, model: &VrFunction) -> Extraction;
 
+    /// R on every state for the inference module `model`: [`Method::extract`]'s `r`, which a
+    /// method may compute alone when that is cheaper (the per-epoch metrics need nothing else).
+    fn reward(&mut self, model: &VrFunction) -> Vec<f32> {
+        self.extract(model).r
+    }
+
     /// State the next epoch starts from besides the parameters (BGI's warm-started fixed points),
     /// saved with each checkpoint so that a resumed run takes the steps of an uninterrupted one;
     /// empty for methods without any.

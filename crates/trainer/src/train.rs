@@ -2,6 +2,7 @@
 //! stopping, checkpoints; then the reward, value and Q of the chosen model.
 
 use std::path::Path;
+use std::sync::Mutex;
 use std::time::Instant;
 
 use burn::module::Module;
@@ -14,6 +15,7 @@ use crate::error::TrainError;
 use crate::method::Method;
 use crate::methods;
 use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord};
+use crate::observer::Relay;
 pub use crate::observer::{Observer, Silent};
 use crate::output::{write_extraction, Summary};
 use crate::session::{optimizer, Session};
@@ -45,25 +47,38 @@ pub fn run(
             observer.note(&format!("ensemble member 1 of {members}"));
         }
         let mut method = methods::build(session)?;
-        let first = train_model(session, method.as_mut(), run_dir, observer, epochs)?;
         if members <= 1 {
+            let first = train_model(session, method.as_mut(), run_dir, observer, epochs)?;
             return finish(session, method.as_mut(), run_dir, first, cv, None, started);
         }
-        let rest =
-            crate::ensemble::train_members(session, run_dir, observer, |member, dir, obs| {
-                let member_started = Instant::now();
-                let mut method = methods::build(member)?;
-                let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
-                finish(
-                    member,
-                    method.as_mut(),
-                    dir,
-                    trained,
-                    None,
-                    None,
-                    member_started,
-                )
-            })?;
+        // The members are independent trainings: they run side by side on the session's
+        // threads, member 0 (this run directory) showing its progress. Each gives the bits it
+        // gives alone (no product's bits depend on the thread count: fairl_model's dense layer).
+        let shared = Mutex::new(observer);
+        let (first, rest) = rayon::join(
+            || {
+                let mut relay = Relay::with_progress(&shared);
+                train_model(session, method.as_mut(), run_dir, &mut relay, epochs)
+            },
+            || {
+                crate::ensemble::train_members(session, run_dir, &shared, |member, dir, obs| {
+                    let member_started = Instant::now();
+                    let mut method = methods::build(member)?;
+                    let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
+                    finish(
+                        member,
+                        method.as_mut(),
+                        dir,
+                        trained,
+                        None,
+                        None,
+                        member_started,
+                    )
+                })
+            },
+        );
+        // Member 0's outcome first: its interruption names the run directory itself.
+        let (first, rest) = (first?, rest?);
         finish(
             session,
             method.as_mut(),
@@ -144,12 +159,14 @@ fn train_model(
             evd: None,
         };
         if let Some(truth) = truth {
-            if t.ground_truth_every > 0 && epoch % t.ground_truth_every == 0 {
+            let every = |n: usize| n > 0 && epoch % n == 0;
+            let with_evd = t.evd && every(t.evd_every);
+            if every(t.ground_truth_every) || with_evd {
                 let gt = ground_truth(
                     &session.dataset.mdp,
                     truth,
-                    &method.extract(&valid_model).r,
-                    t.evd,
+                    &method.reward(&valid_model),
+                    with_evd,
                 );
                 record.pearson = Some(gt.pearson);
                 record.evd = gt.evd;

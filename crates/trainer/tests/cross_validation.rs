@@ -260,3 +260,24 @@ fn folds_adapt_to_small_datasets_and_bad_settings_are_refused() {
     assert_eq!(blocks.cross_validation.unwrap().unit, FoldUnit::TimeBlocks);
     assert!(blocks.fallbacks.is_empty());
 }
+
+#[test]
+fn the_folds_train_side_by_side_to_the_bits_of_one_thread() {
+    // The fold models train in parallel on the session's threads: the curves, the chosen epoch
+    // count and the reward must not depend on how many there are.
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let outputs: Vec<(String, String)> = [1, 2, 3]
+        .iter()
+        .map(|threads| {
+            let out = tmp.path().join(format!("threads-{threads}"));
+            train(&config, &out, &[&format!("backend.threads={threads}")]);
+            (
+                read(&out.join("cross-validation.csv")),
+                read(&out.join("reward.csv")),
+            )
+        })
+        .collect();
+    assert_eq!(outputs[0], outputs[1], "1 and 2 threads");
+    assert_eq!(outputs[0], outputs[2], "1 and 3 threads");
+}
