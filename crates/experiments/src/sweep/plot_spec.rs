@@ -15,6 +15,7 @@ pub const METRICS: &[&str] = &[
     "best_epoch",
     "seconds_per_epoch",
     "train_seconds",
+    "wall_seconds",
 ];
 
 /// Plot x values taken from a cell's summary instead of its labels.

@@ -18,6 +18,7 @@ pub fn metric(s: &Summary, name: &str) -> Option<f64> {
         "best_epoch" => Some(s.best_epoch as f64),
         "seconds_per_epoch" => Some(s.seconds_per_epoch),
         "train_seconds" => Some(s.train_seconds),
+        "wall_seconds" => s.wall_seconds,
         "states" => Some(s.states as f64),
         "pairs" => Some((s.train_pairs + s.valid_pairs) as f64),
         "train_pairs" => Some(s.train_pairs as f64),

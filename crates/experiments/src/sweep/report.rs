@@ -148,6 +148,7 @@ pub fn results_csv(sweep: &Sweep, results: &[CellResult]) -> String {
             "states",
             "train_pairs",
             "valid_pairs",
+            "wall_seconds",
         ]
         .map(String::from),
     );
@@ -169,6 +170,7 @@ pub fn results_csv(sweep: &Sweep, results: &[CellResult]) -> String {
             s.states.to_string(),
             s.train_pairs.to_string(),
             s.valid_pairs.to_string(),
+            opt(s.wall_seconds),
         ]);
         w.write_record(&row).expect("writes to memory");
     }
@@ -206,7 +208,7 @@ fn values(group: &[&CellResult], name: &str) -> Vec<f64> {
 
 fn format_metric(name: &str) -> fn(f64) -> String {
     match name {
-        "seconds_per_epoch" | "train_seconds" => format_seconds,
+        "seconds_per_epoch" | "train_seconds" | "wall_seconds" => format_seconds,
         "epochs" | "best_epoch" => |x| format!("{x:.1}"),
         "valid_nll" | "train_nll" => |x| format!("{x:.4}"),
         _ => |x| format!("{x:.3}"),
@@ -267,6 +269,7 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
         ("valid_nll", "valid nll"),
         ("epochs", "epochs"),
         ("seconds_per_epoch", "s/epoch"),
+        ("wall_seconds", "wall"),
     ];
     let mut header: Vec<String> = keep.iter().map(|&i| fields[i].0.to_string()).collect();
     header.push("n".into());
