@@ -31,7 +31,9 @@ pub struct Session {
     /// `None` without cross-validation.
     pub folds: Option<Folds>,
     /// The dataset, its features scaled with `scaling`.
-    pub dataset: Dataset,
+    /// Shared by the sessions of one run's folds and members ([`Session::with_split`]): a
+    /// million-state MDP is held once.
+    pub dataset: Arc<Dataset>,
     /// The feature scaling applied: an existing run's, or one fitted on this dataset.
     pub scaling: FeatureScaling,
     /// The training trajectories (MaxEnt's objective needs whole trajectories) and their pairs.
@@ -141,7 +143,7 @@ impl Session {
             vr_config,
             ad: device.clone().autodiff(),
             device,
-            dataset,
+            dataset: Arc::new(dataset),
             pool,
         })
     }
@@ -164,7 +166,7 @@ impl Session {
             config: self.config.clone(),
             fallbacks: self.fallbacks.clone(),
             folds: self.folds,
-            dataset: self.dataset.clone(),
+            dataset: Arc::clone(&self.dataset),
             scaling: self.scaling.clone(),
             train_pairs,
             valid_pairs: data::pairs(&valid),
