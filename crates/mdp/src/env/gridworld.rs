@@ -4,11 +4,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::{demonstrate, validate_common, ACTIONS, MOVES};
+use super::{validate_common, GridDemos, ACTIONS, MOVES};
 use crate::dataset::Dataset;
 use crate::error::MdpError;
 use crate::features::Features;
-use crate::mdp::{Mdp, Transitions};
+use crate::mdp::Transitions;
 
 /// Largest feature matrix (in values) a generator builds, so that a one-hot encoding of a huge
 /// grid fails with a message instead of exhausting memory (2^28 f32 values = 1 GiB).
@@ -226,25 +226,26 @@ impl GridworldConfig {
         reward
     }
 
+    /// The grid and demonstration settings of [`super::GridDemos`].
+    fn grid_demos(&self) -> GridDemos {
+        GridDemos {
+            grid: self.grid,
+            gamma: self.gamma,
+            wind: self.wind,
+            trajectories: self.trajectories,
+            length: self.length,
+            seed: self.seed,
+        }
+    }
+
     /// Builds the dataset: MDP (named `gridworld`, with its grid), features, reward and the
     /// demonstrations of the SPEC's noisy optimal demonstrator. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
         self.validate().map_err(MdpError::Invalid)?;
-        let n = self.grid;
-        let mut mdp = Mdp::new(self.gamma, grid_transitions(n, self.wind))?;
-        mdp.grid = Some([n, n]);
-        mdp.name = Some("gridworld".into());
         let reward = self.reward();
-        let features = gridworld_features(n, self.features);
-        let demos = demonstrate(
-            &mdp,
-            &reward,
-            self.trajectories,
-            self.length,
-            self.wind,
-            self.seed,
-        );
-        Dataset::new(mdp, features, demos, Some(reward), None)
+        let features = gridworld_features(self.grid, self.features);
+        self.grid_demos()
+            .dataset("gridworld", features, reward, None)
     }
 }
 

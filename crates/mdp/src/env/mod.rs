@@ -15,6 +15,9 @@ pub use gridworld::{grid_transitions, GridFeatures, GridworldConfig};
 pub use objectworld::{FeatureKind, Object, ObjectworldConfig};
 pub use terrain::TerrainConfig;
 
+use crate::dataset::Dataset;
+use crate::error::MdpError;
+use crate::features::Features;
 use crate::mdp::Mdp;
 use crate::planning::{greedy_policy_from_values, value_iteration};
 use crate::sampling::{sample_trajectories_with_rng, SamplerConfig};
@@ -69,6 +72,43 @@ pub(crate) fn demonstrate(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(DEMO_STREAM);
     sample_trajectories_with_rng(mdp, &policy, &cfg, &mut rng)
+}
+
+/// The settings every grid environment's `generate` shares: the windy N x N grid and the SPEC's
+/// demonstrations on it.
+pub(crate) struct GridDemos {
+    pub grid: usize,
+    pub gamma: f64,
+    pub wind: f64,
+    pub trajectories: usize,
+    pub length: usize,
+    pub seed: u64,
+}
+
+impl GridDemos {
+    /// The dataset named `name`: the grid MDP of [`grid_transitions`], `features`, the true
+    /// `reward`, `objects` (objectworld's), and [`demonstrate`]'s trajectories of that reward.
+    pub(crate) fn dataset(
+        &self,
+        name: &str,
+        features: Features,
+        reward: Vec<f64>,
+        objects: Option<Vec<Object>>,
+    ) -> Result<Dataset, MdpError> {
+        let n = self.grid;
+        let mut mdp = Mdp::new(self.gamma, grid_transitions(n, self.wind))?;
+        mdp.grid = Some([n, n]);
+        mdp.name = Some(name.into());
+        let demos = demonstrate(
+            &mdp,
+            &reward,
+            self.trajectories,
+            self.length,
+            self.wind,
+            self.seed,
+        );
+        Dataset::new(mdp, features, demos, Some(reward), objects)
+    }
 }
 
 /// Checks the settings shared by the grid environments.

@@ -7,12 +7,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::gridworld::{grid_transitions, MAX_FEATURE_VALUES};
-use super::{demonstrate, validate_common};
+use super::gridworld::MAX_FEATURE_VALUES;
+use super::{validate_common, GridDemos};
 use crate::dataset::Dataset;
 use crate::error::MdpError;
 use crate::features::Features;
-use crate::mdp::Mdp;
 
 pub use crate::objects::Object;
 
@@ -153,6 +152,18 @@ impl ObjectworldConfig {
             .collect()
     }
 
+    /// The grid and demonstration settings of [`super::GridDemos`].
+    fn grid_demos(&self) -> GridDemos {
+        GridDemos {
+            grid: self.grid,
+            gamma: self.gamma,
+            wind: self.wind,
+            trajectories: self.trajectories,
+            length: self.length,
+            seed: self.seed,
+        }
+    }
+
     /// Builds the dataset: MDP (named `objectworld`, with its grid), features, reward, objects
     /// and the demonstrations of the SPEC's noisy optimal demonstrator.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
@@ -161,18 +172,8 @@ impl ObjectworldConfig {
         let objects = self.objects();
         let reward = objectworld_reward(n, &objects);
         let features = objectworld_features(n, self.colours, &objects, self.features);
-        let mut mdp = Mdp::new(self.gamma, grid_transitions(n, self.wind))?;
-        mdp.grid = Some([n, n]);
-        mdp.name = Some("objectworld".into());
-        let demos = demonstrate(
-            &mdp,
-            &reward,
-            self.trajectories,
-            self.length,
-            self.wind,
-            self.seed,
-        );
-        Dataset::new(mdp, features, demos, Some(reward), Some(objects))
+        self.grid_demos()
+            .dataset("objectworld", features, reward, Some(objects))
     }
 }
 

@@ -36,12 +36,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::gridworld::{grid_transitions, MAX_FEATURE_VALUES};
-use super::{demonstrate, validate_common};
+use super::gridworld::MAX_FEATURE_VALUES;
+use super::{validate_common, GridDemos};
 use crate::dataset::Dataset;
 use crate::error::MdpError;
 use crate::features::Features;
-use crate::mdp::Mdp;
 
 /// Random Fourier terms summed into each field.
 pub const FIELD_TERMS: usize = 32;
@@ -136,25 +135,25 @@ impl TerrainConfig {
         terrain_features(self.grid, self.fields, self.length_scale(), self.seed)
     }
 
+    /// The grid and demonstration settings of [`super::GridDemos`].
+    fn grid_demos(&self) -> GridDemos {
+        GridDemos {
+            grid: self.grid,
+            gamma: self.gamma,
+            wind: self.wind,
+            trajectories: self.trajectories,
+            length: self.length,
+            seed: self.seed,
+        }
+    }
+
     /// Builds the dataset: MDP (named `terrain`, with its grid), features, reward and the
     /// demonstrations of the SPEC's noisy optimal demonstrator. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
         self.validate().map_err(MdpError::Invalid)?;
-        let n = self.grid;
         let features = self.features();
         let reward = terrain_reward(&features);
-        let mut mdp = Mdp::new(self.gamma, grid_transitions(n, self.wind))?;
-        mdp.grid = Some([n, n]);
-        mdp.name = Some("terrain".into());
-        let demos = demonstrate(
-            &mdp,
-            &reward,
-            self.trajectories,
-            self.length,
-            self.wind,
-            self.seed,
-        );
-        Dataset::new(mdp, features, demos, Some(reward), None)
+        self.grid_demos().dataset("terrain", features, reward, None)
     }
 }
 
