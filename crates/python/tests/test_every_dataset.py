@@ -1,8 +1,11 @@
 """The default config (configs/objectworld.toml), unchanged, on every kind of dataset the Python
 API accepts: no grid, demonstrations as (state, action) pairs, one long trajectory, terminal
 states, and Gymnasium's Taxi. Where a setting cannot apply, summary["fallbacks"] names what the
-run did instead. (The same from the CLI: tests/every_dataset.rs.)"""
+run did instead. FrozenLake and Taxi are also saved and trained by `fairl train`, to the same
+reward; the CLI's own tests of the other kinds: tests/every_dataset.rs."""
 
+import json
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +13,20 @@ import pytest
 
 import fairl
 
-CONFIG = Path(__file__).resolve().parents[3] / "configs" / "objectworld.toml"
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "configs" / "objectworld.toml"
+FAIRL = ROOT / "target" / "release" / "fairl"
+
+
+def same_from_the_command_line(ds, run, tmp_path):
+    """`ds` saved and trained by `fairl train` with the default: the summary and reward of `run`."""
+    ds.save(tmp_path / "saved")
+    cli = subprocess.run([FAIRL, "train", "--config", CONFIG, "--data", tmp_path / "saved",
+                          "--out", tmp_path / "cli", "--quiet"], capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    summary = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    assert summary.get("fallbacks") == run.summary.get("fallbacks")
+    np.testing.assert_array_equal(fairl.Run.load(tmp_path / "cli").reward, run.reward)
 
 
 def fallback_keys(run):
@@ -88,6 +104,7 @@ def test_frozen_lake_from_pairs_with_terminal_states(tmp_path):
     assert_scored(run)
     assert fallback_keys(run) == ["train.early_stopping.folds"]
     assert np.all(run.value[ds.terminal] == 0.0)
+    same_from_the_command_line(ds, run, tmp_path)
 
 
 def test_taxi_from_gymnasium_without_grid_or_reward(tmp_path):
@@ -108,3 +125,4 @@ def test_taxi_from_gymnasium_without_grid_or_reward(tmp_path):
     assert fallback_keys(run) == ["model.value_coordinates"]
     assert np.all(np.isfinite(run.reward)) and run.reward.shape == (500,)
     assert run.summary.get("pearson") is None
+    same_from_the_command_line(ds, run, tmp_path)
