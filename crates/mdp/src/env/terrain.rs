@@ -2,7 +2,7 @@
 //! and a nonlinear reward of four of them, for scale studies up to a million states.
 //!
 //! Motion, state index (`x + y * N`), actions and demonstrator are objectworld's: the transitions
-//! of [`grid_transitions`] and the noisy optimal demonstrator of the true reward.
+//! of [`super::grid_transitions`] and the noisy optimal demonstrator of the true reward.
 //!
 //! **Features.** `fields` columns `field0, field1, ...`. Field j is first a sum of
 //! [`FIELD_TERMS`] random Fourier terms,
