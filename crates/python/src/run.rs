@@ -216,7 +216,6 @@ pub struct Run {
     _tmp: Option<tempfile::TempDir>,
 }
 
-/// The second column of `state,value` rows: `[states]`.
 /// A float array `[n, d]` as row-major f32 rows and `d`; `what` names the method in the error.
 fn feature_rows(
     py: Python<'_>,
@@ -231,6 +230,7 @@ fn feature_rows(
     Ok((x.as_slice()?.to_vec(), x.shape()[1]))
 }
 
+/// The second column of `state,value` rows: `[states]`.
 fn column(path: &Path) -> PyResult<Vec<f64>> {
     let text = std::fs::read_to_string(path).map_err(|e| errors::train(TrainError::io(path, e)))?;
     text.lines()

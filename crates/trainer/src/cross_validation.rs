@@ -127,8 +127,8 @@ fn train_folds(
     for epoch in 1..=t.epochs {
         // The folds' epochs are independent computations, run side by side on the session's
         // threads; each gives the bits it gives alone (no product's bits depend on the thread
-        // count: fairl_model's dense layer), and errors are taken in fold order, so the outcome does not
-        // depend on which thread finishes first.
+        // count: fairl_model's dense layer), and errors are taken in fold order, so the outcome
+        // does not depend on which thread finishes first.
         let outcomes: Vec<Result<f64, TrainError>> = fold_models
             .par_iter_mut()
             .map(|fold| fold.train_epoch(epoch))

@@ -10,8 +10,8 @@
 //!
 //! Member i is the run of one model with `train.seed + i`: its initial parameters, minibatch order
 //! and penalty states differ, its data (the validation split, the folds' epoch count) are the
-//! run's. The members train side by side on the session's threads; a run interrupted while they train
-//! resumes each member that had not finished from its own checkpoints.
+//! run's. The members train side by side on the session's threads; a run interrupted while they
+//! train resumes each member that had not finished from its own checkpoints.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -133,15 +133,9 @@ pub fn vr_values(
              features alone (Python: Run.reward_of(features))"
         )));
     }
-    let f = on_rows(&finished, rows, dim, |model, scaled, device| {
-        Some(fairl_model::extract::vr_values(
-            model,
-            scaled,
-            device,
-            fairl_model::extract::DEFAULT_CHUNK,
-        ))
-    })?;
-    Ok(f.expect("f is defined for every family"))
+    on_rows(&finished, rows, dim, |model, scaled, device| {
+        fairl_model::extract::vr_values(model, scaled, device, fairl_model::extract::DEFAULT_CHUNK)
+    })
 }
 
 /// The reward head of the final model of `run_dir` on feature rows in the run's own units
@@ -181,30 +175,26 @@ pub fn reward_values(run_dir: &Path, rows: Vec<f32>, dim: usize) -> Result<Vec<f
         padded.extend_from_slice(row);
         padded.resize(padded.len() + names.len() - features, 0.0);
     }
-    let r = on_rows(&finished, padded, names.len(), |model, scaled, device| {
+    on_rows(&finished, padded, names.len(), |model, scaled, device| {
         fairl_model::extract::reward_head_values(
             model,
             scaled,
             device,
             fairl_model::extract::DEFAULT_CHUNK,
         )
-    })?;
-    Ok(r.expect("split heads have a reward head"))
+        .expect("split heads have a reward head")
+    })
 }
 
 /// `head` of the finished run's model on `rows` (`dim` columns, the run's own, unscaled), read
-/// back; `None` when `head` gives none.
+/// back.
 fn on_rows(
     finished: &FinishedRun,
     rows: Vec<f32>,
     dim: usize,
-    head: impl FnOnce(
-            &VrFunction,
-            &fairl_mdp::Features,
-            &burn::tensor::Device,
-        ) -> Option<burn::tensor::Tensor<1>>
+    head: impl FnOnce(&VrFunction, &fairl_mdp::Features, &burn::tensor::Device) -> burn::tensor::Tensor<1>
         + Send,
-) -> Result<Option<Vec<f32>>, TrainError> {
+) -> Result<Vec<f32>, TrainError> {
     let names = &finished.run.scaling.names;
     if dim != names.len() {
         return Err(TrainError::Invalid(format!(
@@ -218,12 +208,9 @@ fn on_rows(
     let scaled = session.scaling.apply(&features)?;
     let values = session.in_pool(|| head(&finished.model, &scaled, &session.device));
     values
-        .map(|v| {
-            v.into_data().try_to_vec::<f32>().map_err(|e| {
-                TrainError::Invalid(format!("reading values back from the device: {e:?}"))
-            })
-        })
-        .transpose()
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| TrainError::Invalid(format!("reading values back from the device: {e:?}")))
 }
 
 /// `rows` (`dim` columns each) with each row's cell of `states` on the run's grid appended, as

@@ -87,7 +87,10 @@ impl Session {
                 }
                 (Some(true), None) => {
                     return Err(TrainError::Invalid(
-                        "this run's value head reads each state's cell (grid_x, grid_y), and                          this dataset has no grid (mdp.toml `grid = [width, height]`): use a                          grid dataset with the same features, or the reward head alone                          (Python: Run.reward_of(features))"
+                        "this run's value head reads each state's cell (grid_x, grid_y), and \
+                         this dataset has no grid (mdp.toml `grid = [width, height]`): use a \
+                         grid dataset with the same features, or the reward head alone \
+                         (Python: Run.reward_of(features))"
                             .into(),
                     ))
                 }
