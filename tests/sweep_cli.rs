@@ -356,7 +356,7 @@ fn the_repository_sweeps_expand() {
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
         ("tuning", 10200, 4),
-        ("tuning-scale", 204, 2),
+        ("tuning-scale", 252, 2),
         ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),
     ] {

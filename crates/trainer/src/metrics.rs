@@ -9,6 +9,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrainError;
 use crate::output::write_atomic;
 
+/// The per-epoch records of a run directory, one row per epoch ([`EpochRecord`]).
+pub const METRICS_FILE: &str = "metrics.csv";
+
 /// One row of `metrics.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpochRecord {

@@ -29,6 +29,7 @@ use crate::train::{self, Observer};
 pub const CONFIG_FILE: &str = "config.toml";
 /// The feature scaling the run's model was trained with ([`FeatureScaling`] as JSON).
 pub const SCALING_FILE: &str = "scaling.json";
+pub use crate::metrics::METRICS_FILE;
 pub use crate::output::SUMMARY_FILE;
 
 /// A new run directory: refuses a non-empty existing folder unless `force` (which empties it).

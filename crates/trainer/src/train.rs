@@ -14,7 +14,7 @@ use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
 use crate::method::Method;
 use crate::methods;
-use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord};
+use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord, METRICS_FILE};
 use crate::observer::Relay;
 pub use crate::observer::{Observer, Silent};
 use crate::output::{write_extraction, Summary};
@@ -122,7 +122,7 @@ fn train_model(
                 TrainState::new(),
             ),
         };
-    let metrics_path = run_dir.join("metrics.csv");
+    let metrics_path = run_dir.join(METRICS_FILE);
     // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
     truncate_metrics(&metrics_path, state.epoch)?;
     let truth = session.dataset.reward.as_deref();

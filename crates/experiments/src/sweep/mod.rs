@@ -11,7 +11,7 @@
 //! OUT/cells/<slug>/          one run directory per cell, plus cell.json (its overrides)
 //! OUT/results.csv            one row per finished cell
 //! OUT/results.md             mean ± sd over the seed axes, and one table per plot
-//! OUT/<y>-vs-<x>.svg         the plots
+//! OUT/<y>-vs-<x>.svg         the plots (x = "seconds": a metric of every epoch against time)
 //! ```
 //!
 //! Cell folder names (slugs) depend only on the cell's own values, e.g.
@@ -33,6 +33,7 @@
 //! ```
 
 pub mod cells;
+pub mod curves;
 mod load;
 pub mod only;
 pub mod plot_spec;

@@ -46,7 +46,8 @@ impl From<PlotScale> for Scale {
 #[serde(deny_unknown_fields)]
 pub struct PlotSpec {
     /// A numeric grid key (e.g. `data.generate.trajectories`) or `states`, `pairs`,
-    /// `train_pairs` from the cells' summaries.
+    /// `train_pairs` from the cells' summaries; or `seconds`: a curve of y at every epoch (a
+    /// column of `metrics.csv`) against the training seconds so far ([`super::curves`]).
     pub x: String,
     /// One of [`METRICS`].
     #[serde(default = "default_y")]

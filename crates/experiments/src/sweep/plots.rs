@@ -3,6 +3,7 @@
 
 use fairl_trainer::output::Summary;
 
+pub use super::curves::{CURVE_X, CURVE_Y};
 pub use super::plot_spec::{PlotScale, PlotSpec, METRICS, SUMMARY_X};
 use super::spec::{AxisKind, Sweep};
 
@@ -40,12 +41,13 @@ impl PlotSpec {
     /// Checks the names against `sweep` and fills in the defaults.
     pub fn resolve(mut self, sweep: &Sweep) -> Result<PlotSpec, String> {
         let fields = sweep.fields();
-        let x_axis = if SUMMARY_X.contains(&self.x.as_str()) {
+        let curve = self.is_curve();
+        let x_axis = if curve || SUMMARY_X.contains(&self.x.as_str()) {
             None
         } else {
             let (axis, _) = sweep.axis_of(&self.x).ok_or_else(|| {
                 format!(
-                    "plot x = \"{}\" is neither a grid key nor one of {}",
+                    "plot x = \"{}\" is neither a grid key nor one of {}, {CURVE_X}",
                     self.x,
                     SUMMARY_X.join(", ")
                 )
@@ -58,6 +60,13 @@ impl PlotSpec {
             }
             Some(axis.name.clone())
         };
+        if curve && !CURVE_Y.contains(&self.y.as_str()) {
+            return Err(format!(
+                "plot y = \"{}\" is not a column of metrics.csv, which a plot against x = \"{CURVE_X}\" reads: one of {}",
+                self.y,
+                CURVE_Y.join(", ")
+            ));
+        }
         if !METRICS.contains(&self.y.as_str()) {
             return Err(format!(
                 "plot y = \"{}\" is not one of {}",
@@ -94,6 +103,7 @@ impl PlotSpec {
                         && Some(f.to_string()) != self.split
                         && match &x_axis {
                             Some(x) => axis.as_ref() != Some(x),
+                            None if curve => true,
                             None => !numeric_field(sweep, f),
                         }
                 })
@@ -124,9 +134,19 @@ impl PlotSpec {
             // The quick variant's worlds are smaller than the titles written for the full one.
             self.title = self.title.map(|t| format!("{t} [quick]"));
         }
-        self.x_label.get_or_insert(x_short);
+        self.x_label.get_or_insert(if curve {
+            "seconds (wall clock)".into()
+        } else {
+            x_short
+        });
         self.y_label.get_or_insert_with(|| self.y.clone());
         Ok(self)
+    }
+
+    /// Whether the plot shows a metric of every epoch against training seconds
+    /// ([`super::curves`]) rather than a metric of every cell against x.
+    pub fn is_curve(&self) -> bool {
+        self.x == CURVE_X
     }
 
     /// The series fields after [`PlotSpec::resolve`].

@@ -9,6 +9,7 @@ use super::cells::{
     cell_dir, cell_state, expected_config, read_manifest, CellRecord, CellState, CELLS_DIR,
     CELL_FILE,
 };
+use super::curves::CurveLines;
 use super::plots::{metric, PlotSpec};
 use super::spec::{Cell, Sweep};
 use crate::bench::format_seconds;
@@ -25,6 +26,8 @@ pub struct CellResult {
     pub cell: Cell,
     /// Its run's `summary.json`.
     pub summary: Summary,
+    /// Its run directory (where curve plots read `metrics.csv`).
+    pub dir: PathBuf,
 }
 
 /// What [`gather`] found.
@@ -60,6 +63,7 @@ pub fn gather(sweep: &Sweep, dirs: &[PathBuf]) -> Result<Gathered, TrainError> {
                     out.results.push(CellResult {
                         cell: cell.clone(),
                         summary,
+                        dir,
                     });
                     continue 'cells;
                 }
@@ -387,12 +391,12 @@ fn x_of(sweep: &Sweep, plot: &PlotSpec, r: &CellResult) -> Option<f64> {
     }
 }
 
-/// For each series (combination of the series fields): x -> the cells at that x.
-fn plot_groups<'r>(
+/// The cells of each series (combination of the series fields), named by their labels.
+fn series_groups<'r>(
     sweep: &Sweep,
     plot: &PlotSpec,
     results: &'r [CellResult],
-) -> Vec<(String, BTreeMap<OrdF64, Vec<&'r CellResult>>)> {
+) -> Vec<(String, Vec<&'r CellResult>)> {
     let series = positions(sweep, plot.series_fields());
     group_by(results, &series)
         .into_iter()
@@ -402,6 +406,20 @@ fn plot_groups<'r>(
             } else {
                 key.join(" / ")
             };
+            (name, group)
+        })
+        .collect()
+}
+
+/// For each series (combination of the series fields): x -> the cells at that x.
+fn plot_groups<'r>(
+    sweep: &Sweep,
+    plot: &PlotSpec,
+    results: &'r [CellResult],
+) -> Vec<(String, BTreeMap<OrdF64, Vec<&'r CellResult>>)> {
+    series_groups(sweep, plot, results)
+        .into_iter()
+        .map(|(name, group)| {
             let mut by_x: BTreeMap<OrdF64, Vec<&CellResult>> = BTreeMap::new();
             for r in group {
                 if let Some(x) = x_of(sweep, plot, r) {
@@ -430,6 +448,16 @@ impl Ord for OrdF64 {
 
 /// The markdown table of one plot: x down, one column per series, mean ± sd of y.
 fn pivot(sweep: &Sweep, plot: &PlotSpec, results: &[CellResult]) -> String {
+    if plot.is_curve() {
+        let title = plot.title.as_deref().unwrap_or_default();
+        let file = plot.file.as_deref().unwrap_or_default();
+        let table = CurveLines::read(&plot.y, series_groups(sweep, plot, results))
+            .map_or_else(|e| format!("Not drawn: {e}\n"), |c| c.table());
+        return format!(
+            "## {title}\n\n{} after t seconds of each run (wall clock), mean over the cells ({file})\n\n{table}",
+            plot.y
+        );
+    }
     let groups = plot_groups(sweep, plot, results);
     let xs: Vec<OrdF64> = {
         let mut xs: Vec<OrdF64> = groups.iter().flat_map(|g| g.1.keys().copied()).collect();
@@ -465,16 +493,22 @@ pub fn write_plot(
     results: &[CellResult],
     out: &Path,
 ) -> Result<PathBuf, TrainError> {
-    let series: Vec<Series> = plot_groups(sweep, plot, results)
-        .into_iter()
-        .map(|(name, by_x)| Series {
-            name,
-            points: by_x
-                .into_iter()
-                .filter_map(|(x, cells)| mean_sd(&values(&cells, &plot.y)).map(|(m, _)| (x.0, m)))
-                .collect(),
-        })
-        .collect();
+    let series: Vec<Series> = if plot.is_curve() {
+        CurveLines::read(&plot.y, series_groups(sweep, plot, results))?.series()
+    } else {
+        plot_groups(sweep, plot, results)
+            .into_iter()
+            .map(|(name, by_x)| Series {
+                name,
+                points: by_x
+                    .into_iter()
+                    .filter_map(|(x, cells)| {
+                        mean_sd(&values(&cells, &plot.y)).map(|(m, _)| (x.0, m))
+                    })
+                    .collect(),
+            })
+            .collect()
+    };
     let file = plot.file.as_deref().unwrap_or("plot.svg");
     let path = out.join(file);
     // Drawn to a temporary file and renamed, so that shards finishing together never leave a
