@@ -76,6 +76,63 @@ fn a_grid_dataset_takes_no_fallback() {
     // The summary line gives the run's wall time besides the time per epoch.
     assert!(line.contains(" in all ("), "{line}");
     assert!(summary["wall_seconds"].as_f64().unwrap() > 0.0);
+    // Split heads report how far their reward head is from f - gamma V.
+    let (mean, max) = (
+        summary["bellman_residual"]["mean"].as_f64().unwrap(),
+        summary["bellman_residual"]["max"].as_f64().unwrap(),
+    );
+    assert!(mean.is_finite() && 0.0 <= mean && mean <= max, "{summary}");
+    assert!(line.contains("bellman residual"), "{line}");
+}
+
+#[test]
+fn an_epoch_count_that_only_hit_the_cap_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("ow");
+    objectworld(&data, &["--seed", "4"]);
+    // Two epochs: the folds' held-out NLL is still falling at the last one.
+    let run = tmp.path().join("run");
+    let line = ok(&[
+        "train",
+        "--config",
+        DEFAULT,
+        "--data",
+        s(&data),
+        "--out",
+        s(&run),
+        "--quiet",
+        "--set",
+        "train.epochs=2",
+        "--set",
+        "train.ensemble=1",
+    ]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let cv = &summary["cross_validation"];
+    assert_eq!(
+        (cv["epochs"].as_u64(), cv["fold_epochs"].as_u64()),
+        (Some(2), Some(2))
+    );
+    assert!(
+        line.contains("the cap") && !line.contains("chosen by"),
+        "{line}"
+    );
+    // A joint network's reward is f - gamma V by definition: no residual to report.
+    let maxent = tmp.path().join("maxent");
+    ok(&[
+        "train",
+        "--config",
+        "configs/maxent.toml",
+        "--data",
+        s(&data),
+        "--out",
+        s(&maxent),
+        "--quiet",
+        "--set",
+        "train.epochs=2",
+    ]);
+    let summary = fs::read_to_string(maxent.join("summary.json")).unwrap();
+    assert!(!summary.contains("bellman_residual"), "{summary}");
 }
 
 #[test]

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use fairl_experiments::bench::{self, BenchRow};
-use fairl_experiments::plot::{line_plot, Scale, Series};
+use fairl_plot::{line_plot, Scale, Series};
 use fairl_trainer::config::GenerateConfig;
 use fairl_trainer::method::MethodName;
 use fairl_trainer::ExperimentConfig;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use fairl_experiments::reward_plot::{self, Drawn};
+use fairl_plot::reward::{self as reward_plot, Drawn};
 
 #[derive(Args, Debug)]
 pub struct PlotArgs {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use fairl_experiments::reward_plot::{self, Drawn};
+use fairl_plot::reward::{self as reward_plot, Drawn};
 use fairl_trainer::output::Summary;
 use fairl_trainer::run::{self, Resumed};
 
@@ -57,6 +57,13 @@ pub struct EvaluateArgs {
 /// reward.svg.
 fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     let mut line = match &s.cross_validation {
+        // The held-out NLL still fell at the last epoch the folds ran: the count is the cap.
+        Some(cv) if cv.epochs == cv.fold_epochs && !cv.stopped_early => format!(
+            "{}: {} epochs (train.epochs, the cap: {}-fold cross-validation's held-out NLL was still falling there)",
+            dir.display(),
+            s.epochs,
+            cv.folds
+        ),
         Some(cv) => format!(
             "{}: {} epochs (chosen by {}-fold cross-validation)",
             dir.display(),
@@ -80,6 +87,12 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
         line.push_str(&format!("  evd {e:.4}"));
     }
     line.push_str(&format!("  valid nll {:.4}", s.valid_nll));
+    if let Some(b) = s.bellman_residual {
+        line.push_str(&format!(
+            "  bellman residual {:.2e} mean, {:.2e} max",
+            b.mean, b.max
+        ));
+    }
     let per_epoch = fairl_experiments::bench::format_seconds(s.seconds_per_epoch);
     match s.wall_seconds {
         Some(wall) => line.push_str(&format!(

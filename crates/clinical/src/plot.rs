@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use crate::read::Recording;
 use crate::segments::GridMap;
-use fairl_experiments::plot::{viridis, PALETTE};
+use fairl_plot::{viridis, PALETTE};
 use fairl_trainer::error::TrainError;
 
 /// Grey for samples without an instruction; instructions take the shared palette in Table I

@@ -9,7 +9,7 @@ use crate::gather::gather;
 use crate::successors::{expected_successor_values, padded_successors};
 use crate::vr::VrFunction;
 
-/// f, Q, V and R = f - gamma V for every state (SPEC section 1), on the host.
+/// f, Q, V and R = f - gamma V for every state (docs/method.md, "The method"), on the host.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Extraction {
     /// VR values f(s): `[states]`.
@@ -24,6 +24,21 @@ pub struct Extraction {
     /// The constant added to the model's f by [`end_episodes`] (0 without terminal states):
     /// `f` here is the model's f plus this.
     pub f_shift: f32,
+}
+
+impl Extraction {
+    /// The Bellman residual |r(s) - (f(s) - gamma V(s))| of every state: 0 up to rounding for a
+    /// joint VR function, whose reward is defined so; for split heads, how far the reported reward
+    /// head is from the reward whose Bellman equation f solves (the consistency penalty pulls it
+    /// to 0 but does not hold it there): `[states]`.
+    pub fn bellman_residuals(&self, gamma: f64) -> Vec<f64> {
+        self.r
+            .iter()
+            .zip(&self.f)
+            .zip(&self.v)
+            .map(|((&r, &f), &v)| (r as f64 - (f as f64 - gamma * v as f64)).abs())
+            .collect()
+    }
 }
 
 /// Rows per forward pass of the full-state pass. Small enough that a layer's activations stay in

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use fairl_experiments::reward_plot;
+use fairl_plot::reward as reward_plot;
 use fairl_trainer::checkpoint::TrainState;
 use fairl_trainer::metrics::EpochRecord;
 use fairl_trainer::output::Summary;

@@ -91,6 +91,26 @@ pub struct CrossValidation {
     pub nll: f64,
 }
 
+/// How far a split-head run's reported reward (its reward head r) is from the reward its VR
+/// function f implies, R = f - gamma backup(Q), over every state: part of `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BellmanResidual {
+    /// Mean over states of |r(s) - (f(s) - gamma V(s))|.
+    pub mean: f64,
+    /// Its largest value over states.
+    pub max: f64,
+}
+
+impl BellmanResidual {
+    /// The mean and max of `residuals` (`None` for no states).
+    pub fn of(residuals: &[f64]) -> Option<Self> {
+        (!residuals.is_empty()).then(|| Self {
+            mean: residuals.iter().sum::<f64>() / residuals.len() as f64,
+            max: residuals.iter().copied().fold(0.0, f64::max),
+        })
+    }
+}
+
 /// The run's [`Summary`], written last: a run directory holding it has finished.
 pub const SUMMARY_FILE: &str = "summary.json";
 
@@ -159,6 +179,11 @@ pub struct Summary {
     /// instead ([`crate::fallback`]); absent when every setting applied.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub fallbacks: Vec<crate::fallback::Fallback>,
+    /// With split heads, the Bellman residual of the reported reward head against
+    /// f - gamma backup(Q) ([`BellmanResidual`]); absent for one network, whose reward is that
+    /// difference by definition.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bellman_residual: Option<BellmanResidual>,
     /// Wall-clock seconds of the attempt that finished the run, from its start to `summary.json`:
     /// the fold phase, every member, checkpoints, per-epoch metrics and the outputs included
     /// (a resumed run: of the last attempt only). Absent in summaries of older runs.

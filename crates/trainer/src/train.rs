@@ -17,7 +17,7 @@ use crate::methods;
 use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord, METRICS_FILE};
 use crate::observer::Relay;
 pub use crate::observer::{Observer, Silent};
-use crate::output::{write_extraction, Summary};
+use crate::output::{write_extraction, BellmanResidual, Summary};
 use crate::session::{optimizer, Session};
 
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
@@ -299,6 +299,10 @@ fn finish(
         ensemble: members,
         f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
         fallbacks: session.fallbacks.clone(),
+        bellman_residual: valid_model
+            .has_reward_head()
+            .then(|| BellmanResidual::of(&ex.bellman_residuals(session.gamma)))
+            .flatten(),
         wall_seconds: Some(started.elapsed().as_secs_f64()),
     };
     summary.write(&run_dir.join("summary.json"))?;

@@ -129,6 +129,31 @@ fn held_out_likelihoods_are_the_methods_own_policies() {
     }
 }
 
+#[test]
+fn the_reward_alone_is_the_extractions_reward_to_the_bit() {
+    // `reward` (what the per-epoch pearson reads) skips the value iteration of `extract`.
+    for (name, method) in METHODS {
+        let config = config(&format!("{GRID}{method}"));
+        let s = session(&config);
+        let mut baseline = Baseline::new(&s).unwrap();
+        let init = s.vr_config.init(&s.device);
+        let theta = random_params(params::flatten(&init).len(), 5);
+        let model = params::assign(init, &theta);
+        let alone: Vec<u32> = baseline
+            .reward(&model)
+            .iter()
+            .map(|r| r.to_bits())
+            .collect();
+        let full: Vec<u32> = baseline
+            .extract(&model)
+            .r
+            .iter()
+            .map(|r| r.to_bits())
+            .collect();
+        assert_eq!(alone, full, "{name}");
+    }
+}
+
 /// A 6 x 6 windy grid whose reward grows to the right, r = x / 5, with features (x, y) / 5, and
 /// demonstrations of its optimal policy with 20% random actions.
 fn rightward_dataset(dir: &Path) {

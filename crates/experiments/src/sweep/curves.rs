@@ -18,17 +18,11 @@
 use std::path::Path;
 
 use super::plots::metric;
-use super::report::CellResult;
 use crate::bench::format_seconds;
-use crate::plot::Series;
+use fairl_plot::Series;
 use fairl_trainer::error::TrainError;
+use fairl_trainer::output::Summary;
 use fairl_trainer::run::METRICS_FILE;
-
-/// The x of a curve plot: cumulative training seconds, from each cell's `metrics.csv`.
-pub const CURVE_X: &str = "seconds";
-
-/// The metrics a curve plot can show: the per-epoch columns of `metrics.csv`.
-pub const CURVE_Y: &[&str] = &["pearson", "evd", "valid_nll", "train_nll"];
 
 /// The number of time points of a curve.
 const POINTS: usize = 60;
@@ -125,16 +119,19 @@ pub struct CurveLines {
 }
 
 impl CurveLines {
-    /// The mean curves of `groups` (series name, its cells) for metric `y`, read from each cell's
-    /// `metrics.csv`.
-    pub fn read(y: &str, groups: Vec<(String, Vec<&CellResult>)>) -> Result<Self, TrainError> {
+    /// The mean curves of `groups` (series name, its cells' summaries and run directories) for
+    /// metric `y`, read from each cell's `metrics.csv`.
+    pub fn read(
+        y: &str,
+        groups: Vec<(String, Vec<(&Summary, &Path)>)>,
+    ) -> Result<Self, TrainError> {
         let mut curves = Vec::new();
         for (name, cells) in groups {
             let mut of_series = Vec::new();
-            for r in cells {
-                let reported = metric(&r.summary, y);
-                let path = r.dir.join(METRICS_FILE);
-                of_series.push(read_curve(&path, y, reported, r.summary.wall_seconds)?);
+            for (summary, dir) in cells {
+                let reported = metric(summary, y);
+                let path = dir.join(METRICS_FILE);
+                of_series.push(read_curve(&path, y, reported, summary.wall_seconds)?);
             }
             curves.push((name, of_series));
         }

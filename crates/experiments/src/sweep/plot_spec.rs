@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::plot::Scale;
+use fairl_plot::Scale;
 
 /// The metrics of a cell that results and plots can show (fields of `summary.json`).
 pub const METRICS: &[&str] = &[
@@ -17,6 +17,12 @@ pub const METRICS: &[&str] = &[
     "train_seconds",
     "wall_seconds",
 ];
+
+/// The x of a curve plot: cumulative training seconds, from each cell's `metrics.csv`.
+pub const CURVE_X: &str = "seconds";
+
+/// The metrics a curve plot can show: the per-epoch columns of `metrics.csv`.
+pub const CURVE_Y: &[&str] = &["pearson", "evd", "valid_nll", "train_nll"];
 
 /// Plot x values taken from a cell's summary instead of its labels.
 pub const SUMMARY_X: &[&str] = &["states", "pairs", "train_pairs"];
@@ -47,7 +53,7 @@ impl From<PlotScale> for Scale {
 pub struct PlotSpec {
     /// A numeric grid key (e.g. `data.generate.trajectories`) or `states`, `pairs`,
     /// `train_pairs` from the cells' summaries; or `seconds`: a curve of y at every epoch (a
-    /// column of `metrics.csv`) against the training seconds so far ([`super::curves`]).
+    /// column of `metrics.csv`) against the seconds so far ([`super::curves`]).
     pub x: String,
     /// One of [`METRICS`].
     #[serde(default = "default_y")]

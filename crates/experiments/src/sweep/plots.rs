@@ -3,8 +3,7 @@
 
 use fairl_trainer::output::Summary;
 
-pub use super::curves::{CURVE_X, CURVE_Y};
-pub use super::plot_spec::{PlotScale, PlotSpec, METRICS, SUMMARY_X};
+pub use super::plot_spec::{PlotScale, PlotSpec, CURVE_X, CURVE_Y, METRICS, SUMMARY_X};
 use super::spec::{AxisKind, Sweep};
 
 /// The value of metric or summary field `name` of a cell (None when absent, e.g. pearson
@@ -144,7 +143,7 @@ impl PlotSpec {
     }
 
     /// Whether the plot shows a metric of every epoch against training seconds
-    /// ([`super::curves`]) rather than a metric of every cell against x.
+    /// ([`super::curves`](crate::sweep::curves)) rather than a metric of every cell against x.
     pub fn is_curve(&self) -> bool {
         self.x == CURVE_X
     }

@@ -13,7 +13,7 @@ use super::curves::CurveLines;
 use super::plots::{metric, PlotSpec};
 use super::spec::{Cell, Sweep};
 use crate::bench::format_seconds;
-use crate::plot::{line_plot, Series};
+use fairl_plot::{line_plot, Series};
 use fairl_trainer::config::ExperimentConfig;
 use fairl_trainer::error::TrainError;
 use fairl_trainer::output::{write_atomic, Summary};
@@ -411,6 +411,21 @@ fn series_groups<'r>(
         .collect()
 }
 
+/// [`series_groups`] as a curve plot reads them: each cell's summary and run directory.
+fn curve_groups<'r>(
+    sweep: &Sweep,
+    plot: &PlotSpec,
+    results: &'r [CellResult],
+) -> Vec<(String, Vec<(&'r Summary, &'r Path)>)> {
+    series_groups(sweep, plot, results)
+        .into_iter()
+        .map(|(name, cells)| {
+            let cells = cells.into_iter().map(|r| (&r.summary, r.dir.as_path()));
+            (name, cells.collect())
+        })
+        .collect()
+}
+
 /// For each series (combination of the series fields): x -> the cells at that x.
 fn plot_groups<'r>(
     sweep: &Sweep,
@@ -451,7 +466,7 @@ fn pivot(sweep: &Sweep, plot: &PlotSpec, results: &[CellResult]) -> String {
     if plot.is_curve() {
         let title = plot.title.as_deref().unwrap_or_default();
         let file = plot.file.as_deref().unwrap_or_default();
-        let table = CurveLines::read(&plot.y, series_groups(sweep, plot, results))
+        let table = CurveLines::read(&plot.y, curve_groups(sweep, plot, results))
             .map_or_else(|e| format!("Not drawn: {e}\n"), |c| c.table());
         return format!(
             "## {title}\n\n{} after t seconds of each run (wall clock), mean over the cells ({file})\n\n{table}",
@@ -494,7 +509,7 @@ pub fn write_plot(
     out: &Path,
 ) -> Result<PathBuf, TrainError> {
     let series: Vec<Series> = if plot.is_curve() {
-        CurveLines::read(&plot.y, series_groups(sweep, plot, results))?.series()
+        CurveLines::read(&plot.y, curve_groups(sweep, plot, results))?.series()
     } else {
         plot_groups(sweep, plot, results)
             .into_iter()

@@ -317,6 +317,18 @@ impl Method for Baseline<'_> {
         held_out.value(&reward).unwrap_or(f64::NAN)
     }
 
+    /// The network's output on every state: the reward of MaxEnt, Deep MaxEnt and BGI, the
+    /// values of [`Method::extract`]'s `r` without the value iteration it also runs (the
+    /// per-epoch pearson of `train.ground_truth_every` needs only this).
+    fn reward(&mut self, model: &VrFunction) -> Vec<f32> {
+        let s = self.session;
+        let reward = vr_values(model, &s.dataset.features, &s.device, DEFAULT_CHUNK);
+        reward
+            .into_data()
+            .try_into_vec_as::<f32>()
+            .expect("a float tensor")
+    }
+
     fn extract(&mut self, model: &VrFunction) -> Extraction {
         let (reward, values) = self.planned(model).unwrap_or_else(|_| {
             let n = self.session.states();

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use fairl_mdp::Dataset;
 use plotters::prelude::*;
 
-use crate::plot::viridis;
+use crate::palette::viridis;
 use fairl_trainer::data;
 use fairl_trainer::error::TrainError;
 use fairl_trainer::output::{read_state_column, write_atomic, Summary};
@@ -250,7 +250,7 @@ fn colour_bar<DB: DrawingBackend>(
         .disable_x_axis()
         .y_labels(6)
         .y_label_style(("sans-serif", 14))
-        .y_label_formatter(&|v| crate::plot::tick(*v))
+        .y_label_formatter(&|v| crate::lines::tick(*v))
         .draw()?;
     const STEPS: usize = 64;
     let step = (hi - lo) / STEPS as f64;
