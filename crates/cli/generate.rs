@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
+use fairl_mdp::env;
 use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
 use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
 use fairl_mdp::env::terrain::TerrainConfig;
@@ -24,21 +25,21 @@ pub enum GenerateCommand {
 /// Flags shared by every environment.
 #[derive(Args, Debug)]
 pub struct CommonArgs {
-    /// Side N of the N x N grid [default: 10; terrain: 32].
+    /// Side N of the N x N grid [default: 10; terrain: 32] (each environment's own default).
     #[arg(long)]
     pub grid: Option<usize>,
     /// Wind: the probability mass spread over the five moves' cells, and the demonstrator's
     /// random-action probability.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = env::DEFAULT_WIND)]
     pub wind: f64,
     /// Discount factor in [0, 1).
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = fairl_mdp::DEFAULT_GAMMA)]
     pub gamma: f64,
     /// Number of demonstrated trajectories.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = env::DEFAULT_TRAJECTORIES)]
     pub trajectories: usize,
     /// Steps per trajectory.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = env::DEFAULT_LENGTH)]
     pub length: usize,
     /// Seed of the map and the demonstrations.
     #[arg(long, default_value_t = 0)]
@@ -56,10 +57,10 @@ pub struct ObjectworldArgs {
     #[command(flatten)]
     pub common: CommonArgs,
     /// Number of objects, placed on distinct random cells.
-    #[arg(long, default_value_t = 15)]
+    #[arg(long, default_value_t = ObjectworldConfig::default().objects)]
     pub objects: usize,
     /// Number of colours (inner and outer colours are drawn from 0..colours).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = ObjectworldConfig::default().colours)]
     pub colours: usize,
     /// Feature encoding: continuous (distance to the nearest object of each colour) or discrete
     /// (thresholded distances).
@@ -88,10 +89,10 @@ pub struct TerrainArgs {
     #[command(flatten)]
     pub common: CommonArgs,
     /// Number of smooth feature fields (at least 4; the reward uses the first four).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = TerrainConfig::default().fields)]
     pub fields: usize,
     /// Length scale of the fields in cells (0: grid / 8).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = TerrainConfig::default().smoothness)]
     pub smoothness: f64,
 }
 

@@ -33,7 +33,7 @@ class Dataset:
         height), state index x + y * width; terminal: states where an episode ends (value 0)."""
     @staticmethod
     def from_gymnasium(
-        env: Any, demos: npt.ArrayLike, features: Optional[npt.ArrayLike] = None, gamma: float = 0.99
+        env: Any, demos: npt.ArrayLike, features: Optional[npt.ArrayLike] = None, gamma: float = 0.9
     ) -> "Dataset":
         """A toy-text environment (FrozenLake, CliffWalking, Taxi) from `env.unwrapped.P`:
         states entered with `terminated` are terminal (value 0, absorbing), one-hot features by

@@ -318,8 +318,8 @@ impl Default for PlotConfig {
     }
 }
 
-/// Discount of the pose MDP when `[irl] gamma` is not set.
-pub const DEFAULT_GAMMA: f64 = 0.9;
+/// Discount of the pose MDP when `[irl] gamma` is not set: fairl's one default.
+pub const DEFAULT_GAMMA: f64 = fairl_mdp::DEFAULT_GAMMA;
 
 impl CopConfig {
     /// Reads `path`, applies `--set` overrides and validates.

@@ -26,7 +26,7 @@ use fairl_mdp::env::pose::PoseMdp;
 use fairl_mdp::{Demonstrations, Step, Trajectory};
 use fairl_model::vr::Activation;
 use fairl_trainer::config::{BackupName, BatchSize, GenerateConfig};
-use fairl_trainer::methods;
+use fairl_trainer::registry;
 use fairl_trainer::session::{optimizer, Session};
 use fairl_trainer::ExperimentConfig;
 
@@ -48,7 +48,7 @@ fn epochs(config: &ExperimentConfig, grid: usize, c: &mut Criterion, name: &str)
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, world.generate().unwrap(), None).unwrap();
     let steps = config.train.batch_size.steps(session.train_pairs.len()) as u32;
-    let mut method = methods::build(&session).unwrap();
+    let mut method = registry::build(&session).unwrap();
     let mut model = Some(session.init_model(&session.ad, config.train.seed));
     let mut optim = optimizer(&config.train);
     let mut epoch = 0;
@@ -106,7 +106,7 @@ fn extract(c: &mut Criterion) {
     config.irl.backup = BackupName::Max;
     config.train.validation_fraction = 0.0;
     let session = Session::new(&config, pose.dataset(0.9, demos).unwrap(), None).unwrap();
-    let mut method = methods::build(&session).unwrap();
+    let mut method = registry::build(&session).unwrap();
     let model = session.init_model(&session.device, 0).valid();
     c.bench_function("extract/pose-80000", |b| {
         b.iter(|| session.in_pool(|| std::hint::black_box(method.extract(&model))))

@@ -17,7 +17,7 @@ use fairl_trainer::config::{
 };
 use fairl_trainer::error::TrainError;
 use fairl_trainer::method::MethodName;
-use fairl_trainer::methods;
+use fairl_trainer::registry;
 use fairl_trainer::session::{optimizer, Session};
 
 /// The config of `fairl bench` without `--config` (and of the criterion benches): the built-in
@@ -73,8 +73,8 @@ impl BenchRow {
 /// Seconds of each of `repeats` epochs of the session's method, after one warm-up epoch.
 fn time_epochs(session: &Session, repeats: usize) -> Result<Vec<f64>, TrainError> {
     let config = &session.config;
-    let mut method = methods::build(session)?;
-    // In the session's pool, as `train::run` trains.
+    let mut method = registry::build(session)?;
+    // In the session's pool, as `train::train_session` trains.
     session.in_pool(|| {
         let mut model = session.init_model(&session.ad, config.train.seed);
         let mut optim = optimizer(&config.train);
@@ -199,7 +199,7 @@ pub fn extraction(
     repeats: usize,
 ) -> Result<BenchRow, TrainError> {
     let session = Session::new(config, dataset, None)?;
-    let mut method = methods::build(&session)?;
+    let mut method = registry::build(&session)?;
     let model = session
         .init_model(&session.device, config.train.seed)
         .valid();

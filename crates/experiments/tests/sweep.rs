@@ -175,7 +175,7 @@ fn bad_sweeps_are_refused_with_the_reason() {
         (
             grid("\"data.generate.trajectories\" = [\"many\"]"),
             false,
-            "expected usize",
+            "expected a whole number (0 or more)",
         ),
         (grid(""), false, "empty grid"),
         ("base = \"base.toml\"\n".to_string(), false, "empty grid"),

@@ -3,7 +3,7 @@
 //! Everything of fairl that needs no neural network: finite MDPs with sparse (CSR) transitions,
 //! state features and demonstrations, planning with every Bellman backup operator, trajectory
 //! sampling, the gridworld, objectworld and terrain environments, metrics (Pearson correlation,
-//! expected value difference) and the dataset directory format (SPEC section 4).
+//! expected value difference) and the dataset directory format (docs/datasets.md).
 //!
 //! ```no_run
 //! use fairl_mdp::env::objectworld::ObjectworldConfig;
@@ -27,6 +27,10 @@ pub mod objects;
 pub mod operators;
 pub mod planning;
 pub mod sampling;
+
+/// The discount of every generated environment, of the pose MDP and of a Gymnasium dataset when
+/// none is given: the one default of fairl (the paper's experiments use 0.9).
+pub const DEFAULT_GAMMA: f64 = 0.9;
 
 pub use dataset::Dataset;
 pub use demos::{Demonstrations, Step, Trajectory};

@@ -1,4 +1,4 @@
-//! Evaluation metrics of SPEC section 3: Pearson correlation and expected value difference.
+//! Evaluation metrics (docs/method.md, "Metrics"): Pearson correlation and expected value difference.
 
 use crate::mdp::Mdp;
 use crate::operators::Backup;
@@ -41,7 +41,7 @@ pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
     (sab / (saa.sqrt() * sbb.sqrt())).clamp(-1.0, 1.0)
 }
 
-/// Expected value difference (SPEC section 3): the mean over uniform start states of
+/// Expected value difference (docs/method.md, "Metrics"): the mean over uniform start states of
 /// `V_true^{pi*}(s) - V_true^{pi_hat}(s)`.
 ///
 /// `pi*` is greedy for max-backup value iteration on `true_reward`, `pi_hat` greedy for

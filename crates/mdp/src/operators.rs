@@ -1,4 +1,4 @@
-//! Bellman backup operators and motion models (SPEC section 1), as plain values shared by the
+//! Bellman backup operators and motion models (docs/method.md, "Backups and motion models"), as plain values shared by the
 //! planner here and the tensor graphs of the model crate.
 
 use std::fmt;
@@ -156,7 +156,7 @@ fn argmin(q: &[f64]) -> usize {
     arg
 }
 
-/// The guard of `pnorm`: 0 when every q >= 1 (the SPEC's formula holds unchanged), otherwise
+/// The guard of `pnorm`: 0 when every q >= 1 (the paper's formula holds unchanged), otherwise
 /// `min q - 1`, so that the shifted values are all >= 1.
 pub fn pnorm_shift(q: &[f64]) -> f64 {
     let min = q.iter().copied().fold(f64::INFINITY, f64::min);
@@ -165,7 +165,7 @@ pub fn pnorm_shift(q: &[f64]) -> f64 {
 
 /// Guarded p-norm backup: `c + (sum_a (q_a - c)^k)^(1/k)` with `c = min(0, min_a q_a - 1)`.
 ///
-/// The SPEC's `(sum_a q^k)^(1/k)` is undefined for q <= 0. We shift a row whose smallest entry is
+/// The paper's `(sum_a q^k)^(1/k)` is undefined for q <= 0. We shift a row whose smallest entry is
 /// below 1 so that it becomes 1, apply the norm and add the shift back. Rows with all q >= 1 get
 /// the plain p-norm; the operator is continuous, defined everywhere and translation-equivariant
 /// below 1. The norm is computed as `m * (sum (x/m)^k)^(1/k)` with `m = max x` so that large k

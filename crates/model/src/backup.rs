@@ -1,4 +1,4 @@
-//! Bellman backup operators as tensor functions: V = backup_a Q (SPEC section 1).
+//! Bellman backup operators as tensor functions: V = backup_a Q (docs/method.md, "Backups and motion models").
 //!
 //! They mirror [`fairl_mdp::Backup::apply`] exactly (including the p-norm guard), so the planner
 //! of the mdp crate and these graphs agree on V for every operator.

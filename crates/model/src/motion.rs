@@ -1,4 +1,4 @@
-//! Motion models: the log-likelihood log p(a|s) of observed pairs (SPEC section 1).
+//! Motion models: the log-likelihood log p(a|s) of observed pairs (docs/method.md, "Backups and motion models").
 
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Int, Tensor};

@@ -2,7 +2,7 @@
 //! VR function's heads, penalty and extraction.
 //!
 //! The finite-difference tests (gradients.rs) compare autodiff with the same forward pass, so a
-//! wrong formula would pass them; these values are written out from SPEC section 1 instead.
+//! wrong formula would pass them; these values are written out from docs/method.md ("Backups and motion models") instead.
 
 mod common;
 

@@ -218,7 +218,7 @@ impl Dataset {
     /// (FrozenLake); otherwise (CliffWalking's cliff, Taxi) it is None. `demos` as in the
     /// constructor: (state, action) pairs, e.g. from rolling out any policy.
     #[staticmethod]
-    #[pyo3(signature = (env, demos, features=None, gamma=0.99))]
+    #[pyo3(signature = (env, demos, features=None, gamma=fairl_mdp::DEFAULT_GAMMA))]
     fn from_gymnasium(
         py: Python<'_>,
         env: &Bound<'_, PyAny>,
@@ -408,20 +408,7 @@ pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Datase
     let config: GenerateConfig = toml::Value::Table(table)
         .try_into()
         .map_err(|e: toml::de::Error| bad(format!("generate: {}", e.message())))?;
-    let inner = match config {
-        GenerateConfig::Objectworld(c) => {
-            c.validate().map_err(bad)?;
-            c.generate()
-        }
-        GenerateConfig::Gridworld(c) => {
-            c.validate().map_err(bad)?;
-            c.generate()
-        }
-        GenerateConfig::Terrain(c) => {
-            c.validate().map_err(bad)?;
-            c.generate()
-        }
-    }
-    .map_err(errors::mdp)?;
+    config.validate().map_err(bad)?;
+    let inner = config.generate().map_err(errors::mdp)?;
     Ok(Dataset { inner })
 }

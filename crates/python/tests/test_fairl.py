@@ -188,6 +188,8 @@ def test_a_reward_that_depends_on_more_than_the_next_state_is_left_out():
     env = gym.make("CliffWalking-v1" if "CliffWalking-v1" in gym.registry else "CliffWalking-v0")
     ds = fairl.Dataset.from_gymnasium(env, np.array([[36, 0]]))
     assert ds.states == 48 and ds.reward is None
+    # Without a gamma, the discount of every other default of fairl (fairl generate, the configs).
+    assert ds.gamma == 0.9
 
 
 safetensors_numpy = pytest.importorskip("safetensors.numpy")

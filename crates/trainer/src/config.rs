@@ -3,9 +3,7 @@
 
 use std::path::PathBuf;
 
-use fairl_mdp::env::gridworld::GridworldConfig;
-use fairl_mdp::env::objectworld::ObjectworldConfig;
-use fairl_mdp::env::terrain::TerrainConfig;
+pub use fairl_mdp::env::GenerateConfig;
 use fairl_mdp::{Backup, MotionModel};
 use serde::{Deserialize, Serialize};
 
@@ -57,18 +55,6 @@ pub struct DataConfig {
     /// or `dir`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generate: Option<GenerateConfig>,
-}
-
-/// `[data.generate]`: the fields of `fairl generate`, with `env` naming the environment.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "env", rename_all = "lowercase")]
-pub enum GenerateConfig {
-    /// `env = "objectworld"`: an objectworld dataset ([`ObjectworldConfig`]).
-    Objectworld(ObjectworldConfig),
-    /// `env = "gridworld"`: a gridworld dataset ([`GridworldConfig`]).
-    Gridworld(GridworldConfig),
-    /// `env = "terrain"`: a terrain dataset ([`TerrainConfig`]).
-    Terrain(TerrainConfig),
 }
 
 /// `[method] name`.
@@ -439,12 +425,7 @@ impl ExperimentConfig {
             _ => {}
         }
         if let Some(g) = &self.data.generate {
-            match g {
-                GenerateConfig::Objectworld(c) => c.validate(),
-                GenerateConfig::Gridworld(c) => c.validate(),
-                GenerateConfig::Terrain(c) => c.validate(),
-            }
-            .map_err(|e| format!("[data.generate]: {e}"))?;
+            g.validate().map_err(|e| format!("[data.generate]: {e}"))?;
         }
         self.model.validate()?;
         self.irl.backup().map_err(|e| format!("irl.backup: {e}"))?;

@@ -25,10 +25,10 @@ use rayon::prelude::*;
 use crate::error::TrainError;
 pub use crate::folds::{FoldUnit, Folds};
 use crate::method::Method;
-use crate::methods;
 use crate::observer::Observer;
 use crate::output::write_atomic;
 pub use crate::output::CrossValidation;
+use crate::registry;
 use crate::session::{optimizer, Session};
 
 /// The file of a run directory with the fold phase's curves.
@@ -116,7 +116,7 @@ fn train_folds(
         .iter()
         .map(|s| {
             Ok(FoldModel {
-                method: methods::build(s)?,
+                method: registry::build(s)?,
                 model: Some(s.init_model(&s.ad, t.seed)),
                 optim: optimizer(t),
             })

@@ -6,7 +6,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use fairl_mdp::{Dataset, Demonstrations, Features, Step};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{DataConfig, GenerateConfig};
+use crate::config::DataConfig;
 use crate::error::TrainError;
 use crate::normalization::FeatureNormalization;
 
@@ -29,9 +29,7 @@ pub fn load(
             };
             Ok(Dataset::read(&dir)?)
         }
-        (None, Some(GenerateConfig::Objectworld(c))) => Ok(c.generate()?),
-        (None, Some(GenerateConfig::Gridworld(c))) => Ok(c.generate()?),
-        (None, Some(GenerateConfig::Terrain(c))) => Ok(c.generate()?),
+        (None, Some(generate)) => Ok(generate.generate()?),
         (None, None) => Err(TrainError::Invalid(
             "[data] names neither `dir` nor `[data.generate]`".into(),
         )),

@@ -78,7 +78,7 @@ pub(crate) fn train_members(
     for (i, summary) in (1..count).zip(summaries) {
         let summary = summary?;
         // A member's VR function configuration and devices are the run's.
-        let path = member_dir(run_dir, i).join("model.bpk");
+        let path = member_dir(run_dir, i).join(crate::model_dir::MODEL_FILE);
         let model = session
             .vr_config
             .init(&session.device)

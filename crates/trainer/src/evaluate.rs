@@ -60,7 +60,7 @@ pub fn open_finished(run_dir: &Path, data_dir: Option<&Path>) -> Result<Finished
     }
     let dataset = data::load(&opened.config.data, run_dir, data_dir)?;
     let session = Session::new(&opened.config, dataset, Some(opened.scaling.clone()))?;
-    let model_path = run_dir.join("model.bpk");
+    let model_path = run_dir.join(crate::model_dir::MODEL_FILE);
     let model = session
         .init_reported(&session.device)
         .try_load_file(&model_path)
@@ -79,7 +79,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         session,
         model,
     } = open_finished(run_dir, data_dir)?;
-    let mut method = crate::methods::build(&session)?;
+    let mut method = crate::registry::build(&session)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
     let ex = session.in_pool(|| method.extract(&model));
     let gt = session

@@ -14,8 +14,9 @@ use crate::error::TrainError;
 use crate::session::Session;
 
 /// How a method comes from a config: it checks the keys it depends on and builds itself over a
-/// session. [`crate::methods`] maps each `method.name` to the type that implements this, so a
-/// new method touches its own file and that table only.
+/// session. [`crate::registry`] maps each `method.name` to the type that implements this. A new
+/// method touches its own file, its [`MethodName`] variant (`config.rs`), its line in the two
+/// matches of `registry.rs`, and its entry in docs/method.md.
 pub trait MethodBuilder {
     /// The method's checks of `config` (its model family, backup and motion model), called by
     /// [`ExperimentConfig::validate`]; the message names the key to change.
@@ -25,7 +26,7 @@ pub trait MethodBuilder {
     fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError>;
 }
 
-/// One IRL method, trained by [`crate::train::run`].
+/// One IRL method, trained by [`crate::train::train_session`].
 pub trait Method: Send {
     /// Runs the optimisation of one epoch (`epoch` is 1-based). Returns the updated module and
     /// the mean training NLL seen during the epoch; a non-finite loss is

@@ -1,4 +1,4 @@
-//! Per-epoch records and the ground-truth metrics (SPEC section 3).
+//! Per-epoch records and the ground-truth metrics (docs/method.md, "Metrics").
 
 use std::io::Write;
 use std::path::Path;

@@ -87,6 +87,40 @@ pub fn parse_document<T: serde::de::DeserializeOwned>(
     overrides: &[String],
     layer: impl Fn(&mut toml::Table),
 ) -> Result<T, String> {
+    parse_layered(text, overrides, layer).map_err(|e| in_words(&e))
+}
+
+/// serde's type names in a message, in words a user knows: `expected usize` becomes `expected a
+/// whole number (0 or more)`, `expected f64` `expected a number`.
+pub fn in_words(message: &str) -> String {
+    const WORDS: [(&str, &str); 10] = [
+        ("expected usize", "expected a whole number (0 or more)"),
+        ("expected u64", "expected a whole number (0 or more)"),
+        ("expected u32", "expected a whole number (0 or more)"),
+        ("expected u16", "expected a whole number (0 or more)"),
+        ("expected u8", "expected a whole number (0 or more)"),
+        ("expected i64", "expected a whole number"),
+        ("expected i32", "expected a whole number"),
+        ("expected f64", "expected a number"),
+        ("expected f32", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+    ];
+    let mut out = message.to_string();
+    for (serde, words) in WORDS {
+        out = out.replace(serde, words);
+    }
+    out.replace(
+        "invalid type: floating point",
+        "invalid type: the decimal number",
+    )
+    .replace("invalid type: string", "invalid type: the text")
+}
+
+fn parse_layered<T: serde::de::DeserializeOwned>(
+    text: &str,
+    overrides: &[String],
+    layer: impl Fn(&mut toml::Table),
+) -> Result<T, String> {
     let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
     for o in overrides {
         apply(&mut table, o).map_err(|m| format!("--set {o}: {m}"))?;
@@ -119,7 +153,10 @@ pub fn culprit<T: serde::de::DeserializeOwned>(text: &str, overrides: &[String])
             continue;
         };
         let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k.trim());
-        return Some(format!("--set {o}: {}", explain(key, e.message())));
+        return Some(format!(
+            "--set {o}: {}",
+            in_words(&explain(key, e.message()))
+        ));
     }
     None
 }

@@ -203,7 +203,7 @@ pub fn train_with(
     write_atomic(&run_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     let scaling = serde_json::to_string_pretty(&session.scaling).expect("scaling serialises");
     write_atomic(&run_dir.join(SCALING_FILE), scaling.as_bytes())?;
-    train::run(&session, run_dir, observer)
+    train::train_session(&session, run_dir, observer)
 }
 
 /// What `fairl resume` found.
@@ -260,5 +260,7 @@ pub fn resume_with(
     }
     let dataset = data::load(&run.config.data, run_dir, None)?;
     let session = Session::new(&run.config, dataset, Some(run.scaling))?;
-    Ok(Resumed::Finished(train::run(&session, run_dir, observer)?))
+    Ok(Resumed::Finished(train::train_session(
+        &session, run_dir, observer,
+    )?))
 }

@@ -220,9 +220,8 @@ impl Session {
     ///
     /// burn's CPU kernels split large ops with rayon. Called from a thread of the pool, the halves
     /// are shared by work stealing; called from any other thread, every such op is handed to the
-    /// pool and waited for (a futex wake-up each). Measured on 2 cores, 10 interleaved runs each,
-    /// a full-data iteration at 9,025 states: median 11.6 ms inside the session's 2-thread pool,
-    /// 13.5 ms on 2 threads from the main thread (README, Speed).
+    /// pool and waited for (a futex wake-up each), which costs measurably on few cores
+    /// (docs/speed.md has the measurement).
     pub fn in_pool<R: Send>(&self, op: impl FnOnce() -> R + Send) -> R {
         self.pool.install(op)
     }

@@ -9,23 +9,24 @@ use burn::module::Module;
 use fairl_model::vr::EnsembleVr;
 use fairl_model::VrFunction;
 
-use crate::checkpoint::{Checkpoints, TrainState};
+use crate::checkpoint::TrainState;
 use crate::cross_validation::{self, CrossValidation};
 use crate::error::TrainError;
 use crate::method::Method;
-use crate::methods;
-use crate::metrics::{append_metrics, ground_truth, truncate_metrics, EpochRecord, METRICS_FILE};
+use crate::metrics::{ground_truth, EpochRecord};
+use crate::model_dir::{self, ModelDir};
 use crate::observer::Relay;
 pub use crate::observer::{Observer, Silent};
 use crate::output::{write_extraction, BellmanResidual, Summary};
-use crate::session::{optimizer, Session};
+use crate::registry;
+use crate::session::Session;
 
 /// Trains (or continues training) in `run_dir` until the last epoch or early stopping, then writes
 /// the outputs of the run. Continues from the newest checkpoint when there is one. With
 /// `train.early_stopping.folds` the epoch count is cross-validated first
 /// ([`crate::cross_validation`]) and the reported model trains on every trajectory; with
 /// `train.ensemble` several models train and their mean is reported ([`crate::ensemble`]).
-pub fn run(
+pub fn train_session(
     session: &Session,
     run_dir: &Path,
     observer: &mut dyn Observer,
@@ -46,7 +47,7 @@ pub fn run(
         if members > 1 {
             observer.note(&format!("ensemble member 1 of {members}"));
         }
-        let mut method = methods::build(session)?;
+        let mut method = registry::build(session)?;
         if members <= 1 {
             let first = train_model(session, method.as_mut(), run_dir, observer, epochs)?;
             return finish(session, method.as_mut(), run_dir, first, cv, None, started);
@@ -63,7 +64,7 @@ pub fn run(
             || {
                 crate::ensemble::train_members(session, run_dir, &shared, |member, dir, obs| {
                     let member_started = Instant::now();
-                    let mut method = methods::build(member)?;
+                    let mut method = registry::build(member)?;
                     let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
                     finish(
                         member,
@@ -110,23 +111,9 @@ fn train_model(
     epochs: usize,
 ) -> Result<Trained, TrainError> {
     let t = &session.config.train;
-    let ck = Checkpoints::new(run_dir);
-    let (mut model, mut optim, mut state) =
-        match ck.load_latest(&session.vr_config, || optimizer(t), &session.ad, &mut |m| {
-            observer.warn(m)
-        })? {
-            Some(loaded) => loaded,
-            None => (
-                session.init_model(&session.ad, t.seed),
-                optimizer(t),
-                TrainState::new(),
-            ),
-        };
-    let metrics_path = run_dir.join(METRICS_FILE);
-    // Rows past the checkpoint (appended before a crash that came before the checkpoint) go.
-    truncate_metrics(&metrics_path, state.epoch)?;
+    let mut files = ModelDir::new(session, run_dir);
+    let (mut model, mut optim, mut state) = files.start(method, &mut |m| observer.warn(m))?;
     let truth = session.dataset.reward.as_deref();
-    method.set_warm_start(&state.warm_start);
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
         t.early_stopping.patience
@@ -134,7 +121,6 @@ fn train_model(
         0
     };
     observer.start(epochs, state.epoch);
-    let mut last_checkpoint = Instant::now();
 
     while !state.stopped && state.epoch < epochs {
         let epoch = state.epoch + 1;
@@ -176,7 +162,7 @@ fn train_model(
             state.best_valid_nll = valid_nll;
             state.best_epoch = epoch;
             state.epochs_since_best = 0;
-            ck.save_best(&model, epoch)?;
+            files.new_best(&model, epoch)?;
         } else {
             state.epochs_since_best += 1;
         }
@@ -185,18 +171,7 @@ fn train_model(
         state.train_seconds += seconds;
         state.pending.push(record.clone());
         let interrupted = !state.stopped && observer.interrupted();
-        let due = (t.checkpoint_every > 0 && epoch % t.checkpoint_every == 0)
-            || (t.checkpoint_seconds > 0.0
-                && last_checkpoint.elapsed().as_secs_f64() >= t.checkpoint_seconds);
-        if due || state.stopped || interrupted {
-            // The checkpoint's epochs reach metrics.csv before the checkpoint does, so the file
-            // always covers the state a resumed run continues from.
-            append_metrics(&metrics_path, &state.pending, truth.is_some())?;
-            state.pending.clear();
-            state.warm_start = method.warm_start();
-            ck.save(&model, &optim, &state, t.keep_checkpoints)?;
-            last_checkpoint = Instant::now();
-        }
+        files.end_epoch(&model, &optim, &mut state, method, interrupted)?;
         observer.epoch(&record, &state);
         if interrupted {
             observer.finish();
@@ -207,13 +182,8 @@ fn train_model(
         }
     }
     observer.finish();
-    let restore = t.early_stopping.restore_best;
-    let model = match ck.load_best(&session.vr_config, &state, &session.ad)? {
-        Some(best) if restore => best,
-        _ => model,
-    };
     Ok(Trained {
-        model: model.valid(),
+        model: files.reported(&state, model)?,
         state,
     })
 }
@@ -252,13 +222,7 @@ fn finish(
         session.dataset.mdp.actions(),
         config.train.write_q,
     )?;
-    let model_path = run_dir.join("model.bpk");
-    let tmp = run_dir.join(".model.bpk.tmp");
-    valid_model
-        .clone()
-        .save_file(&tmp)
-        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", tmp.display())))?;
-    fairl_mdp::io::rename_synced(&tmp, &model_path).map_err(|e| TrainError::io(&model_path, e))?;
+    model_dir::write_model(run_dir, &valid_model)?;
     let gt = session
         .dataset
         .reward

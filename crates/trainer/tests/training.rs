@@ -260,6 +260,24 @@ fn bad_configs_are_refused_with_the_file_and_key() {
     );
     assert!(!e.contains("line"), "{e}");
     // A misspelt section is named as the section, with the closest one.
+    // Types in words a user knows, not serde's.
+    let e = config_error(BASE, &["train.epochs=-3"]);
+    assert!(
+        e.contains("expected a whole number (0 or more)") && !e.contains("usize"),
+        "{e}"
+    );
+    let e = config_error(BASE, &["train.learning_rate=fast"]);
+    assert!(
+        e.contains("\"fast\", expected a number") && !e.contains("f64"),
+        "{e}"
+    );
+    let e = config_error(BASE, &["train.ensemble=1.5"]);
+    assert!(
+        e.contains("the decimal number `1.5`, expected a whole number"),
+        "{e}"
+    );
+    let e = config_error(BASE, &["model.value_coordinates=3"]);
+    assert!(e.contains("expected true or false"), "{e}");
     let e = config_error(BASE, &["trian.learning_rate=0.1"]);
     assert!(e.contains("unknown key trian; did you mean train?"), "{e}");
     let e = config_error(BASE, &["train.early_stoping.patience=3"]);

@@ -343,7 +343,10 @@ fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), String> {
     toml::Value::Table(table)
         .try_into::<ExperimentConfig>()
         .map(|_| ())
-        .map_err(|e| format!("not a valid config key or value: {}", e.message().trim()))
+        .map_err(|e| {
+            let message = overrides::in_words(e.message().trim());
+            format!("not a valid config key or value: {message}")
+        })
 }
 
 /// The label of a value in the results: strings bare, everything else as TOML.

@@ -1,4 +1,4 @@
-//! The dataset directory of SPEC section 4, the interchange format of fairl:
+//! The dataset directory (docs/datasets.md), the interchange format of fairl:
 //!
 //! ```text
 //! mdp.toml         states, actions, gamma, optional name, optional grid = [width, height],

@@ -16,7 +16,7 @@ use crate::mdp::Mdp;
 use crate::objects::Object;
 
 impl Dataset {
-    /// Reads a dataset directory (SPEC section 4), validating everything.
+    /// Reads a dataset directory (docs/datasets.md), validating everything.
     ///
     /// Every problem is an [`MdpError::Dataset`] naming the file, the 1-based line (the header
     /// is line 1; `None` for a problem of the whole file, such as a missing file, a missing

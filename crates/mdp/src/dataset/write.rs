@@ -13,7 +13,7 @@ use crate::error::MdpError;
 use crate::io::write_atomic_with;
 
 impl Dataset {
-    /// Writes the dataset directory of SPEC section 4, creating `dir` if needed.
+    /// Writes the dataset directory (docs/datasets.md), creating `dir` if needed.
     ///
     /// The dataset is validated first. Each file is written to a temporary name in `dir`,
     /// flushed to disk and renamed over the final name, so a crash never leaves a half-written

@@ -1,4 +1,4 @@
-//! The windy N x N gridworld (SPEC section 2) and the transition model shared with objectworld.
+//! The windy N x N gridworld (docs/environments.md) and the transition model shared with objectworld.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -151,10 +151,10 @@ impl Default for GridworldConfig {
     fn default() -> Self {
         Self {
             grid: 10,
-            wind: 0.3,
-            gamma: 0.9,
-            trajectories: 20,
-            length: 8,
+            wind: super::DEFAULT_WIND,
+            gamma: crate::DEFAULT_GAMMA,
+            trajectories: super::DEFAULT_TRAJECTORIES,
+            length: super::DEFAULT_LENGTH,
             goal: None,
             random_rewards: None,
             features: GridFeatures::OneHot,
@@ -239,7 +239,7 @@ impl GridworldConfig {
     }
 
     /// Builds the dataset: MDP (named `gridworld`, with its grid), features, reward and the
-    /// demonstrations of the SPEC's noisy optimal demonstrator. No objects.
+    /// demonstrations of the noisy optimal demonstrator of docs/environments.md. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
         self.validate().map_err(MdpError::Invalid)?;
         let reward = self.reward();

@@ -1,4 +1,4 @@
-//! Synthetic environments of SPEC section 2: the windy gridworld, Levine's objectworld and the
+//! Synthetic environments of docs/environments.md: the windy gridworld, Levine's objectworld and the
 //! terrain world (smooth random fields as features, a nonlinear reward of them).
 //!
 //! All three live on an N x N grid with state index `x + y * N` and the five actions of
@@ -25,6 +25,50 @@ use crate::{Backup, Demonstrations};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+/// `[data.generate]` of an experiment config, `fairl.generate` in Python: an environment's
+/// settings, with `env` naming it. Adding an environment adds its variant here (and its
+/// `fairl generate` subcommand); everything that generates a dataset goes through this.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "env", rename_all = "lowercase")]
+pub enum GenerateConfig {
+    /// `env = "objectworld"`: an objectworld dataset ([`ObjectworldConfig`]).
+    Objectworld(ObjectworldConfig),
+    /// `env = "gridworld"`: a gridworld dataset ([`GridworldConfig`]).
+    Gridworld(GridworldConfig),
+    /// `env = "terrain"`: a terrain dataset ([`TerrainConfig`]).
+    Terrain(TerrainConfig),
+}
+
+impl GenerateConfig {
+    /// Checks the environment's settings, naming the key at fault.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            Self::Objectworld(c) => c.validate(),
+            Self::Gridworld(c) => c.validate(),
+            Self::Terrain(c) => c.validate(),
+        }
+    }
+
+    /// Generates the dataset: MDP, features, ground-truth reward and demonstrations.
+    pub fn generate(&self) -> Result<Dataset, MdpError> {
+        match self {
+            Self::Objectworld(c) => c.generate(),
+            Self::Gridworld(c) => c.generate(),
+            Self::Terrain(c) => c.generate(),
+        }
+    }
+}
+
+/// The wind every grid environment takes by default: the probability mass spread over the five
+/// moves' cells, and the demonstrator's random-action probability.
+pub const DEFAULT_WIND: f64 = 0.3;
+
+/// Demonstrated trajectories by default, in every grid environment.
+pub const DEFAULT_TRAJECTORIES: usize = 20;
+
+/// Steps per demonstrated trajectory by default, in every grid environment.
+pub const DEFAULT_LENGTH: usize = 8;
+
 /// Number of grid actions.
 pub const ACTIONS: usize = 5;
 
@@ -44,7 +88,7 @@ pub const DEMO_MAX_ITERATIONS: usize = 10_000;
 /// change when only the number or length of trajectories changes.
 pub(crate) const DEMO_STREAM: u64 = 1;
 
-/// Demonstrations of the SPEC's demonstrator: greedy for max-backup value iteration on the true
+/// Demonstrations of the demonstrator of docs/environments.md: greedy for max-backup value iteration on the true
 /// reward, a uniformly random action with probability `wind`, uniform start cells.
 pub(crate) fn demonstrate(
     mdp: &Mdp,
@@ -74,7 +118,7 @@ pub(crate) fn demonstrate(
     sample_trajectories_with_rng(mdp, &policy, &cfg, &mut rng)
 }
 
-/// The settings every grid environment's `generate` shares: the windy N x N grid and the SPEC's
+/// The settings every grid environment's `generate` shares: the windy N x N grid and the
 /// demonstrations on it.
 pub(crate) struct GridDemos {
     pub grid: usize,

@@ -1,4 +1,4 @@
-//! Levine et al.'s objectworld (SPEC section 2): the windy gridworld with coloured objects.
+//! Levine et al.'s objectworld (docs/environments.md): the windy gridworld with coloured objects.
 
 use std::fmt;
 use std::str::FromStr;
@@ -60,7 +60,7 @@ impl FromStr for FeatureKind {
     }
 }
 
-/// Settings of an objectworld dataset (defaults as in the SPEC and Levine et al.).
+/// Settings of an objectworld dataset (defaults as in docs/environments.md and Levine et al.).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObjectworldConfig {
@@ -91,10 +91,10 @@ impl Default for ObjectworldConfig {
             grid: 10,
             objects: 15,
             colours: 2,
-            wind: 0.3,
-            gamma: 0.9,
-            trajectories: 20,
-            length: 8,
+            wind: super::DEFAULT_WIND,
+            gamma: crate::DEFAULT_GAMMA,
+            trajectories: super::DEFAULT_TRAJECTORIES,
+            length: super::DEFAULT_LENGTH,
             features: FeatureKind::Continuous,
             seed: 0,
         }
@@ -165,7 +165,7 @@ impl ObjectworldConfig {
     }
 
     /// Builds the dataset: MDP (named `objectworld`, with its grid), features, reward, objects
-    /// and the demonstrations of the SPEC's noisy optimal demonstrator.
+    /// and the demonstrations of the noisy optimal demonstrator of docs/environments.md.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
         self.validate().map_err(MdpError::Invalid)?;
         let n = self.grid;
@@ -201,7 +201,7 @@ pub fn objectworld_reward(grid: usize, objects: &[Object]) -> Vec<f64> {
 /// d_inner_c(s) and d_outer_c(s) are the Euclidean distances from the cell to the nearest object
 /// of inner (outer) colour c; a colour with no object gets sqrt(2) N. Objects whose colour is not
 /// below `colours` are ignored. Distances are found by brute force over the objects, which is
-/// cheap for the object counts of the SPEC (tens of objects).
+/// cheap for the object counts of docs/environments.md (tens of objects).
 ///
 /// # Panics
 /// If `colours == 0` (there would be no feature column).

@@ -1,4 +1,4 @@
-//! The pose MDP of the clinical experiment (SPEC section 2, paper section IV-C).
+//! The pose MDP of the clinical experiment (docs/clinical.md; the paper's section IV-C).
 //!
 //! A patient's centre of pressure (COP) is discretised on a G x G grid and paired with the
 //! direction of its last move, one of the eight compass directions: G x G x 8 states (80,000 for

@@ -1,4 +1,4 @@
-//! A terrain world: the windy gridworld of SPEC section 2 with smooth random fields as features
+//! A terrain world: the windy gridworld of docs/environments.md with smooth random fields as features
 //! and a nonlinear reward of four of them, for scale studies up to a million states.
 //!
 //! Motion, state index (`x + y * N`), actions and demonstrator are objectworld's: the transitions
@@ -78,10 +78,10 @@ impl Default for TerrainConfig {
             grid: 32,
             fields: 6,
             smoothness: 0.0,
-            wind: 0.3,
-            gamma: 0.9,
-            trajectories: 20,
-            length: 8,
+            wind: super::DEFAULT_WIND,
+            gamma: crate::DEFAULT_GAMMA,
+            trajectories: super::DEFAULT_TRAJECTORIES,
+            length: super::DEFAULT_LENGTH,
             seed: 0,
         }
     }
@@ -148,7 +148,7 @@ impl TerrainConfig {
     }
 
     /// Builds the dataset: MDP (named `terrain`, with its grid), features, reward and the
-    /// demonstrations of the SPEC's noisy optimal demonstrator. No objects.
+    /// demonstrations of the noisy optimal demonstrator of docs/environments.md. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
         self.validate().map_err(MdpError::Invalid)?;
         let features = self.features();

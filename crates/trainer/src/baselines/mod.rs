@@ -197,7 +197,7 @@ impl<'a> Baseline<'a> {
             }
             MethodName::Fairl => {
                 return Err(TrainError::Invalid(
-                    "fairl is not a baseline; use methods::build".into(),
+                    "fairl is not a baseline; use registry::build".into(),
                 ))
             }
         };

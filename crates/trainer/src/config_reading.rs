@@ -1,6 +1,6 @@
 //! Reading an experiment config: the TOML, the `--set` overrides, and every check, those of the
 //! sections ([`ExperimentConfig::validate_sections`]), of the method
-//! ([`crate::methods::validate`]) and of the backend. Apart from `config.rs`, which knows neither
+//! ([`crate::registry::validate`]) and of the backend. Apart from `config.rs`, which knows neither
 //! methods nor backends, so that they can depend on the config types.
 
 use std::path::Path;
@@ -38,7 +38,7 @@ impl ExperimentConfig {
     /// Every check of a parsed config; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
         self.validate_sections()?;
-        crate::methods::validate(self)?;
+        crate::registry::validate(self)?;
         self.backend
             .device
             .check_built()
