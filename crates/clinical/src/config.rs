@@ -1,6 +1,8 @@
 //! `configs/cop.toml`: how to read the recordings, the grid, and how each segment's reward is
 //! learned. Unknown keys are refused; every key has a default.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -334,17 +336,17 @@ impl CopConfig {
             file: origin.to_path_buf(),
             message,
         };
-        let config: CopConfig =
-            overrides::parse_document(text, overrides, layer_model_defaults).map_err(err)?;
-        config.validate().map_err(err)?;
+        let config: CopConfig = overrides::parse_document(text, overrides, layer_model_defaults)
+            .map_err(|e| err(e.0))?;
+        config.validate().map_err(|e| err(e.0))?;
         Ok(config)
     }
 
     /// Range and consistency checks; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         let i = &self.input;
         if i.delimiter.len() != 1 || !i.delimiter.is_ascii() {
-            return Err(format!(
+            return Err(invalid!(
                 "input.delimiter = {:?} must be one ASCII character",
                 i.delimiter
             ));
@@ -356,7 +358,7 @@ impl CopConfig {
             if !is_ignored(target)
                 && fairl_mdp::env::pose::Instruction::parse_label(target).is_none()
             {
-                return Err(format!(
+                return Err(invalid!(
                     "input.aliases.{alias:?} = {target:?} is not an instruction (or \"none\")"
                 ));
             }
@@ -367,32 +369,32 @@ impl CopConfig {
             }
         }
         let g = &self.grid;
-        fairl_mdp::env::pose::PoseMdp::new(g.size).map_err(|e| format!("grid.size: {e}"))?;
+        fairl_mdp::env::pose::PoseMdp::new(g.size).map_err(|e| invalid!("grid.size: {e}"))?;
         match &g.bounds {
             Bounds::Named(n) if n == "all" || n == "session" => {}
             Bounds::Named(n) => {
-                return Err(format!(
+                return Err(invalid!(
                     "grid.bounds = {n:?}: expected \"all\", \"session\" or [right_min, right_max, forward_min, forward_max]"
                 ))
             }
             Bounds::Fixed(b) => {
                 if b.iter().any(|v| !v.is_finite()) || b[0] >= b[1] || b[2] >= b[3] {
-                    return Err(format!(
+                    return Err(invalid!(
                         "grid.bounds = {b:?} must be finite with min < max on both axes"
                     ));
                 }
             }
         }
         if !(g.smoothing >= 0.0 && g.smoothing.is_finite()) {
-            return Err(format!("grid.smoothing = {} must be >= 0", g.smoothing));
+            return Err(invalid!("grid.smoothing = {} must be >= 0", g.smoothing));
         }
         if !(0.0..=1.0).contains(&g.margin) {
-            return Err(format!("grid.margin = {} must lie in [0, 1]", g.margin));
+            return Err(invalid!("grid.margin = {} must lie in [0, 1]", g.margin));
         }
         match &g.centre {
             Centre::Named(n) if ["start", "grid", "zero"].contains(&n.as_str()) => {}
             Centre::Named(n) => {
-                return Err(format!(
+                return Err(invalid!(
                 "grid.centre = {n:?}: expected \"start\", \"grid\", \"zero\" or [right, forward]"
             ))
             }
@@ -414,8 +416,8 @@ impl CopConfig {
         self.experiment(Path::new("data"))
             .map(|_| ())
             .map_err(|e| match e {
-                TrainError::Config { message, .. } => message,
-                other => other.to_string(),
+                TrainError::Config { message, .. } => InvalidSetting(message),
+                other => InvalidSetting(other.to_string()),
             })
     }
 
@@ -467,9 +469,9 @@ impl CopConfig {
         train.write_q = false;
         train.seed = t.seed;
         config.backend = self.backend.clone();
-        config.validate().map_err(|message| TrainError::Config {
+        config.validate().map_err(|e| TrainError::Config {
             file: PathBuf::from("[train]"),
-            message,
+            message: e.0,
         })?;
         Ok(config)
     }

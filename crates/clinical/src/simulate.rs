@@ -9,6 +9,8 @@
 //! Each patient gets an unstimulated session `Pu` and a stimulated one `Ps` in which the
 //! impairments of the `stimulated` directions are reduced by the share `stimulation`.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -94,12 +96,12 @@ pub struct Simulation {
 
 impl SimulateConfig {
     /// Range checks; the message names the setting.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         if self.patients == 0 {
             return Err("patients must be at least 1".into());
         }
         if self.directions != 4 && self.directions != 8 {
-            return Err(format!("directions = {} must be 4 or 8", self.directions));
+            return Err(invalid!("directions = {} must be 4 or 8", self.directions));
         }
         for (name, v) in [
             ("sample_rate", self.sample_rate),
@@ -108,7 +110,7 @@ impl SimulateConfig {
             ("max_hold", self.max_hold),
         ] {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("{name} = {v} must be a positive number"));
+                return Err(invalid!("{name} = {v} must be a positive number"));
             }
         }
         for (name, v) in [
@@ -117,27 +119,27 @@ impl SimulateConfig {
             ("deviation", self.deviation),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(format!("{name} = {v} must be >= 0"));
+                return Err(invalid!("{name} = {v} must be >= 0"));
             }
         }
         if self.repeats == 0 {
             return Err("repeats must be at least 1".into());
         }
         if !(0.0..=1.0).contains(&self.stimulation) {
-            return Err(format!(
+            return Err(invalid!(
                 "stimulation = {} must lie in [0, 1]",
                 self.stimulation
             ));
         }
         for &(i, m) in &self.impairments {
             if !self.instructions().contains(&i) {
-                return Err(format!(
+                return Err(invalid!(
                     "impairment of {i}: not one of the {} instructed directions",
                     self.directions
                 ));
             }
             if !(0.0..=1.0).contains(&m) {
-                return Err(format!("impairment {i}={m} must lie in [0, 1]"));
+                return Err(invalid!("impairment {i}={m} must lie in [0, 1]"));
             }
         }
         Ok(())
@@ -151,7 +153,7 @@ impl SimulateConfig {
 
     /// Writes the sessions of every patient into `out` (created if needed).
     pub fn run(&self, out: &Path) -> Result<Simulation, TrainError> {
-        self.validate().map_err(TrainError::Invalid)?;
+        self.validate()?;
         std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
         let mut sim = Simulation {
             files: Vec::new(),

@@ -128,7 +128,7 @@ pub fn scaling(
             config.data.dir = None;
             config.train.batch_size = BatchSize::All;
             config.train.validation_fraction = 0.0;
-            config.validate().map_err(TrainError::Invalid)?;
+            config.validate().map_err(TrainError::from)?;
             let row = time_iterations(&config, dataset.clone(), repeats)?;
             progress(&row);
             rows.push(row);

@@ -31,6 +31,95 @@ pub enum MdpError {
     },
 }
 
+/// A setting that cannot be used: a config key's value, an operator's parameter, an environment's
+/// field, a sweep file's entry. The message names the setting and what to do; the caller adds where
+/// it came from (a file, a `--set` argument, a Python argument). Built with [`crate::invalid!`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidSetting(pub String);
+
+impl From<String> for InvalidSetting {
+    fn from(message: String) -> Self {
+        Self(message)
+    }
+}
+
+impl From<&str> for InvalidSetting {
+    fn from(message: &str) -> Self {
+        Self(message.to_string())
+    }
+}
+
+/// A solver that could not produce its result from valid inputs: value iteration that does not
+/// converge, a linear system that cannot be solved, an objective with nothing to average. Unlike
+/// [`InvalidSetting`], a caller may retry with other numbers (a smaller learning rate, another
+/// tolerance). Built with [`crate::solve_failed!`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct SolveFailed(pub String);
+
+impl From<String> for SolveFailed {
+    fn from(message: String) -> Self {
+        Self(message)
+    }
+}
+
+impl From<&str> for SolveFailed {
+    fn from(message: &str) -> Self {
+        Self(message.to_string())
+    }
+}
+
+/// The message, so that a caller can read it as text (`e.contains("grid")`).
+impl std::ops::Deref for InvalidSetting {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+/// The message, as for [`InvalidSetting`].
+impl std::ops::Deref for SolveFailed {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl From<InvalidSetting> for String {
+    fn from(e: InvalidSetting) -> Self {
+        e.0
+    }
+}
+
+impl From<SolveFailed> for String {
+    fn from(e: SolveFailed) -> Self {
+        e.0
+    }
+}
+
+/// `invalid!("{key} must be positive")`: an [`InvalidSetting`] from `format!` arguments.
+#[macro_export]
+macro_rules! invalid {
+    ($($arg:tt)*) => {
+        $crate::error::InvalidSetting(format!($($arg)*))
+    };
+}
+
+/// `solve_failed!("no convergence in {n} sweeps")`: a [`SolveFailed`] from `format!` arguments.
+#[macro_export]
+macro_rules! solve_failed {
+    ($($arg:tt)*) => {
+        $crate::error::SolveFailed(format!($($arg)*))
+    };
+}
+
+impl From<InvalidSetting> for MdpError {
+    fn from(e: InvalidSetting) -> Self {
+        Self::Invalid(e.0)
+    }
+}
+
 impl MdpError {
     /// An [`MdpError::Invalid`] with `message`.
     pub fn invalid(message: impl Into<String>) -> Self {

@@ -34,7 +34,7 @@ pub const DEFAULT_GAMMA: f64 = 0.9;
 
 pub use dataset::Dataset;
 pub use demos::{Demonstrations, Step, Trajectory};
-pub use error::MdpError;
+pub use error::{InvalidSetting, MdpError, SolveFailed};
 pub use features::Features;
 pub use mdp::{Mdp, Transitions};
 pub use operators::{Backup, MotionModel};

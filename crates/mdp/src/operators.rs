@@ -1,6 +1,8 @@
 //! Bellman backup operators and motion models (docs/method.md, "Backups and motion models"), as plain values shared by the
 //! planner here and the tensor graphs of the model crate.
 
+use crate::error::InvalidSetting;
+use crate::invalid;
 use std::fmt;
 use std::str::FromStr;
 
@@ -34,14 +36,14 @@ impl Backup {
     }
 
     /// Parses a name (`max`, `logsumexp`, `gsoft`, `pnorm`) with the `k` of the parametric ones.
-    pub fn from_name(name: &str, k: f64) -> Result<Self, String> {
+    pub fn from_name(name: &str, k: f64) -> Result<Self, InvalidSetting> {
         let backup = match name {
             "max" => Backup::Max,
             "logsumexp" => Backup::LogSumExp,
             "gsoft" => Backup::GSoft { k },
             "pnorm" => Backup::PNorm { k },
             other => {
-                return Err(format!(
+                return Err(invalid!(
                     "unknown backup `{other}`: expected one of max, logsumexp, gsoft, pnorm"
                 ))
             }
@@ -49,10 +51,10 @@ impl Backup {
         if matches!(backup, Backup::GSoft { .. } | Backup::PNorm { .. })
             && !(k.is_finite() && k > 0.0)
         {
-            return Err(format!("backup `{name}` needs k > 0, got {k}"));
+            return Err(invalid!("backup `{name}` needs k > 0, got {k}"));
         }
         if matches!(backup, Backup::PNorm { .. }) && k < 1.0 {
-            return Err(format!("backup `pnorm` needs k >= 1 (a norm), got {k}"));
+            return Err(invalid!("backup `pnorm` needs k >= 1 (a norm), got {k}"));
         }
         Ok(backup)
     }
@@ -186,14 +188,14 @@ pub fn pnorm(q: &[f64], k: f64) -> f64 {
 }
 
 impl FromStr for Backup {
-    type Err = String;
+    type Err = InvalidSetting;
     /// Parses `max`, `logsumexp`, `gsoft`, `pnorm` (with the default k) or `gsoft:20`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.split_once(':') {
             Some((name, k)) => {
                 let k: f64 = k
                     .parse()
-                    .map_err(|_| format!("bad k `{k}` in backup `{s}`"))?;
+                    .map_err(|_| invalid!("bad k `{k}` in backup `{s}`"))?;
                 Backup::from_name(name, k)
             }
             None => Backup::from_name(s, DEFAULT_K),
@@ -229,12 +231,12 @@ impl MotionModel {
     /// Parses a name (`boltzmann-q`, `noisy-boltzmann-q`, `maxent-reward`, `lmdp-value`).
     /// `confidence` is used by the two Boltzmann models, which need it finite and positive;
     /// `noise` by `noisy-boltzmann-q` only, which needs it in [0, 1).
-    pub fn from_name(name: &str, confidence: f64, noise: f64) -> Result<Self, String> {
+    pub fn from_name(name: &str, confidence: f64, noise: f64) -> Result<Self, InvalidSetting> {
         let check_confidence = || {
             if confidence.is_finite() && confidence > 0.0 {
                 Ok(())
             } else {
-                Err(format!(
+                Err(invalid!(
                     "motion `{name}` needs confidence > 0, got {confidence}"
                 ))
             }
@@ -247,7 +249,7 @@ impl MotionModel {
             "noisy-boltzmann-q" => {
                 check_confidence()?;
                 if !(0.0..1.0).contains(&noise) {
-                    return Err(format!(
+                    return Err(invalid!(
                         "motion `noisy-boltzmann-q` needs noise in [0, 1), got {noise}"
                     ));
                 }
@@ -255,7 +257,7 @@ impl MotionModel {
             }
             "maxent-reward" => Ok(MotionModel::MaxEntReward),
             "lmdp-value" => Ok(MotionModel::LmdpValue),
-            other => Err(format!(
+            other => Err(invalid!(
                 "unknown motion model `{other}`: expected one of boltzmann-q, noisy-boltzmann-q, \
                  maxent-reward, lmdp-value"
             )),

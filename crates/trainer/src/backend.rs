@@ -1,6 +1,8 @@
 //! Choosing the burn device from `[backend]`.
 
 use burn::tensor::Device;
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 
 use crate::config::{BackendConfig, DeviceName};
 use crate::error::TrainError;
@@ -35,11 +37,11 @@ impl DeviceName {
 
     /// `Ok` when this build offers the device; otherwise a message that lists the ones it offers
     /// and the cargo feature to rebuild with.
-    pub fn check_built(self) -> Result<(), String> {
+    pub fn check_built(self) -> Result<(), InvalidSetting> {
         if self.is_built() {
             return Ok(());
         }
-        Err(format!(
+        Err(invalid!(
             "device `{}` is not in this build, which offers {} (rebuild with `cargo build \
              --release --features {}`)",
             self.name(),

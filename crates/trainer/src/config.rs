@@ -1,6 +1,8 @@
 //! The experiment configuration: one TOML file (plus `--set` overrides) is a complete,
 //! reproducible experiment. Unknown keys are refused.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::path::PathBuf;
 
 pub use fairl_mdp::env::GenerateConfig;
@@ -85,12 +87,12 @@ impl MethodName {
 }
 
 impl std::str::FromStr for MethodName {
-    type Err = String;
+    type Err = InvalidSetting;
     /// Parses the config spelling (`fairl`, `maxent`, ...).
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, InvalidSetting> {
         use serde::de::value::{Error, StrDeserializer};
         MethodName::deserialize(StrDeserializer::<Error>::new(s))
-            .map_err(|e| format!("method: {e}"))
+            .map_err(|e| invalid!("method: {e}"))
     }
 }
 
@@ -198,14 +200,14 @@ impl Default for IrlConfig {
 
 impl IrlConfig {
     /// `irl.backup` with its parameter `irl.k`, parsed; an error when either is not accepted.
-    pub fn backup(&self) -> Result<Backup, String> {
+    pub fn backup(&self) -> Result<Backup, InvalidSetting> {
         Backup::from_name(self.backup.as_str(), self.k)
     }
     /// `irl.motion` with its confidence `irl.confidence` and noise `irl.noise`, parsed; an error
     /// when one is not accepted (a noise for a motion without one included).
-    pub fn motion(&self) -> Result<MotionModel, String> {
+    pub fn motion(&self) -> Result<MotionModel, InvalidSetting> {
         if self.noise != 0.0 && self.motion != MotionName::NoisyBoltzmannQ {
-            return Err(format!(
+            return Err(invalid!(
                 "irl.noise = {} applies to irl.motion = \"noisy-boltzmann-q\" only (got \"{}\"); \
                  remove it or change the motion",
                 self.noise,
@@ -414,7 +416,7 @@ impl Default for BackendConfig {
 impl ExperimentConfig {
     /// The range and consistency checks of the sections themselves; the message names the key.
     /// [`ExperimentConfig::validate`] adds the method's and the backend's.
-    pub fn validate_sections(&self) -> Result<(), String> {
+    pub fn validate_sections(&self) -> Result<(), InvalidSetting> {
         match (&self.data.dir, &self.data.generate) {
             (Some(_), Some(_)) => {
                 return Err("[data]: give either `dir` or `[data.generate]`, not both".into())
@@ -425,14 +427,14 @@ impl ExperimentConfig {
             _ => {}
         }
         if let Some(g) = &self.data.generate {
-            g.validate().map_err(|e| format!("[data.generate]: {e}"))?;
+            g.validate().map_err(|e| invalid!("[data.generate]: {e}"))?;
         }
         self.model.validate()?;
-        self.irl.backup().map_err(|e| format!("irl.backup: {e}"))?;
-        self.irl.motion().map_err(|e| format!("irl.motion: {e}"))?;
+        self.irl.backup().map_err(|e| invalid!("irl.backup: {e}"))?;
+        self.irl.motion().map_err(|e| invalid!("irl.motion: {e}"))?;
         if let Some(g) = self.irl.gamma {
             if !(0.0..1.0).contains(&g) {
-                return Err(format!("irl.gamma = {g} must lie in [0, 1)"));
+                return Err(invalid!("irl.gamma = {g} must lie in [0, 1)"));
             }
         }
         let t = &self.train;
@@ -441,13 +443,13 @@ impl ExperimentConfig {
             return Err("train.epochs must be at least 1".into());
         }
         if !(0.0..1.0).contains(&t.validation_fraction) {
-            return Err(format!(
+            return Err(invalid!(
                 "train.validation_fraction = {} must lie in [0, 1)",
                 t.validation_fraction
             ));
         }
         if !(t.weight_decay >= 0.0 && t.weight_decay.is_finite()) {
-            return Err(format!(
+            return Err(invalid!(
                 "train.weight_decay = {} must be >= 0",
                 t.weight_decay
             ));
@@ -456,7 +458,7 @@ impl ExperimentConfig {
             positive("train.grad_clip", c)?;
         }
         if !(t.checkpoint_seconds >= 0.0 && t.checkpoint_seconds.is_finite()) {
-            return Err(format!(
+            return Err(invalid!(
                 "train.checkpoint_seconds = {} must be >= 0 (0: by train.checkpoint_every alone)",
                 t.checkpoint_seconds
             ));
@@ -476,7 +478,7 @@ impl ExperimentConfig {
                 )
             }
             k if k >= 2 && t.validation_fraction > 0.0 => {
-                return Err(format!(
+                return Err(invalid!(
                     "train.early_stopping.folds = {k} trains the reported model on every \
                      trajectory; set train.validation_fraction = 0 (it is {})",
                     t.validation_fraction
@@ -493,10 +495,10 @@ impl ExperimentConfig {
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<(), String> {
+fn positive(key: &str, v: f64) -> Result<(), InvalidSetting> {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
-        Err(format!("{key} = {v} must be a positive number"))
+        Err(invalid!("{key} = {v} must be a positive number"))
     }
 }

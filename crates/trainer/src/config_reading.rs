@@ -3,6 +3,8 @@
 //! ([`crate::registry::validate`]) and of the backend. Apart from `config.rs`, which knows neither
 //! methods nor backends, so that they can depend on the config types.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::path::Path;
 
 use crate::config::ExperimentConfig;
@@ -17,31 +19,31 @@ impl ExperimentConfig {
 
     /// Parses `text` (from `origin`, named in errors), applies `overrides` and validates.
     pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, TrainError> {
-        let config_err = |message: String| TrainError::Config {
+        let config_err = |e: InvalidSetting| TrainError::Config {
             file: origin.to_path_buf(),
-            message,
+            message: e.0,
         };
         let config: ExperimentConfig = crate::overrides::parse_document(text, overrides, |_| {})
-            .map_err(|mut message| {
+            .map_err(|InvalidSetting(mut message)| {
                 if message.contains("unknown field `base`") {
                     message.push_str(&format!(
                         "\nthis is a sweep file: run it with `fairl sweep --config {}`",
                         origin.display()
                     ));
                 }
-                config_err(message)
+                config_err(InvalidSetting(message))
             })?;
         config.validate().map_err(config_err)?;
         Ok(config)
     }
 
     /// Every check of a parsed config; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         self.validate_sections()?;
         crate::registry::validate(self)?;
         self.backend
             .device
             .check_built()
-            .map_err(|e| format!("backend.device: {e}"))
+            .map_err(|e| invalid!("backend.device: {e}"))
     }
 }

@@ -77,6 +77,12 @@ pub enum TrainError {
     Invalid(String),
 }
 
+impl From<fairl_mdp::InvalidSetting> for TrainError {
+    fn from(e: fairl_mdp::InvalidSetting) -> Self {
+        Self::Invalid(e.0)
+    }
+}
+
 impl TrainError {
     /// [`TrainError::Io`] for the operation on `path` that failed with `source`.
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {

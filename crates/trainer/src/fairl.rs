@@ -3,6 +3,8 @@
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Tensor, TensorData};
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use fairl_mdp::{Backup, Step};
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::{graph, Extraction, VrFunction};
@@ -195,7 +197,7 @@ impl MethodBuilder for Fairl<'_> {
     /// FAIRL takes every model family, backup and motion model (the p-norm's contraction, which
     /// needs the MDP's action count, is checked when the session is built); what it checks here
     /// is the consistency penalty of split heads.
-    fn validate(config: &ExperimentConfig) -> Result<(), String> {
+    fn validate(config: &ExperimentConfig) -> Result<(), InvalidSetting> {
         let (model, irl) = (&config.model, &config.irl);
         for (key, value, needs_heads) in [
             (
@@ -210,10 +212,10 @@ impl MethodBuilder for Fairl<'_> {
             ),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
-                return Err(format!("{key} = {value} must be >= 0"));
+                return Err(invalid!("{key} = {value} must be >= 0"));
             }
             if value > 0.0 && model.heads() != VrHeads::Split {
-                return Err(format!(
+                return Err(invalid!(
                     "{key} = {value} needs model.heads = \"split\" ({needs_heads})"
                 ));
             }

@@ -6,6 +6,8 @@
 //! fewer distinct candidates exist, fewer rows come back and the module pads the rest with
 //! inactive rows, so its shapes (and checkpoints) never depend on the data.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::collections::HashSet;
 
 use fairl_mdp::{Features, Step};
@@ -77,7 +79,7 @@ pub fn select(
     features: &Features,
     demos: &[Step],
     seed: u64,
-) -> Result<Inducing, String> {
+) -> Result<Inducing, InvalidSetting> {
     let states = features.states();
     // A stream of its own, so that choosing S_u does not shift any other seeded draw.
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_1D0C_u64.rotate_left(17));
@@ -97,7 +99,7 @@ pub fn select(
                 );
             }
             if let Some(&s) = explicit.iter().find(|&&s| s >= states) {
-                return Err(format!(
+                return Err(invalid!(
                     "inducing_states: state {s} is out of range (the MDP has {states} states)"
                 ));
             }

@@ -5,6 +5,7 @@
 //! function, for the baselines the reward function) and is driven one epoch at a time.
 
 use burn::optim::ModuleOptimizer;
+use fairl_mdp::error::InvalidSetting;
 use fairl_mdp::Step;
 use fairl_model::{Extraction, VrFunction};
 
@@ -20,7 +21,7 @@ use crate::session::Session;
 pub trait MethodBuilder {
     /// The method's checks of `config` (its model family, backup and motion model), called by
     /// [`ExperimentConfig::validate`]; the message names the key to change.
-    fn validate(config: &ExperimentConfig) -> Result<(), String>;
+    fn validate(config: &ExperimentConfig) -> Result<(), InvalidSetting>;
 
     /// The method over `session`, as its (validated) config says.
     fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError>;

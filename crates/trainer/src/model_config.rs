@@ -6,6 +6,8 @@
 //! (`--set model.kind=gp`) drops the keys of the previous family ([`ModelKind::retain_own_keys`]),
 //! so that switching families from the command line or in a sweep variant needs nothing else.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use fairl_model::vr::{Activation, KernelPrior};
 use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize};
@@ -228,22 +230,22 @@ impl Default for GpConfig {
 
 impl GpConfig {
     /// The checks of the GP keys; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         if self.inducing == 0 {
             return Err("model.inducing must be at least 1".into());
         }
         if !(self.jitter > 0.0 && self.jitter.is_finite()) {
-            return Err(format!(
+            return Err(invalid!(
                 "model.jitter = {} must be a positive number",
                 self.jitter
             ));
         }
         self.beta_prior
             .validate()
-            .map_err(|e| format!("model.beta_prior: {e}"))?;
+            .map_err(|e| invalid!("model.beta_prior: {e}"))?;
         self.lambda_prior
             .validate()
-            .map_err(|e| format!("model.lambda_prior: {e}"))?;
+            .map_err(|e| invalid!("model.lambda_prior: {e}"))?;
         let explicit = self.inducing_method == InducingMethod::Explicit;
         if explicit && self.inducing_states.is_empty() {
             return Err(
@@ -252,14 +254,14 @@ impl GpConfig {
             );
         }
         if !explicit && !self.inducing_states.is_empty() {
-            return Err(format!(
+            return Err(invalid!(
                 "model.inducing_states is given but model.inducing_method = \"{}\"; set it to \"explicit\"",
                 self.inducing_method.name()
             ));
         }
         let mut seen = std::collections::HashSet::new();
         if let Some(s) = self.inducing_states.iter().find(|&&s| !seen.insert(s)) {
-            return Err(format!("model.inducing_states lists state {s} twice"));
+            return Err(invalid!("model.inducing_states lists state {s} twice"));
         }
         Ok(())
     }
@@ -331,7 +333,7 @@ impl ModelConfig {
     }
 
     /// The checks of the family's keys; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         match self {
             ModelConfig::Mlp(c) => {
                 if c.hidden.contains(&0) {
@@ -349,7 +351,7 @@ impl ModelConfig {
                     }
                 }
                 if !(c.coordinate_span.is_finite() && c.coordinate_span >= 0.0) {
-                    return Err(format!(
+                    return Err(invalid!(
                         "model.coordinate_span = {} must be a finite span >= 0 (0: the \
                          coordinates are scaled as the features)",
                         c.coordinate_span

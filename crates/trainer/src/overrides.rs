@@ -1,5 +1,7 @@
 //! `--set section.key=value` overrides of a TOML document.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use serde::Deserialize;
 
 use crate::model_config::ModelKind;
@@ -10,13 +12,13 @@ use crate::model_config::ModelKind;
 /// base config's key that another setting makes meaningless (a reward head's size under joint
 /// heads) can be taken out instead of being refused. Setting `model.kind` to another family drops
 /// the previous family's keys ([`ModelKind::retain_own_keys`]).
-pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), InvalidSetting> {
     let (key, raw) = assignment
         .split_once('=')
         .ok_or_else(|| "expected section.key=value".to_string())?;
     let key = key.trim();
     if key.is_empty() || key.split('.').any(|p| p.trim().is_empty()) {
-        return Err(format!("`{key}` is not a dotted key such as train.epochs"));
+        return Err(invalid!("`{key}` is not a dotted key such as train.epochs"));
     }
     let mut parts: Vec<&str> = key.split('.').map(str::trim).collect();
     let last = parts.pop().expect("split yields at least one part");
@@ -40,7 +42,7 @@ pub fn apply(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
             .entry(p.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()))
             .as_table_mut()
-            .ok_or_else(|| format!("`{p}` in `{key}` is not a table"))?;
+            .ok_or_else(|| invalid!("`{p}` in `{key}` is not a table"))?;
     }
     at.insert(last.to_string(), value);
     if let Some(kind) = family_change {
@@ -86,8 +88,8 @@ pub fn parse_document<T: serde::de::DeserializeOwned>(
     text: &str,
     overrides: &[String],
     layer: impl Fn(&mut toml::Table),
-) -> Result<T, String> {
-    parse_layered(text, overrides, layer).map_err(|e| in_words(&e))
+) -> Result<T, InvalidSetting> {
+    parse_layered(text, overrides, layer).map_err(|e| InvalidSetting(in_words(&e.0)))
 }
 
 /// serde's type names in a message, in words a user knows: `expected usize` becomes `expected a
@@ -120,20 +122,20 @@ fn parse_layered<T: serde::de::DeserializeOwned>(
     text: &str,
     overrides: &[String],
     layer: impl Fn(&mut toml::Table),
-) -> Result<T, String> {
+) -> Result<T, InvalidSetting> {
     let mut table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
     for o in overrides {
-        apply(&mut table, o).map_err(|m| format!("--set {o}: {m}"))?;
+        apply(&mut table, o).map_err(|m| invalid!("--set {o}: {m}"))?;
     }
     layer(&mut table);
     match toml::Value::Table(table).try_into::<T>() {
         Ok(parsed) => Ok(parsed),
         // The layered defaults are valid keys, so an error is the file's or an override's.
         Err(merged) => Err(match toml::from_str::<T>(text) {
-            Err(in_file) => in_file.to_string(),
-            Ok(_) => culprit::<T>(text, overrides).unwrap_or_else(|| {
+            Err(in_file) => InvalidSetting(in_file.to_string()),
+            Ok(_) => InvalidSetting(culprit::<T>(text, overrides).unwrap_or_else(|| {
                 format!("after the --set overrides: {}", merged.message().trim())
-            }),
+            })),
         }),
     }
 }

@@ -9,6 +9,7 @@ use crate::error::TrainError;
 use crate::fairl::Fairl;
 use crate::method::{Method, MethodBuilder};
 use crate::session::Session;
+use fairl_mdp::error::InvalidSetting;
 
 /// The method the session's config names, over `session`.
 pub fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError> {
@@ -20,7 +21,7 @@ pub fn build(session: &Session) -> Result<Box<dyn Method + '_>, TrainError> {
 
 /// The method-specific checks of `config` (its model family, backup and motion model); the
 /// message names the key to change.
-pub fn validate(config: &ExperimentConfig) -> Result<(), String> {
+pub fn validate(config: &ExperimentConfig) -> Result<(), InvalidSetting> {
     match config.method.name {
         MethodName::Fairl => Fairl::validate(config),
         MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => Baseline::validate(config),

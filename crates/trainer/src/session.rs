@@ -5,6 +5,8 @@ use burn::optim::decay::WeightDecayConfig;
 use burn::optim::grad_clipping::GradientClippingConfig;
 use burn::optim::{AdamConfig, ModuleOptimizer, SgdConfig};
 use burn::tensor::{Device, Tensor};
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::sync::Arc;
 
 use fairl_mdp::{Backup, Dataset, Demonstrations, MotionModel, Step};
@@ -127,7 +129,7 @@ impl Session {
         }
         // The discount of the reward: irl.gamma, or the dataset's.
         let gamma = config.irl.gamma.unwrap_or(dataset.mdp.gamma);
-        let backup = config.irl.backup().map_err(TrainError::Invalid)?;
+        let backup = config.irl.backup().map_err(TrainError::from)?;
         check_backup_contracts(backup, gamma, dataset.mdp.actions())?;
         let device = crate::backend::device(&config.backend)?;
         let pool = Arc::new(crate::backend::pool(&config.backend)?);
@@ -138,7 +140,7 @@ impl Session {
             // so a choice that fails on other data (an explicit state out of range) only needs the
             // shapes; on the run's own data the choice succeeded when the run was created.
             Err(_) if scaling_given => vr_config(&config.model, dataset.features.dim(), gamma),
-            Err(e) => return Err(TrainError::Invalid(e)),
+            Err(e) => return Err(e.into()),
         };
         Ok(Self {
             config: config.clone(),
@@ -150,7 +152,7 @@ impl Session {
             train_demos: train,
             valid_demos: valid,
             backup,
-            motion: config.irl.motion().map_err(TrainError::Invalid)?,
+            motion: config.irl.motion().map_err(TrainError::from)?,
             gamma,
             vr_config,
             ad: device.clone().autodiff(),
@@ -322,7 +324,7 @@ pub fn vr_config_for(
     train_pairs: &[Step],
     seed: u64,
     gamma: f64,
-) -> Result<VrFunctionConfig, String> {
+) -> Result<VrFunctionConfig, InvalidSetting> {
     let d_input = dataset.features.dim();
     let ModelConfig::Gp(gp) = model else {
         return Ok(vr_config(model, d_input, gamma));
@@ -335,7 +337,7 @@ pub fn vr_config_for(
         train_pairs,
         seed,
     )
-    .map_err(|e| format!("model: {e}"))?;
+    .map_err(|e| invalid!("model: {e}"))?;
     Ok(VrFunctionConfig::Gp(
         gp_config(gp, d_input).with_inducing_features(chosen.features),
     ))

@@ -34,7 +34,7 @@ impl Sweep {
             .into_iter()
             .map(|p| p.resolve(&sweep))
             .collect::<Result<_, _>>()
-            .map_err(&err)?;
+            .map_err(|e| err(e.0))?;
         let mut files = HashSet::new();
         for p in &sweep.plots {
             let f = p.file.clone().unwrap_or_default();

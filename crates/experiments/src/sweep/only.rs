@@ -1,6 +1,8 @@
 //! `--only FIELD=VALUE`: a sweep restricted to some of its cells, such as one row of a table or
 //! one round of a tuning, with reports of those cells alone.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::fmt;
 use std::str::FromStr;
 
@@ -17,9 +19,9 @@ pub struct Only {
 }
 
 impl FromStr for Only {
-    type Err = String;
+    type Err = InvalidSetting;
     /// Parses `FIELD=VALUE`.
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, InvalidSetting> {
         match s.split_once('=') {
             Some((field, value)) if !field.trim().is_empty() && !value.trim().is_empty() => {
                 Ok(Only {
@@ -27,7 +29,7 @@ impl FromStr for Only {
                     value: value.trim().to_string(),
                 })
             }
-            _ => Err(format!(
+            _ => Err(invalid!(
                 "`{s}` is not FIELD=VALUE (for example method=maxent: the cells whose method is maxent)"
             )),
         }
@@ -46,12 +48,12 @@ impl Sweep {
     /// methods, and `method=a data.generate.trajectories=16` one row). The restriction is kept in
     /// [`Sweep::only`] for the reports' command line. A field the sweep does not have, or a value
     /// no cell has, is refused with a message naming the argument and what there is instead.
-    pub fn restricted(&self, only: &[Only]) -> Result<Sweep, String> {
+    pub fn restricted(&self, only: &[Only]) -> Result<Sweep, InvalidSetting> {
         let fields: Vec<&str> = self.fields().into_iter().map(|(f, _)| f).collect();
         let mut wanted: Vec<(usize, Vec<&str>)> = Vec::new();
         for o in only {
             let position = fields.iter().position(|f| *f == o.field).ok_or_else(|| {
-                format!(
+                invalid!(
                     "--only {o}: the sweep `{}` has no field `{}` (its fields: {})",
                     self.name,
                     o.field,
@@ -66,7 +68,7 @@ impl Sweep {
                 }
             }
             if !values.contains(&o.value.as_str()) {
-                return Err(format!(
+                return Err(invalid!(
                     "--only {o}: no cell of the sweep `{}` has {} = {} (its values: {})",
                     self.name,
                     o.field,

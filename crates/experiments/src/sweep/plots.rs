@@ -1,6 +1,8 @@
 //! `[[plot]]` tables of a sweep file: which metric against which axis, one line per combination
 //! of the series axes, each point the mean over the cells it covers (seeds and any other axis).
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use fairl_trainer::output::Summary;
 
 pub use super::plot_spec::{PlotScale, PlotSpec, CURVE_X, CURVE_Y, METRICS, SUMMARY_X};
@@ -38,21 +40,21 @@ fn numeric_field(sweep: &Sweep, field: &str) -> bool {
 
 impl PlotSpec {
     /// Checks the names against `sweep` and fills in the defaults.
-    pub fn resolve(mut self, sweep: &Sweep) -> Result<PlotSpec, String> {
+    pub fn resolve(mut self, sweep: &Sweep) -> Result<PlotSpec, InvalidSetting> {
         let fields = sweep.fields();
         let curve = self.is_curve();
         let x_axis = if curve || SUMMARY_X.contains(&self.x.as_str()) {
             None
         } else {
             let (axis, _) = sweep.axis_of(&self.x).ok_or_else(|| {
-                format!(
+                invalid!(
                     "plot x = \"{}\" is neither a grid key nor one of {}, {CURVE_X}",
                     self.x,
                     SUMMARY_X.join(", ")
                 )
             })?;
             if !numeric_field(sweep, &self.x) {
-                return Err(format!(
+                return Err(invalid!(
                     "plot x = \"{}\" has values that are not numbers",
                     self.x
                 ));
@@ -60,14 +62,14 @@ impl PlotSpec {
             Some(axis.name.clone())
         };
         if curve && !CURVE_Y.contains(&self.y.as_str()) {
-            return Err(format!(
+            return Err(invalid!(
                 "plot y = \"{}\" is not a column of metrics.csv, which a plot against x = \"{CURVE_X}\" reads: one of {}",
                 self.y,
                 CURVE_Y.join(", ")
             ));
         }
         if !METRICS.contains(&self.y.as_str()) {
-            return Err(format!(
+            return Err(invalid!(
                 "plot y = \"{}\" is not one of {}",
                 self.y,
                 METRICS.join(", ")
@@ -75,7 +77,7 @@ impl PlotSpec {
         }
         if let Some(split) = &self.split {
             if !fields.iter().any(|(f, _)| f == split) || *split == self.x {
-                return Err(format!(
+                return Err(invalid!(
                     "plot split = \"{split}\" must be a grid key other than x"
                 ));
             }
@@ -89,7 +91,7 @@ impl PlotSpec {
                     } else if fields.iter().any(|(f, _)| *f == n) {
                         out.push(n);
                     } else {
-                        return Err(format!("plot series `{n}` is not a grid key"));
+                        return Err(invalid!("plot series `{n}` is not a grid key"));
                     }
                 }
                 out
@@ -110,10 +112,10 @@ impl PlotSpec {
                 .collect(),
         };
         if series.contains(&self.x) {
-            return Err(format!("plot x = \"{}\" is also a series", self.x));
+            return Err(invalid!("plot x = \"{}\" is also a series", self.x));
         }
         if let Some(split) = self.split.as_ref().filter(|s| series.contains(s)) {
-            return Err(format!("plot split = \"{split}\" is also a series"));
+            return Err(invalid!("plot split = \"{split}\" is also a series"));
         }
         self.series = Some(series);
         let x_short = last_segment(&self.x).to_string();
@@ -122,7 +124,7 @@ impl PlotSpec {
         }
         let file = self.file.as_deref().unwrap_or_default();
         if !file.ends_with(".svg") || file.contains(['/', '\\']) || file.starts_with('.') {
-            return Err(format!(
+            return Err(invalid!(
                 "plot file = \"{file}\" must be a plain file name ending in .svg"
             ));
         }

@@ -1,5 +1,7 @@
 //! `--shard I/N`: a job array's part of a sweep.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::str::FromStr;
 
 /// `--shard I/N`: the cells whose index is `I - 1` modulo `N`.
@@ -22,18 +24,20 @@ impl Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
+    type Err = InvalidSetting;
     /// Parses `I/N` with `1 <= I <= N`.
-    fn from_str(s: &str) -> Result<Self, String> {
+    fn from_str(s: &str) -> Result<Self, InvalidSetting> {
         let bad = || format!("`{s}` is not I/N (for example 2/8: the second of 8 parts)");
         let (i, n) = s.split_once('/').ok_or_else(bad)?;
         let i: usize = i.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
         if n == 0 {
-            return Err(format!("shard {s}: the number of parts must be at least 1"));
+            return Err(invalid!(
+                "shard {s}: the number of parts must be at least 1"
+            ));
         }
         if !(1..=n).contains(&i) {
-            return Err(format!("shard {s}: the part must lie in 1..={n}"));
+            return Err(invalid!("shard {s}: the part must lie in 1..={n}"));
         }
         Ok(Shard { index: i, count: n })
     }

@@ -1,6 +1,8 @@
 //! Sweep files: a base config and a grid of overrides, expanded into cells and validated before
 //! anything runs.
 
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
@@ -145,7 +147,7 @@ impl Sweep {
 
         // Grid keys in the order they are written: toml's tables are sorted by key, so the
         // order comes from the keys' positions in the text.
-        let order = grid_order(text).map_err(err)?;
+        let order = grid_order(text).map_err(|e| err(e.0))?;
         let mut grid = Vec::new();
         flatten("", &file.grid, &mut grid);
         grid.sort_by_key(|(k, _)| order.get(k).copied().unwrap_or(usize::MAX));
@@ -193,7 +195,7 @@ impl Sweep {
         check_keys(&base_table, &quick_set).map_err(|e| err(format!("quick.set: {e}")))?;
         let mut axes = Vec::new();
         for (key, values) in &grid {
-            let axis = build_axis(key, values, &file.variants).map_err(&err)?;
+            let axis = build_axis(key, values, &file.variants).map_err(|e| err(e.0))?;
             for v in &axis.values {
                 let mut all = set.clone();
                 all.extend(v.overrides.iter().cloned());
@@ -203,10 +205,10 @@ impl Sweep {
             }
             axes.push(axis);
         }
-        check_conflicts(&axes).map_err(&err)?;
-        mark_seeds(&mut axes, file.seeds.as_deref()).map_err(&err)?;
+        check_conflicts(&axes).map_err(|e| err(e.0))?;
+        mark_seeds(&mut axes, file.seeds.as_deref()).map_err(|e| err(e.0))?;
 
-        let mut cells = expand(&axes, &set).map_err(&err)?;
+        let mut cells = expand(&axes, &set).map_err(|e| err(e.0))?;
         for cell in &mut cells {
             cell.overrides.extend(quick_set.iter().cloned());
         }
@@ -273,7 +275,7 @@ pub(crate) fn absolute(p: &Path) -> PathBuf {
 }
 
 /// Position in `text` of every leaf key under `[grid]`, as a dotted path.
-fn grid_order(text: &str) -> Result<HashMap<String, usize>, String> {
+fn grid_order(text: &str) -> Result<HashMap<String, usize>, InvalidSetting> {
     fn walk(prefix: &str, table: &toml::de::DeTable<'_>, out: &mut HashMap<String, usize>) {
         for (k, v) in table.iter() {
             let key = join(prefix, k.get_ref());
@@ -330,10 +332,10 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
 /// type fail; the range and consistency checks need a whole cell and come later. So does the
 /// check that every `[model]` key belongs to the cell's family: an axis of layer sizes is valid
 /// beside a variant that makes the model an MLP, whatever the base's family.
-fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), String> {
+fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), InvalidSetting> {
     let mut table = base.clone();
     for o in overrides {
-        overrides::apply(&mut table, o).map_err(|m| format!("{o}: {m}"))?;
+        overrides::apply(&mut table, o).map_err(|m| invalid!("{o}: {m}"))?;
     }
     if let Some(model) = table.get_mut("model").and_then(toml::Value::as_table_mut) {
         if let Some(kind) = ModelKind::of_table(model) {
@@ -345,7 +347,7 @@ fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), String> {
         .map(|_| ())
         .map_err(|e| {
             let message = overrides::in_words(e.message().trim());
-            format!("not a valid config key or value: {message}")
+            invalid!("not a valid config key or value: {message}")
         })
 }
 
@@ -378,12 +380,12 @@ fn build_axis(
     name: &str,
     values: &toml::Value,
     variants: &BTreeMap<String, toml::Table>,
-) -> Result<Axis, String> {
+) -> Result<Axis, InvalidSetting> {
     let list = values
         .as_array()
-        .ok_or_else(|| format!("grid `{name}` must be a list of values, e.g. [1, 2]"))?;
+        .ok_or_else(|| invalid!("grid `{name}` must be a list of values, e.g. [1, 2]"))?;
     if list.is_empty() {
-        return Err(format!("grid `{name}` has no values"));
+        return Err(invalid!("grid `{name}` has no values"));
     }
     let mut axis = Axis {
         name: name.to_string(),
@@ -397,9 +399,9 @@ fn build_axis(
         axis.kind = AxisKind::Variant;
         axis.fields = vec![name.to_string()];
         for v in list {
-            let l = v
-                .as_str()
-                .ok_or_else(|| format!("grid `{name}`: {v} is not a label of [variants.{name}]"))?;
+            let l = v.as_str().ok_or_else(|| {
+                invalid!("grid `{name}`: {v} is not a label of [variants.{name}]")
+            })?;
             let bundle = table.get(l).and_then(|b| b.as_table()).ok_or_else(|| {
                 let known: Vec<&str> = table.keys().map(String::as_str).collect();
                 format!(
@@ -425,7 +427,7 @@ fn build_axis(
         axis.keys = name.split(',').map(|k| k.trim().to_string()).collect();
         for k in &axis.keys {
             if !k.contains('.') || k.split('.').any(str::is_empty) {
-                return Err(format!(
+                return Err(invalid!(
                     "grid `{name}`: `{k}` is not a config key such as train.seed"
                 ));
             }
@@ -435,7 +437,7 @@ fn build_axis(
             let parts: Vec<toml::Value> = match v {
                 toml::Value::Array(a) if a.len() == axis.keys.len() => a.clone(),
                 toml::Value::Array(a) => {
-                    return Err(format!(
+                    return Err(invalid!(
                         "grid `{name}`: {v} has {} values for {} keys",
                         a.len(),
                         axis.keys.len()
@@ -471,7 +473,7 @@ fn build_axis(
             });
         }
     } else {
-        return Err(format!(
+        return Err(invalid!(
             "grid `{name}` is neither a config key (section.key, e.g. train.seed) nor the name \
              of a [variants.{name}] table"
         ));
@@ -479,19 +481,22 @@ fn build_axis(
     let mut seen = HashSet::new();
     for v in &axis.values {
         if !seen.insert(&v.labels) {
-            return Err(format!("grid `{name}` lists {} twice", v.labels.join(", ")));
+            return Err(invalid!(
+                "grid `{name}` lists {} twice",
+                v.labels.join(", ")
+            ));
         }
     }
     Ok(axis)
 }
 
 /// A config key set by two axes would make the cell depend on the order of the axes.
-fn check_conflicts(axes: &[Axis]) -> Result<(), String> {
+fn check_conflicts(axes: &[Axis]) -> Result<(), InvalidSetting> {
     let mut owner: HashMap<&str, &str> = HashMap::new();
     for a in axes {
         for k in &a.keys {
             if let Some(first) = owner.insert(k, &a.name) {
-                return Err(format!(
+                return Err(invalid!(
                     "config key `{k}` is set by two grid axes, `{first}` and `{}`",
                     a.name
                 ));
@@ -503,14 +508,14 @@ fn check_conflicts(axes: &[Axis]) -> Result<(), String> {
 
 /// Seed axes: those named by `seeds`, or by default every non-variant axis whose keys all end in
 /// `.seed`.
-fn mark_seeds(axes: &mut [Axis], seeds: Option<&[String]>) -> Result<(), String> {
+fn mark_seeds(axes: &mut [Axis], seeds: Option<&[String]>) -> Result<(), InvalidSetting> {
     match seeds {
         Some(names) => {
             for n in names {
                 let axis = axes
                     .iter_mut()
                     .find(|a| a.name == *n)
-                    .ok_or_else(|| format!("seeds: `{n}` is not a key of [grid]"))?;
+                    .ok_or_else(|| invalid!("seeds: `{n}` is not a key of [grid]"))?;
                 axis.seed = true;
             }
         }
@@ -554,7 +559,7 @@ fn short_names(axes: &[Axis]) -> Vec<String> {
 }
 
 /// The cartesian product of the axes, first axis outermost.
-fn expand(axes: &[Axis], set: &[String]) -> Result<Vec<Cell>, String> {
+fn expand(axes: &[Axis], set: &[String]) -> Result<Vec<Cell>, InvalidSetting> {
     let shorts = short_names(axes);
     let total: usize = axes.iter().map(|a| a.values.len()).product();
     let mut cells = Vec::with_capacity(total);
@@ -581,13 +586,13 @@ fn expand(axes: &[Axis], set: &[String]) -> Result<Vec<Cell>, String> {
         }
         cell.slug = parts.join(",");
         if cell.slug.len() > 200 {
-            return Err(format!(
+            return Err(invalid!(
                 "cell folder name {} is longer than 200 characters; use shorter values or variants",
                 cell.slug
             ));
         }
         if let Some(other) = seen.insert(cell.slug.clone(), index) {
-            return Err(format!(
+            return Err(invalid!(
                 "cells {other} and {index} would share the folder {}: make their values distinct",
                 cell.slug
             ));

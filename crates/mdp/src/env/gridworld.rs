@@ -1,5 +1,7 @@
 //! The windy N x N gridworld (docs/environments.md) and the transition model shared with objectworld.
 
+use crate::error::InvalidSetting;
+use crate::invalid;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -165,7 +167,7 @@ impl Default for GridworldConfig {
 
 impl GridworldConfig {
     /// Checks every setting; the message names the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         validate_common(
             self.grid,
             self.wind,
@@ -176,7 +178,7 @@ impl GridworldConfig {
         let states = self.grid * self.grid;
         if let Some([x, y]) = self.goal {
             if x >= self.grid || y >= self.grid {
-                return Err(format!(
+                return Err(invalid!(
                     "goal [{x}, {y}] is outside the {0} x {0} grid",
                     self.grid
                 ));
@@ -187,12 +189,12 @@ impl GridworldConfig {
                 return Err("set either goal or random_rewards, not both".into());
             }
             if k == 0 || k > states {
-                return Err(format!("random_rewards = {k} must lie in 1..={states}"));
+                return Err(invalid!("random_rewards = {k} must lie in 1..={states}"));
             }
         }
         let values = self.features.dim(self.grid).saturating_mul(states);
         if values > MAX_FEATURE_VALUES {
-            return Err(format!(
+            return Err(invalid!(
                 "{} features for {states} states need {values} values (limit {MAX_FEATURE_VALUES}); \
                  use features = \"coordinates\"",
                 self.features.dim(self.grid)
@@ -241,7 +243,7 @@ impl GridworldConfig {
     /// Builds the dataset: MDP (named `gridworld`, with its grid), features, reward and the
     /// demonstrations of the noisy optimal demonstrator of docs/environments.md. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
-        self.validate().map_err(MdpError::Invalid)?;
+        self.validate()?;
         let reward = self.reward();
         let features = gridworld_features(self.grid, self.features);
         self.grid_demos()

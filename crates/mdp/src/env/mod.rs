@@ -16,8 +16,10 @@ pub use objectworld::{FeatureKind, Object, ObjectworldConfig};
 pub use terrain::TerrainConfig;
 
 use crate::dataset::Dataset;
+use crate::error::InvalidSetting;
 use crate::error::MdpError;
 use crate::features::Features;
+use crate::invalid;
 use crate::mdp::Mdp;
 use crate::planning::{greedy_policy_from_values, value_iteration};
 use crate::sampling::{sample_trajectories_with_rng, SamplerConfig};
@@ -41,7 +43,7 @@ pub enum GenerateConfig {
 
 impl GenerateConfig {
     /// Checks the environment's settings, naming the key at fault.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         match self {
             Self::Objectworld(c) => c.validate(),
             Self::Gridworld(c) => c.validate(),
@@ -162,23 +164,23 @@ pub(crate) fn validate_common(
     gamma: f64,
     trajectories: usize,
     length: usize,
-) -> Result<(), String> {
+) -> Result<(), InvalidSetting> {
     if grid == 0 {
         return Err("grid must be at least 1".into());
     }
     match grid.checked_mul(grid) {
         Some(s) if s <= u32::MAX as usize && s.checked_mul(ACTIONS * ACTIONS).is_some() => {}
         _ => {
-            return Err(format!(
+            return Err(invalid!(
                 "grid = {grid} is too large (more than 2^32 states)"
             ))
         }
     }
     if !(0.0..=1.0).contains(&wind) {
-        return Err(format!("wind = {wind} must lie in [0, 1]"));
+        return Err(invalid!("wind = {wind} must lie in [0, 1]"));
     }
     if !(0.0..1.0).contains(&gamma) {
-        return Err(format!("gamma = {gamma} must lie in [0, 1)"));
+        return Err(invalid!("gamma = {gamma} must lie in [0, 1)"));
     }
     if trajectories == 0 {
         return Err("trajectories must be at least 1".into());

@@ -1,5 +1,7 @@
 //! Levine et al.'s objectworld (docs/environments.md): the windy gridworld with coloured objects.
 
+use crate::error::InvalidSetting;
+use crate::invalid;
 use std::fmt;
 use std::str::FromStr;
 
@@ -48,12 +50,12 @@ impl fmt::Display for FeatureKind {
 }
 
 impl FromStr for FeatureKind {
-    type Err = String;
+    type Err = InvalidSetting;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s {
             "continuous" => Ok(FeatureKind::Continuous),
             "discrete" => Ok(FeatureKind::Discrete),
-            other => Err(format!(
+            other => Err(invalid!(
                 "unknown feature kind `{other}`: expected continuous or discrete"
             )),
         }
@@ -103,7 +105,7 @@ impl Default for ObjectworldConfig {
 
 impl ObjectworldConfig {
     /// Checks every setting; the message names the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         validate_common(
             self.grid,
             self.wind,
@@ -113,13 +115,15 @@ impl ObjectworldConfig {
         )?;
         let states = self.grid * self.grid;
         if self.objects > states {
-            return Err(format!(
+            return Err(invalid!(
                 "objects = {} do not fit on distinct cells of a {} x {} grid",
-                self.objects, self.grid, self.grid
+                self.objects,
+                self.grid,
+                self.grid
             ));
         }
         if self.colours < 2 {
-            return Err(format!(
+            return Err(invalid!(
                 "colours = {} must be at least 2 (the reward uses outer colours 0 and 1)",
                 self.colours
             ));
@@ -127,7 +131,7 @@ impl ObjectworldConfig {
         let dim = self.features.dim(self.grid, self.colours);
         let values = dim.saturating_mul(states);
         if values > MAX_FEATURE_VALUES {
-            return Err(format!(
+            return Err(invalid!(
                 "{dim} {} features for {states} states need {values} values \
                  (limit {MAX_FEATURE_VALUES})",
                 self.features
@@ -167,7 +171,7 @@ impl ObjectworldConfig {
     /// Builds the dataset: MDP (named `objectworld`, with its grid), features, reward, objects
     /// and the demonstrations of the noisy optimal demonstrator of docs/environments.md.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
-        self.validate().map_err(MdpError::Invalid)?;
+        self.validate()?;
         let n = self.grid;
         let objects = self.objects();
         let reward = objectworld_reward(n, &objects);

@@ -9,6 +9,8 @@
 //! Coordinates are in the patient's frame: x grows to the patient's right, y forwards. State
 //! index `(y * G + x) * 8 + v`, so the eight directions of a cell are adjacent.
 
+use crate::error::InvalidSetting;
+use crate::invalid;
 use std::fmt;
 use std::str::FromStr;
 
@@ -211,10 +213,10 @@ impl fmt::Display for Instruction {
 }
 
 impl FromStr for Instruction {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = InvalidSetting;
+    fn from_str(s: &str) -> Result<Self, InvalidSetting> {
         Instruction::parse_label(s).ok_or_else(|| {
-            format!(
+            invalid!(
                 "unknown instruction `{s}`: expected one of {}",
                 Instruction::ALL.map(|i| i.name()).join(", ")
             )

@@ -32,6 +32,8 @@
 //! period of the sine and the tanh make it clearly nonlinear in the features. Fields 4 and above
 //! are distractors that the reward ignores.
 
+use crate::error::InvalidSetting;
+use crate::invalid;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -89,7 +91,7 @@ impl Default for TerrainConfig {
 
 impl TerrainConfig {
     /// Checks every setting; the message names the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         validate_common(
             self.grid,
             self.wind,
@@ -98,13 +100,13 @@ impl TerrainConfig {
             self.length,
         )?;
         if self.fields < REWARD_FIELDS {
-            return Err(format!(
+            return Err(invalid!(
                 "fields = {} must be at least {REWARD_FIELDS} (the reward uses field0 to field3)",
                 self.fields
             ));
         }
         if !(self.smoothness.is_finite() && self.smoothness >= 0.0) {
-            return Err(format!(
+            return Err(invalid!(
                 "smoothness = {} must be a finite length in cells, >= 0 (0: grid / 8)",
                 self.smoothness
             ));
@@ -112,7 +114,7 @@ impl TerrainConfig {
         let states = self.grid * self.grid;
         let values = self.fields.saturating_mul(states);
         if values > MAX_FEATURE_VALUES {
-            return Err(format!(
+            return Err(invalid!(
                 "fields = {} for {states} states need {values} feature values \
                  (limit {MAX_FEATURE_VALUES})",
                 self.fields
@@ -150,7 +152,7 @@ impl TerrainConfig {
     /// Builds the dataset: MDP (named `terrain`, with its grid), features, reward and the
     /// demonstrations of the noisy optimal demonstrator of docs/environments.md. No objects.
     pub fn generate(&self) -> Result<Dataset, MdpError> {
-        self.validate().map_err(MdpError::Invalid)?;
+        self.validate()?;
         let features = self.features();
         let reward = terrain_reward(&features);
         self.grid_demos().dataset("terrain", features, reward, None)

@@ -45,6 +45,8 @@
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::tensor::{DType, Device, Tensor, TensorData};
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use serde::{Deserialize, Serialize};
 
 use super::cholesky::{cholesky_augmented, log_det, solve_lower_transposed, AugmentedFactor};
@@ -74,19 +76,19 @@ pub enum KernelPrior {
 
 impl KernelPrior {
     /// Checks the hyperparameters: std, shape and rate positive and finite, mean finite.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         let positive = |name: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err(format!("{name} = {v} must be a positive number"))
+                Err(invalid!("{name} = {v} must be a positive number"))
             }
         };
         match *self {
             KernelPrior::None => Ok(()),
             KernelPrior::LogNormal { mean, std } => {
                 if !mean.is_finite() {
-                    return Err(format!("mean = {mean} must be finite"));
+                    return Err(invalid!("mean = {mean} must be finite"));
                 }
                 positive("std", std)
             }

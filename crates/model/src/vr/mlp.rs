@@ -5,6 +5,8 @@ use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation;
 use burn::tensor::{Device, Tensor};
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use serde::{Deserialize, Serialize};
 
 use crate::layer::{dense, LayerActivation};
@@ -44,13 +46,13 @@ impl Activation {
 }
 
 impl std::str::FromStr for Activation {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = InvalidSetting;
+    fn from_str(s: &str) -> Result<Self, InvalidSetting> {
         match s {
             "relu" => Ok(Activation::Relu),
             "tanh" => Ok(Activation::Tanh),
             "elu" => Ok(Activation::Elu),
-            other => Err(format!(
+            other => Err(invalid!(
                 "unknown activation `{other}`: expected relu, tanh or elu"
             )),
         }

@@ -27,6 +27,8 @@
 //! differences. The adjoint contracts exactly like value iteration (the spectral radius of
 //! `gamma M'` is that of `gamma M`), so it converges whenever the values do.
 
+use fairl_mdp::error::{InvalidSetting, SolveFailed};
+use fairl_mdp::{invalid, solve_failed};
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 
@@ -76,7 +78,7 @@ impl<'a> Bgi<'a> {
         backup: Backup,
         confidence: f64,
         pairs: &[Step],
-    ) -> Result<Self, String> {
+    ) -> Result<Self, InvalidSetting> {
         let actions = mdp.actions();
         match backup {
             Backup::GSoft { .. } => {}
@@ -86,14 +88,14 @@ impl<'a> Bgi<'a> {
                 let growth = mdp.gamma * (actions as f64).powf(1.0 / k);
                 if growth >= 1.0 {
                     let k_min = (actions as f64).ln() / -mdp.gamma.ln();
-                    return Err(format!(
+                    return Err(invalid!(
                         "bgi with pnorm(k={k}) on {actions} actions and gamma {} diverges \
                          (gamma A^(1/k) = {growth:.4} >= 1): set irl.k above {k_min:.1}",
                         mdp.gamma
                     ));
                 }
             }
-            other => return Err(format!("bgi needs the gsoft or pnorm backup, got {other}")),
+            other => return Err(invalid!("bgi needs the gsoft or pnorm backup, got {other}")),
         }
         let mut map: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
         for p in pairs {
@@ -207,7 +209,7 @@ impl<'a> Bgi<'a> {
     }
 
     /// Solves `u = b + gamma M' u` by Jacobi iteration from the last call's `u`, or from `u = b`.
-    fn adjoint(&self, mixed: &Mixed, b: Vec<f64>) -> Result<Vec<f64>, String> {
+    fn adjoint(&self, mixed: &Mixed, b: Vec<f64>) -> Result<Vec<f64>, SolveFailed> {
         let gamma = self.mdp.gamma;
         let tolerance = self.tolerance * b.iter().fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
         let mut u = match &self.warm_adjoint {
@@ -241,7 +243,7 @@ impl<'a> Bgi<'a> {
                 break;
             }
         }
-        Err(format!(
+        Err(solve_failed!(
             "the bgi adjoint with {} did not converge",
             self.backup
         ))
@@ -254,7 +256,7 @@ impl<'a> Bgi<'a> {
         &self,
         reward: &[f64],
         direction: &[f64],
-    ) -> Result<(f64, f64), String> {
+    ) -> Result<(f64, f64), SolveFailed> {
         let (t, states, actions) = (&self.mdp.transitions, self.mdp.states(), self.mdp.actions());
         let gamma = self.mdp.gamma;
         let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
@@ -299,7 +301,7 @@ impl<'a> Bgi<'a> {
 }
 
 impl RewardObjective for Bgi<'_> {
-    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), SolveFailed> {
         let warm = self.warm_values.as_deref();
         let values = solve_values_from(&self.mdp, reward, warm, self.backup, self.tolerance)?;
         let target = self.target(reward, &values);

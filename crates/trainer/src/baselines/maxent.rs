@@ -25,6 +25,7 @@
 //! columns of `metrics.csv` are the trajectory objective above and the summary's are the
 //! soft-policy NLL: both fall as the fit improves, but they are different quantities.
 
+use fairl_mdp::error::SolveFailed;
 use std::borrow::Cow;
 
 use fairl_mdp::{Backup, Mdp, Trajectory};
@@ -72,7 +73,7 @@ impl<'a> MaxEnt<'a> {
     /// The objective alone, without the forward pass of its gradient: what model selection on
     /// held-out trajectories needs. Equal, bit for bit, to the value of
     /// [`RewardObjective::value_and_gradient`] (the start values are summed in the same order).
-    pub fn value(&self, reward: &[f64]) -> Result<f64, String> {
+    pub fn value(&self, reward: &[f64]) -> Result<f64, SolveFailed> {
         if self.pairs == 0.0 {
             return Err("maxent: no training trajectories".into());
         }
@@ -96,7 +97,7 @@ impl<'a> MaxEnt<'a> {
 }
 
 impl RewardObjective for MaxEnt<'_> {
-    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String> {
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), SolveFailed> {
         if self.pairs == 0.0 {
             return Err("maxent: no training trajectories".into());
         }

@@ -20,6 +20,8 @@ pub mod bgi;
 pub mod maxent;
 pub mod visitation;
 
+use fairl_mdp::error::{InvalidSetting, SolveFailed};
+use fairl_mdp::{invalid, solve_failed};
 use std::borrow::Cow;
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
@@ -50,7 +52,7 @@ pub const MAX_SWEEPS: usize = 100_000;
 pub trait RewardObjective: Send {
     /// The mean NLL per training pair at `reward` `[states]` and its gradient `[states]` with
     /// respect to every `r(s)`; an error when a fixed point does not converge.
-    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), String>;
+    fn value_and_gradient(&mut self, reward: &[f64]) -> Result<(f64, Vec<f64>), SolveFailed>;
 
     /// The MDP the values are planned on (the session's discount).
     fn mdp(&self) -> &Mdp;
@@ -85,7 +87,7 @@ pub fn with_gamma(mdp: &Mdp, gamma: f64) -> Cow<'_, Mdp> {
 
 /// Value iteration with `backup` to [`VALUE_TOLERANCE`]: `V` `[states]`, or an error when it
 /// does not converge (a diverging `pnorm`, non-finite rewards).
-pub fn solve_values(mdp: &Mdp, reward: &[f64], backup: Backup) -> Result<Vec<f64>, String> {
+pub fn solve_values(mdp: &Mdp, reward: &[f64], backup: Backup) -> Result<Vec<f64>, SolveFailed> {
     solve_values_from(mdp, reward, None, backup, VALUE_TOLERANCE)
 }
 
@@ -97,7 +99,7 @@ pub fn solve_values_from(
     initial: Option<&[f64]>,
     backup: Backup,
     tolerance: f64,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, SolveFailed> {
     let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
     let tolerance = tolerance * scale;
     let vi = match initial {
@@ -107,9 +109,10 @@ pub fn solve_values_from(
     if vi.converged {
         Ok(vi.values)
     } else {
-        Err(format!(
+        Err(solve_failed!(
             "value iteration with {backup} did not converge ({} sweeps, residual {:e})",
-            vi.iterations, vi.residual
+            vi.iterations,
+            vi.residual
         ))
     }
 }
@@ -191,7 +194,7 @@ impl<'a> Baseline<'a> {
                 };
                 Box::new(
                     Bgi::new(mdp, session.backup, confidence, &session.train_pairs)
-                        .map_err(TrainError::Invalid)?
+                        .map_err(TrainError::from)?
                         .with_tolerance(bgi::TRAINING_TOLERANCE),
                 )
             }
@@ -217,7 +220,7 @@ impl<'a> Baseline<'a> {
     pub fn objective_and_gradients(
         &mut self,
         model: &VrFunction,
-    ) -> Result<(f64, Gradients), String> {
+    ) -> Result<(f64, Gradients), SolveFailed> {
         let r = model.forward(self.table_ad.clone());
         let reward = host(r.clone());
         let (mut value, grad) = self.objective.value_and_gradient(&reward)?;
@@ -235,7 +238,7 @@ impl<'a> Baseline<'a> {
 
     /// Rewards `[states]` of the inference module `model` and their values under the method's
     /// backup (cached for the last rewards seen).
-    fn planned(&mut self, model: &VrFunction) -> Result<(Vec<f64>, Vec<f64>), String> {
+    fn planned(&mut self, model: &VrFunction) -> Result<(Vec<f64>, Vec<f64>), SolveFailed> {
         let s = self.session;
         let reward = host(vr_values(
             model,
@@ -359,10 +362,10 @@ impl MethodBuilder for Baseline<'_> {
 
     /// The constraints a baseline puts on the rest of the config: no FAIRL VR function or
     /// penalty of one, and the model family and operators it plans with.
-    fn validate(config: &ExperimentConfig) -> Result<(), String> {
+    fn validate(config: &ExperimentConfig) -> Result<(), InvalidSetting> {
         let name = config.method.name.as_str();
         if config.model.heads() == VrHeads::Split {
-            return Err(format!(
+            return Err(invalid!(
                 "model.heads = \"split\" is a FAIRL VR function; method.name = \"{name}\" learns a reward directly: remove model.heads"
             ));
         }
@@ -371,7 +374,7 @@ impl MethodBuilder for Baseline<'_> {
             ("irl.reward_l2", config.irl.reward_l2),
         ] {
             if value != 0.0 {
-                return Err(format!(
+                return Err(invalid!(
                     "{key} = {value} is a penalty of FAIRL's split heads; method.name = \"{name}\" has none: remove {key}"
                 ));
             }
@@ -380,11 +383,11 @@ impl MethodBuilder for Baseline<'_> {
     }
 }
 
-fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
+fn validate_config(config: &ExperimentConfig) -> Result<(), InvalidSetting> {
     let name = config.method.name;
     let (model, irl) = (&config.model, &config.irl);
     let need = |key: &str, value: &str, why: &str| {
-        Err(format!(
+        Err(invalid!(
             "method.name = \"{}\" {why}: set {key} = \"{value}\"",
             name.as_str()
         ))
@@ -414,7 +417,7 @@ fn validate_config(config: &ExperimentConfig) -> Result<(), String> {
         }
         MethodName::Bgi => {
             if !matches!(irl.backup, BackupName::Gsoft | BackupName::Pnorm) {
-                return Err(format!(
+                return Err(invalid!(
                     "method.name = \"bgi\" needs irl.backup = \"gsoft\" or \"pnorm\", got \"{}\"",
                     irl.backup.as_str()
                 ));
