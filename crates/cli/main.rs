@@ -18,6 +18,7 @@ mod generate;
 mod inspect;
 mod plot;
 mod sweep;
+mod sweep_cluster;
 mod train;
 
 use std::process::ExitCode;

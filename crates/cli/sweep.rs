@@ -7,6 +7,7 @@ use std::process::{Command, ExitCode, Stdio};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use crate::sweep_cluster;
 use anyhow::{bail, Context};
 use clap::Args;
 use fairl_experiments::sweep::{self, CellState, Only, Planned, Shard, Sweep};
@@ -21,7 +22,7 @@ use fairl_trainer::progress::Progress;
 pub struct SweepArgs {
     /// The sweep file (TOML): `base` (a config), a [grid] of overrides, optional [variants],
     /// [quick] and [[plot]] tables (see docs/sweeps-and-clusters.md).
-    #[arg(long, required_unless_present = "collect")]
+    #[arg(long, required_unless_present_any = ["collect", "status"])]
     pub config: Option<PathBuf>,
     /// Output folder: a run directory per cell under DIR/cells, results.csv, results.md and the
     /// plots (default: runs/sweeps/<sweep name>). Rerunning into it skips finished cells and
@@ -47,14 +48,47 @@ pub struct SweepArgs {
     pub only: Vec<Only>,
     /// Merge the finished cells of these output folders (the shards of one sweep) into
     /// results.csv, results.md and plots, written to --out (default: the first folder).
-    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["config", "shard", "list", "quick", "only"])]
+    #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with_all = ["config", "shard", "list", "quick"])]
     pub collect: Vec<PathBuf>,
+    /// Print every cell of the sweep in DIR as done (with its result), running, failed (with its
+    /// error) or missing, then `complete` when every cell is done; exits with 1 while one is not
+    /// (with --only: of those cells). Reads the folder alone; no scheduler is asked.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "collect", "shard", "list", "quick", "slurm"])]
+    pub status: Option<PathBuf>,
+    /// Submit the sweep to Slurm instead of running it: a job array whose task I runs --shard I/N
+    /// into --out, and a collect job after it that writes the reports and fails while cells are
+    /// missing. The scripts are kept in DIR/slurm/. Submitting again runs only the unfinished
+    /// cells (see docs/sweeps-and-clusters.md).
+    #[arg(long, requires = "config", conflicts_with_all = ["shard", "list", "collect", "cell"])]
+    pub slurm: bool,
+    /// With --slurm: the partition both jobs run in (default: the cluster's default).
+    #[arg(long, value_name = "P", requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: the number of array tasks N (default: one per cell, at most 1000).
+    #[arg(long, value_name = "N", requires = "slurm", value_parser = clap::value_parser!(u32).range(1..))]
+    pub array_size: Option<u32>,
+    /// With --slurm: one more #SBATCH option for both jobs, e.g. --sbatch-arg=--time=2:00:00 or
+    /// --sbatch-arg=--cpus-per-task=4; repeat it for more.
+    #[arg(
+        long,
+        value_name = "ARG",
+        requires = "slurm",
+        allow_hyphen_values = true
+    )]
+    pub sbatch_arg: Vec<String>,
+    /// With --slurm: print the scripts and the sbatch commands; write and submit nothing.
+    #[arg(long, requires = "slurm")]
+    pub dry_run: bool,
+    /// Write no reports after the cells (how --slurm's array tasks run: its collect job writes
+    /// them once).
+    #[arg(long, hide = true)]
+    pub skip_reports: bool,
     /// Run only the cell with this folder name (how --jobs starts its child processes).
     #[arg(long, hide = true, requires = "config")]
     pub cell: Option<String>,
-    /// With --cell: the parent's digest of the sweep file and base config it read; the child
-    /// refuses the cell when its own reading differs.
-    #[arg(long, hide = true, requires = "cell")]
+    /// The digest of the sweep file and base config that a parent (--jobs) or a submission
+    /// (--slurm) read; this process refuses to run when its own reading differs.
+    #[arg(long, hide = true, requires = "config")]
     pub source_digest: Option<String>,
 }
 
@@ -74,7 +108,7 @@ fn default_out(sweep: &Sweep) -> PathBuf {
 }
 
 /// The one-line result of a cell.
-fn describe(s: &Summary) -> String {
+pub(crate) fn describe(s: &Summary) -> String {
     let mut line = String::new();
     if let Some(p) = s.pearson {
         line.push_str(&format!("pearson {p:.3}  "));
@@ -92,25 +126,28 @@ fn describe(s: &Summary) -> String {
 
 pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     if !args.collect.is_empty() {
-        return collect(&args.collect, args.out.as_deref());
+        return collect(&args.collect, args.out.as_deref(), &args.only);
+    }
+    if let Some(dir) = &args.status {
+        return sweep_cluster::status(dir, &args.only);
     }
     let file = args.config.as_deref().expect("clap requires --config");
     let whole = Sweep::load(file, args.quick)?;
     // What this process read (children check that they read the same).
     let digest = digest_arg(&whole)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&whole));
-    if let Some(slug) = &args.cell {
-        if let Some(expected) = &args.source_digest {
-            if *expected != digest {
-                bail!(
-                    "{} or its base config {} changed since this sweep started, so this cell would \
-                     run another config than the one planned; restore them, or let the sweep \
-                     finish and rerun it",
-                    file.display(),
-                    whole.base.display()
-                );
-            }
+    if let Some(expected) = &args.source_digest {
+        if *expected != digest {
+            bail!(
+                "{} or its base config {} changed since this sweep started (or was submitted), \
+                 so this would run another config than the one planned; restore them, or let the \
+                 sweep finish and rerun it",
+                file.display(),
+                whole.base.display()
+            );
         }
+    }
+    if let Some(slug) = &args.cell {
         return run_one(&whole, &out, slug);
     }
     // The manifest keeps the whole grid (other runs may share the folder); planning, running and
@@ -120,6 +157,9 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         .map_err(|m| anyhow::anyhow!("{}: {m}", file.display()))?;
     let shard = args.shard.unwrap_or(Shard::ALL);
     let planned = sweep::plan(&sweep, &out, shard)?;
+    if args.slurm {
+        return sweep_cluster::slurm(&args, &whole, &sweep, &planned, &out, &digest);
+    }
     let count = |s: CellState| planned.iter().filter(|p| p.state == s).count();
     let (finished, interrupted, new) = (
         count(CellState::Finished),
@@ -167,11 +207,13 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     } else {
         run_children(file, args.quick, &digest, &out, args.jobs as usize, &todo)?
     };
-    // Another sweep may share the folder: whoever writes the reports last has read last.
-    let reports = fairl_trainer::lock::wait_for(&out)?;
-    let found = sweep::gather(&sweep, std::slice::from_ref(&out))?;
-    report(&sweep, &found, &out)?;
-    drop(reports);
+    if !args.skip_reports {
+        // Another sweep may share the folder: whoever writes the reports last has read last.
+        let reports = fairl_trainer::lock::wait_for(&out)?;
+        let found = sweep::gather(&sweep, std::slice::from_ref(&out))?;
+        report(&sweep, &found, &out)?;
+        drop(reports);
+    }
     if failed.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
@@ -304,6 +346,8 @@ fn run_children(
                             Err(e) => e.to_string(),
                         };
                         println!("[{:>3}/{total}] FAILED {}: {why}", i + 1, p.cell.slug);
+                        // The child records its errors; this covers one that died without.
+                        let _ = sweep::status::record_failure(&p.dir, &why);
                         failed
                             .lock()
                             .expect("failed")
@@ -340,7 +384,7 @@ fn run_one(sweep: &Sweep, out: &Path, slug: &str) -> anyhow::Result<ExitCode> {
 }
 
 /// Writes the results of the finished cells to `out` and prints the summary table.
-fn report(sweep: &Sweep, found: &sweep::Gathered, out: &Path) -> anyhow::Result<()> {
+pub(crate) fn report(sweep: &Sweep, found: &sweep::Gathered, out: &Path) -> anyhow::Result<()> {
     let written = sweep::write_reports(sweep, &found.results, out)?;
     let md = sweep::results_markdown(sweep, &found.results);
     // The first table (one row per combination); the per-plot tables are in results.md.
@@ -371,9 +415,15 @@ fn report(sweep: &Sweep, found: &sweep::Gathered, out: &Path) -> anyhow::Result<
     Ok(())
 }
 
-/// `--collect DIR...`.
-fn collect(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<ExitCode> {
-    let (sweep, found) = sweep::collect(dirs)?;
+/// `--collect DIR... [--only F=V]`.
+fn collect(dirs: &[PathBuf], out: Option<&Path>, only: &[Only]) -> anyhow::Result<ExitCode> {
+    let (mut sweep, mut found) = sweep::collect(dirs)?;
+    if !only.is_empty() {
+        sweep = sweep
+            .restricted(only)
+            .map_err(|m| anyhow::anyhow!("{}: {m}", dirs[0].display()))?;
+        found = sweep::gather(&sweep, dirs)?;
+    }
     let out = out.unwrap_or(&dirs[0]);
     println!(
         "sweep {}: {} of {} cells finished in {} folders",

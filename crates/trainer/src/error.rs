@@ -75,6 +75,16 @@ pub enum TrainError {
     /// device, a malformed run file, a failed plot; the message says what and where.
     #[error("{0}")]
     Invalid(String),
+    /// The cluster's scheduler (Slurm's `sbatch`, `squeue`) could not be run or refused a
+    /// request; the message says which command, its output, and what to do. A caller can tell
+    /// this from a bad sweep: the same request may succeed once the scheduler is reachable.
+    #[error("{command}: {message}")]
+    Scheduler {
+        /// The command line that failed, e.g. `sbatch --parsable --array=1-4 DIR/slurm/array.sbatch`.
+        command: String,
+        /// Why: the command's standard error, or that it is not installed.
+        message: String,
+    },
 }
 
 impl TrainError {

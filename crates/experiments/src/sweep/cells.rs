@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::spec::{absolute, Cell, Shard, Sweep};
+use super::status;
 use fairl_trainer::checkpoint::TrainState;
 use fairl_trainer::config::ExperimentConfig;
 use fairl_trainer::error::TrainError;
@@ -259,8 +260,29 @@ impl Observer for RecordingObserver<'_> {
 }
 
 /// Trains `planned`'s cell when new, resumes it when interrupted, or reads its summary when
-/// finished. Returns the state it was found in and its summary.
+/// finished. Returns the state it was found in and its summary. An error (other than another
+/// process holding the cell) is kept in the cell's `failure.json` for `fairl sweep --status`,
+/// and a finished attempt removes it.
 pub fn run_cell(
+    sweep: &Sweep,
+    planned: &Planned<'_>,
+    observer: &mut dyn Observer,
+) -> Result<(CellState, Summary), TrainError> {
+    match attempt_cell(sweep, planned, observer) {
+        Ok(done) => {
+            status::clear_failure(&planned.dir)?;
+            Ok(done)
+        }
+        Err(e @ TrainError::InUse { .. }) => Err(e),
+        Err(e) => {
+            // Best effort: the error itself is what the caller reports.
+            let _ = status::record_failure(&planned.dir, &e.to_string());
+            Err(e)
+        }
+    }
+}
+
+fn attempt_cell(
     sweep: &Sweep,
     planned: &Planned<'_>,
     observer: &mut dyn Observer,

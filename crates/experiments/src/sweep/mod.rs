@@ -39,8 +39,11 @@ pub mod only;
 pub mod plot_spec;
 pub mod plots;
 pub mod report;
+pub mod sbatch;
 pub mod shard;
+pub mod slurm;
 pub mod spec;
+pub mod status;
 
 pub use cells::{
     cell_dir, cell_state, expected_config, init_out, plan, read_manifest, run_cell, CellRecord,
@@ -53,3 +56,4 @@ pub use report::{
 };
 pub use shard::Shard;
 pub use spec::{Axis, AxisKind, AxisValue, Cell, Sweep};
+pub use status::{sweep_status, CellStatus, SweepStatus};
