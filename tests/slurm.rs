@@ -5,7 +5,8 @@
 //! It needs a cluster: `scripts/slurm/local-cluster.sh up` and
 //! `eval "$(scripts/slurm/local-cluster.sh env)"` start one on this machine (`.ci/run` does).
 //! Without `sbatch` on PATH, or with no cluster answering `sinfo`, each test says so and passes
-//! without running. `FAIRL_NICE=19` in the environment runs the jobs' commands under nice.
+//! without running, unless `FAIRL_REQUIRE_SLURM` is set (as `.ci/run` sets it): then it fails.
+//! `FAIRL_NICE=19` in the environment runs the jobs' commands under nice.
 
 mod common;
 use common::{ok, s};
@@ -36,10 +37,13 @@ fn cluster_up() -> bool {
         ),
         (Ok(_), _) => return true,
     };
-    eprintln!(
-        "SKIPPED: {reason}. This test needs a running Slurm: \
-         scripts/slurm/local-cluster.sh up && eval \"$(scripts/slurm/local-cluster.sh env)\""
-    );
+    let advice = "This test needs a running Slurm: \
+         scripts/slurm/local-cluster.sh up && eval \"$(scripts/slurm/local-cluster.sh env)\"";
+    // CI brings a cluster up and sets this, so that a cluster that is not there fails the test.
+    if std::env::var_os("FAIRL_REQUIRE_SLURM").is_some() {
+        panic!("FAIRL_REQUIRE_SLURM is set but {reason}. {advice}");
+    }
+    eprintln!("SKIPPED: {reason}. {advice}");
     false
 }
 
