@@ -7,7 +7,7 @@ use std::process::{Command, ExitCode, Stdio};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use crate::sweep_cluster;
+use crate::sweep_cluster::{self, describe, SlurmRequest};
 use anyhow::{bail, Context};
 use clap::Args;
 use fairl_experiments::sweep::{self, CellState, Only, Planned, Shard, Sweep};
@@ -107,23 +107,6 @@ fn default_out(sweep: &Sweep) -> PathBuf {
     PathBuf::from("runs").join("sweeps").join(safe)
 }
 
-/// The one-line result of a cell.
-pub(crate) fn describe(s: &Summary) -> String {
-    let mut line = String::new();
-    if let Some(p) = s.pearson {
-        line.push_str(&format!("pearson {p:.3}  "));
-    }
-    if let Some(e) = s.evd {
-        line.push_str(&format!("evd {e:.3}  "));
-    }
-    line.push_str(&format!(
-        "{} epochs  {}/epoch",
-        s.epochs,
-        fairl_experiments::bench::format_seconds(s.seconds_per_epoch)
-    ));
-    line
-}
-
 pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     if !args.collect.is_empty() {
         return collect(&args.collect, args.out.as_deref(), &args.only);
@@ -158,7 +141,15 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
     let shard = args.shard.unwrap_or(Shard::ALL);
     let planned = sweep::plan(&sweep, &out, shard)?;
     if args.slurm {
-        return sweep_cluster::slurm(&args, &whole, &sweep, &planned, &out, &digest);
+        let request = SlurmRequest {
+            config: file,
+            quick: args.quick,
+            partition: args.partition.clone(),
+            array_size: args.array_size.map(|n| n as usize),
+            sbatch_args: args.sbatch_arg.clone(),
+            dry_run: args.dry_run,
+        };
+        return sweep_cluster::slurm(&request, &whole, &sweep, &planned, &out, &digest);
     }
     let count = |s: CellState| planned.iter().filter(|p| p.state == s).count();
     let (finished, interrupted, new) = (
@@ -347,7 +338,7 @@ fn run_children(
                         };
                         println!("[{:>3}/{total}] FAILED {}: {why}", i + 1, p.cell.slug);
                         // The child records its errors; this covers one that died without.
-                        let _ = sweep::status::record_failure(&p.dir, &why);
+                        let _ = sweep::failure::record_failure(&p.dir, &why);
                         failed
                             .lock()
                             .expect("failed")

@@ -10,7 +10,40 @@ use fairl_experiments::sweep::sbatch::{self, Submission};
 use fairl_experiments::sweep::slurm::{self, JobCommand, SlurmOptions};
 use fairl_experiments::sweep::{self, CellStatus, Only, Planned, Sweep};
 
-use crate::sweep::{describe, SweepArgs};
+use fairl_trainer::output::Summary;
+
+/// The one-line result of a cell.
+pub fn describe(s: &Summary) -> String {
+    let mut line = String::new();
+    if let Some(p) = s.pearson {
+        line.push_str(&format!("pearson {p:.3}  "));
+    }
+    if let Some(e) = s.evd {
+        line.push_str(&format!("evd {e:.3}  "));
+    }
+    line.push_str(&format!(
+        "{} epochs  {}/epoch",
+        s.epochs,
+        fairl_experiments::bench::format_seconds(s.seconds_per_epoch)
+    ));
+    line
+}
+
+/// What `--slurm` was given besides the sweep.
+pub struct SlurmRequest<'a> {
+    /// `--config`.
+    pub config: &'a Path,
+    /// `--quick`.
+    pub quick: bool,
+    /// `--partition`.
+    pub partition: Option<String>,
+    /// `--array-size`.
+    pub array_size: Option<usize>,
+    /// `--sbatch-arg`s.
+    pub sbatch_args: Vec<String>,
+    /// `--dry-run`.
+    pub dry_run: bool,
+}
 
 /// The first cells named in messages about unfinished cells; `--status` lists them all.
 const NAMED: usize = 20;
@@ -18,7 +51,7 @@ const NAMED: usize = 20;
 /// `--slurm`: writes `OUT/slurm/{array,collect}.sbatch` and submits the tasks whose shards have
 /// unfinished cells, then the collect job after them (`--dry-run`: prints them instead).
 pub fn slurm(
-    args: &SweepArgs,
+    args: &SlurmRequest,
     whole: &Sweep,
     sweep: &Sweep,
     planned: &[Planned],
@@ -27,11 +60,11 @@ pub fn slurm(
 ) -> anyhow::Result<ExitCode> {
     let options = SlurmOptions {
         partition: args.partition.clone(),
-        array_size: args.array_size.map(|n| n as usize),
-        sbatch_args: args.sbatch_arg.clone(),
+        array_size: args.array_size,
+        sbatch_args: args.sbatch_args.clone(),
     };
     slurm::check_options(&options)?;
-    let file = args.config.as_deref().expect("clap requires --config");
+    let file = args.config;
     let absolute = |p: &Path| {
         std::path::absolute(p).with_context(|| format!("making {} absolute", p.display()))
     };

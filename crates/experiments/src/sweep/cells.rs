@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::failure;
 use super::spec::{absolute, Cell, Shard, Sweep};
-use super::status;
 use fairl_trainer::checkpoint::TrainState;
 use fairl_trainer::config::ExperimentConfig;
 use fairl_trainer::error::TrainError;
@@ -270,13 +270,13 @@ pub fn run_cell(
 ) -> Result<(CellState, Summary), TrainError> {
     match attempt_cell(sweep, planned, observer) {
         Ok(done) => {
-            status::clear_failure(&planned.dir)?;
+            failure::clear_failure(&planned.dir)?;
             Ok(done)
         }
         Err(e @ TrainError::InUse { .. }) => Err(e),
         Err(e) => {
             // Best effort: the error itself is what the caller reports.
-            let _ = status::record_failure(&planned.dir, &e.to_string());
+            let _ = failure::record_failure(&planned.dir, &e.to_string());
             Err(e)
         }
     }

@@ -34,6 +34,7 @@
 
 pub mod cells;
 pub mod curves;
+pub mod failure;
 mod load;
 pub mod only;
 pub mod plot_spec;

@@ -5,60 +5,23 @@
 //! A cell is, in this order of precedence:
 //! - **done**: its `summary.json` reads;
 //! - **running**: another process holds its run directory's lock ([`fairl_trainer::lock`]);
-//! - **failed**: its last attempt ended with an error, which [`record_failure`] kept in
-//!   `failure.json` (cleared when an attempt finishes), or its `summary.json` is unreadable;
+//! - **failed**: its last attempt ended with an error, which
+//!   [`super::failure::record_failure`] kept in `failure.json` (cleared when an attempt
+//!   finishes), or its `summary.json` is unreadable;
 //! - **missing**: neither; an interrupted one (a task cancelled or killed mid-cell) resumes from
 //!   its newest checkpoint when the sweep runs again.
 
 use std::fs::{self, File, TryLockError};
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use super::cells::{cell_dir, cell_state, read_manifest, CellState};
+use super::failure::{Failure, FAILURE_FILE};
 use super::only::Only;
 use super::spec::Sweep;
 use fairl_trainer::error::TrainError;
 use fairl_trainer::lock::LOCK_FILE;
-use fairl_trainer::output::{write_atomic, Summary};
+use fairl_trainer::output::Summary;
 use fairl_trainer::run::SUMMARY_FILE;
-
-/// A failed cell's last error, in its run directory.
-pub const FAILURE_FILE: &str = "failure.json";
-
-/// `failure.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Failure {
-    /// The error as `fairl` printed it.
-    pub error: String,
-    /// The machine the attempt ran on (a cluster node), when known.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub host: Option<String>,
-}
-
-/// Keeps `error` as the failure of the cell in `dir` (created if missing), for `--status`.
-pub fn record_failure(dir: &Path, error: &str) -> Result<(), TrainError> {
-    fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
-    let failure = Failure {
-        error: error.to_string(),
-        host: fs::read_to_string("/proc/sys/kernel/hostname")
-            .ok()
-            .map(|h| h.trim().to_string())
-            .filter(|h| !h.is_empty()),
-    };
-    let json = serde_json::to_string_pretty(&failure).expect("a failure serialises");
-    write_atomic(&dir.join(FAILURE_FILE), json.as_bytes())
-}
-
-/// Removes the failure record of the cell in `dir`, once an attempt has finished it.
-pub fn clear_failure(dir: &Path) -> Result<(), TrainError> {
-    let path = dir.join(FAILURE_FILE);
-    match fs::remove_file(&path) {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(TrainError::io(&path, e)),
-    }
-}
 
 /// Where one cell stands; see the module documentation.
 #[derive(Debug, Clone)]
