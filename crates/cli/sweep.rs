@@ -59,7 +59,7 @@ pub struct SweepArgs {
     /// into --out, and a collect job after it that writes the reports and fails while cells are
     /// missing. The scripts are kept in DIR/slurm/. Submitting again runs only the unfinished
     /// cells (see docs/sweeps-and-clusters.md).
-    #[arg(long, requires = "config", conflicts_with_all = ["shard", "list", "collect", "cell"])]
+    #[arg(long, requires = "config", conflicts_with_all = ["shard", "list", "collect", "cell", "jobs"])]
     pub slurm: bool,
     /// With --slurm: the partition both jobs run in (default: the cluster's default).
     #[arg(long, value_name = "P", requires = "slurm")]

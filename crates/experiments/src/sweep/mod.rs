@@ -12,7 +12,11 @@
 //! OUT/results.csv            one row per finished cell
 //! OUT/results.md             mean ± sd over the seed axes, and one table per plot
 //! OUT/<y>-vs-<x>.svg         the plots (x = "seconds": a metric of every epoch against time)
+//! OUT/slurm/                 with --slurm: the job scripts, their logs, jobs.tsv (see slurm)
 //! ```
+//!
+//! A cell that failed keeps its error in `failure.json` ([`failure`]); [`status`] tells every
+//! cell's state for `fairl sweep --status`, and [`slurm`] and [`sbatch`] submit a sweep to Slurm.
 //!
 //! Cell folder names (slugs) depend only on the cell's own values, e.g.
 //! `method=maxent,trajectories=16,seed=2`, so extending a grid keeps the finished cells.
