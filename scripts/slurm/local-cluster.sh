@@ -40,6 +40,11 @@ install_if_missing() {
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
 }
 
+# Whether $dir is this script's (its slurm.conf says so), so that `down` may remove it.
+ours() {
+  [ -f "$conf" ] && grep -q '^# Written by scripts/slurm/local-cluster.sh' "$conf"
+}
+
 # The pid in pid file $1 when it is a live process named $2 (the command name, up to 15 chars).
 live_pid() {
   local file=$1 name=$2 pid
@@ -130,7 +135,11 @@ up() {
     wait_idle
     return
   fi
-  rm -rf "$dir"
+  if [ -d "$dir" ] && [ -n "$(ls -A "$dir")" ] && ! ours; then
+    die "$dir exists and is not a folder of this script; set FAIRL_SLURM_DIR to another"
+  fi
+  # What an earlier `up` may have left running (a munged whose slurmctld died) goes first.
+  if [ -d "$dir" ]; then down; fi
   mkdir -p "$dir"/{state,spool,log,run}
   write_conf
   start_munge
@@ -172,7 +181,11 @@ down() {
       fi
     fi
   done
-  rm -rf "$dir"
+  if ours; then
+    rm -rf "$dir"
+  elif [ -d "$dir" ]; then
+    say "$dir has no slurm.conf of this script; left as it is"
+  fi
   say "down"
 }
 
