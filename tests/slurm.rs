@@ -13,6 +13,7 @@ use common::{ok, s};
 
 use std::collections::BTreeMap;
 use std::fs;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
@@ -32,8 +33,12 @@ fn cluster_up() -> bool {
         (_, Err(_)) => "sbatch is not on PATH".to_string(),
         (Err(e), _) => format!("sinfo cannot run: {e}"),
         (Ok(o), _) if !o.status.success() => format!(
-            "no cluster answers sinfo: {}",
-            String::from_utf8_lossy(&o.stderr).trim()
+            "no cluster answers sinfo ({})",
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or_default()
+                .trim()
         ),
         (Ok(_), _) => return true,
     };
@@ -43,7 +48,12 @@ fn cluster_up() -> bool {
     if std::env::var_os("FAIRL_REQUIRE_SLURM").is_some() {
         panic!("FAIRL_REQUIRE_SLURM is set but {reason}. {advice}");
     }
-    eprintln!("SKIPPED: {reason}. {advice}");
+    // Written to stderr itself, not through eprintln!, which the test harness captures: the
+    // skip shows in every `cargo test` output.
+    let _ = writeln!(
+        std::io::stderr(),
+        "tests/slurm.rs SKIPPED: {reason}. {advice}"
+    );
     false
 }
 
