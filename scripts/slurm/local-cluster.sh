@@ -84,6 +84,9 @@ JobCompType=jobcomp/none
 MpiDefault=none
 SwitchType=switch/none
 SchedulerType=sched/backfill
+# Start the next batch job as soon as one ends (the default waits up to 3 s, which on one node
+# of two CPUs tripled the time of an array of short tasks).
+SchedulerParameters=batch_sched_delay=0
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core
 ReturnToService=2
