@@ -7,8 +7,9 @@
 #
 # Everything lives in one folder, $FAIRL_SLURM_DIR (default /tmp/fairl-slurm): slurm.conf, a munge
 # key and socket of its own, the controller's state, slurmd's spool, the logs and the pid files.
-# Nothing is written under /etc, and no systemd is needed (the daemons are started directly), so
-# it runs as root in a container. The node is this machine with its CPUs (nproc) and 90 % of its
+# The one thing outside it: where /etc/slurm/slurm.conf does not exist, a link there to this
+# slurm.conf, so that sbatch & co. find the cluster without SLURM_CONF (`down` removes it). No
+# systemd is needed (the daemons are started directly), so it runs as root in a container. The node is this machine with its CPUs (nproc) and 90 % of its
 # memory; one partition, `debug`, the default. `down` stops exactly the processes whose pid files
 # `up` wrote, checking each pid's command name first.
 #
@@ -19,6 +20,7 @@ set -euo pipefail
 
 dir=${FAIRL_SLURM_DIR:-/tmp/fairl-slurm}
 conf=$dir/slurm.conf
+system_conf=/etc/slurm/slurm.conf
 # Ports away from Slurm's defaults (6817/6818), so that a real Slurm on the machine is untouched.
 ctld_port=${FAIRL_SLURM_CTLD_PORT:-16817}
 slurmd_port=${FAIRL_SLURM_SLURMD_PORT:-16818}
@@ -152,8 +154,15 @@ up() {
     down
     exit 1
   fi
-  say "up: node $(hostname -s), $(nproc) CPUs, partition debug; state in $dir"
-  say "for sbatch, squeue, sinfo and fairl sweep --slurm: export SLURM_CONF=$conf"
+  # Slurm's commands read SLURM_CONF, else /etc/slurm/slurm.conf: where the latter is free, a
+  # link to this cluster's makes `sbatch` work without SLURM_CONF (`down` removes it).
+  if [ ! -e "$system_conf" ] && [ ! -L "$system_conf" ] && [ -w "$(dirname "$system_conf")" ]; then
+    ln -s "$conf" "$system_conf"
+    say "up: node $(hostname -s), $(nproc) CPUs, partition debug; state in $dir ($system_conf links to its slurm.conf)"
+  else
+    say "up: node $(hostname -s), $(nproc) CPUs, partition debug; state in $dir"
+    say "for sbatch, squeue, sinfo and fairl sweep --slurm: export SLURM_CONF=$conf"
+  fi
 }
 
 down() {
@@ -184,6 +193,9 @@ down() {
       fi
     fi
   done
+  if [ -L "$system_conf" ] && [ "$(readlink "$system_conf")" = "$conf" ]; then
+    rm -f "$system_conf"
+  fi
   if ours; then
     rm -rf "$dir"
   elif [ -d "$dir" ]; then
