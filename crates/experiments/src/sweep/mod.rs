@@ -39,6 +39,7 @@
 pub mod cells;
 pub mod curves;
 pub mod failure;
+mod keys;
 mod load;
 pub mod only;
 pub mod plot_spec;

@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::keys::check_keys;
 use super::plot_spec::PlotSpec;
 pub use super::shard::Shard;
-use fairl_trainer::config::{ExperimentConfig, ModelKind};
+use fairl_trainer::config::ExperimentConfig;
 use fairl_trainer::error::TrainError;
-use fairl_trainer::overrides;
 
 /// The sweep file as written.
 #[derive(Debug, Deserialize)]
@@ -326,29 +326,6 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value
             other => out.push((key, other.clone())),
         }
     }
-}
-
-/// Type and key checks of `overrides` on the base config: unknown keys and values of the wrong
-/// type fail; the range and consistency checks need a whole cell and come later. So does the
-/// check that every `[model]` key belongs to the cell's family: an axis of layer sizes is valid
-/// beside a variant that makes the model an MLP, whatever the base's family.
-fn check_keys(base: &toml::Table, overrides: &[String]) -> Result<(), InvalidSetting> {
-    let mut table = base.clone();
-    for o in overrides {
-        overrides::apply(&mut table, o).map_err(|m| invalid!("{o}: {m}"))?;
-    }
-    if let Some(model) = table.get_mut("model").and_then(toml::Value::as_table_mut) {
-        if let Some(kind) = ModelKind::of_table(model) {
-            kind.drop_other_families_keys(model);
-        }
-    }
-    toml::Value::Table(table)
-        .try_into::<ExperimentConfig>()
-        .map(|_| ())
-        .map_err(|e| {
-            let message = overrides::in_words(e.message().trim());
-            invalid!("not a valid config key or value: {message}")
-        })
 }
 
 /// The label of a value in the results: strings bare, everything else as TOML.
