@@ -2,8 +2,8 @@
 //! seconds spent so far, one line per series, each point the mean over the series' cells.
 //!
 //! This is the picture of accuracy against time: where a method stands after t seconds. A cell
-//! contributes at time t the value of its latest recorded epoch whose cumulative training seconds
-//! are at most t; once it has finished, the value it reported (its `summary.json`, e.g. the
+//! contributes at time t the value of its latest recorded epoch whose cumulative seconds are at
+//! most t; once it has finished, the value it reported (its `summary.json`, e.g. the
 //! restored best epoch's pearson). A cell that has recorded nothing by t stays out of that point's
 //! mean. Every line runs to the right end of the plot, so a method that finishes early is a flat
 //! line at its result.
@@ -30,9 +30,10 @@ const POINTS: usize = 60;
 /// One cell's recorded (cumulative seconds, y) points in epoch order, and its reported y.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
-    /// (training seconds so far, y) at every epoch that recorded y.
+    /// (seconds so far, y) at every epoch that recorded y: the epochs' seconds, after the run's
+    /// other time when [`read_curve`] was given its wall seconds.
     pub points: Vec<(f64, f64)>,
-    /// The training seconds of the whole run (the last epoch's cumulative seconds).
+    /// The seconds of the whole run: the last epoch's cumulative seconds, or its wall seconds.
     pub end: f64,
     /// The value the run reported (summary.json), held after `end`.
     pub reported: Option<f64>,
