@@ -32,7 +32,13 @@ pub fn log_likelihood(
     batch: &PairBatch,
     motion: MotionModel,
 ) -> Tensor<1> {
-    let f = successor_values(model, features, batch);
+    log_likelihood_of(successor_values(model, features, batch), batch, motion)
+}
+
+/// [`log_likelihood`] from f on the batch's successors (`f`: [`successor_values`]'s
+/// `[rows, actions, k]`), for a caller that needs f there for more than the likelihood:
+/// `[batch]`.
+pub fn log_likelihood_of(f: Tensor<3>, batch: &PairBatch, motion: MotionModel) -> Tensor<1> {
     motion::log_likelihood(
         motion,
         f,
@@ -67,7 +73,25 @@ pub fn loss_and_nll(
     motion: MotionModel,
     prior_scale: f64,
 ) -> (Tensor<1>, Tensor<1>) {
-    let nll = log_likelihood(model, features, batch, motion).mean().neg();
+    let log_p = log_likelihood(model, features, batch, motion);
+    with_prior(model, log_p.mean().neg(), prior_scale)
+}
+
+/// [`loss_and_nll`] from f on the batch's successors (`f`: [`successor_values`]'s
+/// `[rows, actions, k]`): two scalars `[1]`.
+pub fn loss_and_nll_of(
+    model: &VrFunction,
+    f: Tensor<3>,
+    batch: &PairBatch,
+    motion: MotionModel,
+    prior_scale: f64,
+) -> (Tensor<1>, Tensor<1>) {
+    let nll = log_likelihood_of(f, batch, motion).mean().neg();
+    with_prior(model, nll, prior_scale)
+}
+
+/// The loss `nll - prior_scale * log prior` beside the NLL alone.
+fn with_prior(model: &VrFunction, nll: Tensor<1>, prior_scale: f64) -> (Tensor<1>, Tensor<1>) {
     match model.log_prior() {
         Some(prior) => (nll.clone() - prior.mul_scalar(prior_scale), nll),
         None => (nll.clone(), nll),
@@ -107,12 +131,42 @@ pub fn consistency_penalty(
     continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
     let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
-    let mut v = backup(q_values(model, features, batch), op);
+    let q = q_values(model, features, batch);
+    Some(mean_square_gap(v_head, q, batch, op, continuing))
+}
+
+/// [`consistency_penalty`] from f on the batch's successors (`f`: [`successor_values`]'s
+/// `[rows, actions, k]`, as the likelihood of the same batch computes it), so that penalising the
+/// minibatch's own states costs one value-head pass and no second evaluation of f: a scalar `[1]`,
+/// or `None` for a family without a value head.
+pub fn consistency_penalty_of(
+    model: &VrFunction,
+    features: &Tensor<2>,
+    batch: &PairBatch,
+    f: Tensor<3>,
+    op: Backup,
+    continuing: Option<&Tensor<1>>,
+) -> Option<Tensor<1>> {
+    let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
+    let q = expected_successor_values(f, batch.probs.clone());
+    Some(mean_square_gap(v_head, q, batch, op, continuing))
+}
+
+/// mean_s (V_head(s) - backup_a Q(s, a))^2 over the batch's distinct states, the backup 0 at
+/// terminal states: `v_head` `[rows]`, `q` `[rows, actions]` -> `[1]`.
+fn mean_square_gap(
+    v_head: Tensor<1>,
+    q: Tensor<2>,
+    batch: &PairBatch,
+    op: Backup,
+    continuing: Option<&Tensor<1>>,
+) -> Tensor<1> {
+    let mut v = backup(q, op);
     if let Some(c) = continuing {
         v = v * gather(c.clone(), batch.states.clone());
     }
     let gap = v_head - v;
-    Some((gap.clone() * gap).mean())
+    (gap.clone() * gap).mean()
 }
 
 /// The mean square of a split VR function's reward head over the distinct states of `batch`: a

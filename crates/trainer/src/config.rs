@@ -178,8 +178,28 @@ pub struct IrlConfig {
     /// `reward_l2 * mean_s r(s)^2` over the same states as the consistency penalty.
     pub reward_l2: f64,
     /// States the penalty averages over at each gradient step: every state when the MDP has at
-    /// most this many, otherwise this many drawn uniformly (seeded by train.seed and the step).
+    /// most this many, otherwise this many drawn uniformly (seeded by train.seed and the step)
+    /// with `consistency_at = "drawn"`.
     pub consistency_states: usize,
+    /// Where the penalties run in an MDP of more than `consistency_states` states.
+    pub consistency_at: ConsistencyAt,
+}
+
+/// `irl.consistency_at`: the states of the split heads' penalties in an MDP of more than
+/// `irl.consistency_states` states (a smaller one takes every state at every step either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConsistencyAt {
+    /// `irl.consistency_states` states drawn uniformly per step: the penalty reaches every state
+    /// over the run, at the price of f on the drawn states' successors every step.
+    #[default]
+    Drawn,
+    /// The minibatch's own distinct states, whose Q the likelihood has just computed: the
+    /// penalty adds one value-head pass over them and nothing else, and it binds V where the
+    /// demonstrations are.
+    Batch,
+    /// Both: the minibatch's states and `irl.consistency_states` drawn ones, one mean over all.
+    BatchAndDrawn,
 }
 
 impl Default for IrlConfig {
@@ -194,6 +214,7 @@ impl Default for IrlConfig {
             consistency: 0.0,
             reward_l2: 0.0,
             consistency_states: 1024,
+            consistency_at: ConsistencyAt::Drawn,
         }
     }
 }

@@ -12,7 +12,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{BatchSize, ExperimentConfig, VrHeads};
+use crate::config::{BatchSize, ConsistencyAt, ExperimentConfig, VrHeads};
 use crate::error::TrainError;
 use crate::method::{Method, MethodBuilder};
 use crate::session::Session;
@@ -38,6 +38,8 @@ struct Consistency {
     backup: Backup,
     /// States per step; every state when the MDP has no more.
     states: usize,
+    /// Where the penalties run when the MDP has more than `states` states.
+    at: ConsistencyAt,
     /// The batch of every state, built once, when the MDP has at most `states` states.
     all: Option<PairBatch>,
     /// 1 where an episode goes on, 0 at terminal states `[states]`; `None` without terminals.
@@ -77,6 +79,7 @@ impl<'a> Fairl<'a> {
             reward_l2: irl.reward_l2,
             backup: session.backup,
             states: irl.consistency_states,
+            at: irl.consistency_at,
             all: None,
             continuing: session.dataset.mdp.terminal_mask().map(|mask| {
                 let ones: Vec<f32> = mask.iter().map(|&t| if t { 0.0 } else { 1.0 }).collect();
@@ -115,13 +118,15 @@ impl<'a> Fairl<'a> {
             state: state as u32,
             action: 0,
         };
-        let drawn;
         let batch = if n <= c.states {
             let builder = &mut self.builder;
-            c.all.get_or_insert_with(|| {
-                let pairs: Vec<Step> = (0..n).map(one_pair).collect();
-                PairBatch::new(&builder.build(transitions, &pairs), &s.ad)
-            })
+            // A clone of tensor handles, not of their data.
+            c.all
+                .get_or_insert_with(|| {
+                    let pairs: Vec<Step> = (0..n).map(one_pair).collect();
+                    PairBatch::new(&builder.build(transitions, &pairs), &s.ad)
+                })
+                .clone()
         } else {
             let stream = self.seed.wrapping_mul(0xA076_1D64_78BD_642F)
                 ^ (epoch as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
@@ -131,24 +136,9 @@ impl<'a> Fairl<'a> {
                 .into_iter()
                 .map(one_pair)
                 .collect();
-            drawn = PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad);
-            &drawn
+            PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad)
         };
-        let consistency = (c.weight > 0.0)
-            .then(|| {
-                let continuing = c.continuing.as_ref();
-                graph::consistency_penalty(model, &self.table_ad, batch, c.backup, continuing)
-            })
-            .flatten()
-            .map(|p| p.mul_scalar(c.weight));
-        let prior = (c.reward_l2 > 0.0)
-            .then(|| graph::reward_square(model, &self.table_ad, batch))
-            .flatten()
-            .map(|p| p.mul_scalar(c.reward_l2));
-        match (consistency, prior) {
-            (Some(a), Some(b)) => Some(a + b),
-            (a, b) => a.or(b),
-        }
+        weighted_penalties(c, model, &self.table_ad, &batch, None)
     }
 
     /// The loss of `batch` (the NLL, the family's prior share and the consistency penalty) and
@@ -161,9 +151,40 @@ impl<'a> Fairl<'a> {
         step: usize,
     ) -> Result<(Tensor<1>, f64), TrainError> {
         let s = self.session;
-        let (mut loss, nll) =
-            graph::loss_and_nll(model, &self.table_ad, batch, s.motion, self.prior_scale);
-        if let Some(penalty) = self.consistency_penalty(model, epoch, step) {
+        // The penalties' states: every state, drawn ones, or (also) the batch's own.
+        let at = self
+            .consistency
+            .as_ref()
+            .filter(|c| s.states() > c.states)
+            .map_or(ConsistencyAt::Drawn, |c| c.at);
+        let (mut loss, nll, penalty) = match (at, self.consistency.as_ref()) {
+            (ConsistencyAt::Batch | ConsistencyAt::BatchAndDrawn, Some(c)) => {
+                // f on the batch's successors serves the likelihood and the penalty alike.
+                let f = graph::successor_values(model, &self.table_ad, batch);
+                let (loss, nll) =
+                    graph::loss_and_nll_of(model, f.clone(), batch, s.motion, self.prior_scale);
+                let on_batch = weighted_penalties(c, model, &self.table_ad, batch, Some(f));
+                let drawn = c.states as f64;
+                let penalty = if at == ConsistencyAt::BatchAndDrawn {
+                    // One mean over the batch's states and the drawn ones.
+                    let rows = batch.rows as f64;
+                    let share = |p: Tensor<1>, n: f64| p.mul_scalar(n / (rows + drawn));
+                    match (on_batch, self.consistency_penalty(model, epoch, step)) {
+                        (Some(a), Some(b)) => Some(share(a, rows) + share(b, drawn)),
+                        (a, b) => a.or(b),
+                    }
+                } else {
+                    on_batch
+                };
+                (loss, nll, penalty)
+            }
+            _ => {
+                let (loss, nll) =
+                    graph::loss_and_nll(model, &self.table_ad, batch, s.motion, self.prior_scale);
+                (loss, nll, self.consistency_penalty(model, epoch, step))
+            }
+        };
+        if let Some(penalty) = penalty {
             loss = loss + penalty;
         }
         let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
@@ -186,6 +207,38 @@ impl<'a> Fairl<'a> {
         let (loss, nll) = self.step_loss(&model, batch, epoch, step)?;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         Ok((optim.step(self.learning_rate, model, grads), nll))
+    }
+}
+
+/// The weighted consistency penalty and reward prior of split heads over the distinct states of
+/// `states` (`None` without either); `f`, f on those states' successors when the caller has it
+/// (the minibatch's own states), spares evaluating it again.
+fn weighted_penalties(
+    c: &Consistency,
+    model: &VrFunction,
+    table: &Tensor<2>,
+    states: &PairBatch,
+    f: Option<Tensor<3>>,
+) -> Option<Tensor<1>> {
+    let consistency = (c.weight > 0.0)
+        .then(|| {
+            let continuing = c.continuing.as_ref();
+            match f {
+                Some(f) => {
+                    graph::consistency_penalty_of(model, table, states, f, c.backup, continuing)
+                }
+                None => graph::consistency_penalty(model, table, states, c.backup, continuing),
+            }
+        })
+        .flatten()
+        .map(|p| p.mul_scalar(c.weight));
+    let prior = (c.reward_l2 > 0.0)
+        .then(|| graph::reward_square(model, table, states))
+        .flatten()
+        .map(|p| p.mul_scalar(c.reward_l2));
+    match (consistency, prior) {
+        (Some(a), Some(b)) => Some(a + b),
+        (a, b) => a.or(b),
     }
 }
 

@@ -49,6 +49,48 @@ fn the_consistency_penalty_changes_the_learned_reward() {
 }
 
 #[test]
+fn the_penalty_at_the_batch_states_resumes_and_leaves_small_worlds_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), SPLIT);
+    // 64 states, more than the 20 drawn per step: the batch's own states are another penalty.
+    let drawn = tmp.path().join("drawn");
+    train(&config, &drawn, &[]);
+    let at_batch = ["irl.consistency_at=batch"];
+    let batch = tmp.path().join("batch");
+    let summary = train(&config, &batch, &at_batch);
+    assert!(summary.valid_nll.is_finite());
+    let reference = read(&batch.join("reward.csv"));
+    assert_ne!(read(&drawn.join("reward.csv")), reference);
+    let both = tmp.path().join("both");
+    train(&config, &both, &["irl.consistency_at=batch-and-drawn"]);
+    assert_ne!(read(&both.join("reward.csv")), reference);
+    assert_ne!(
+        read(&both.join("reward.csv")),
+        read(&drawn.join("reward.csv"))
+    );
+    // Resumed from a checkpoint, the run is the uninterrupted one bit for bit.
+    let cut = tmp.path().join("cut");
+    crashed_copy(&batch, &cut, 3, 8);
+    match run::resume(&cut, &mut Silent).unwrap() {
+        Resumed::Finished(s) => assert_eq!(s.epochs, 8),
+        Resumed::AlreadyFinished(_) => panic!("the cut run was not finished"),
+    }
+    assert_eq!(read(&cut.join("reward.csv")), reference);
+    // With at most irl.consistency_states states every state is penalised whatever the key says.
+    let every = ["irl.consistency_states=64"];
+    let all_drawn = tmp.path().join("all-drawn");
+    train(&config, &all_drawn, &every);
+    let all_batch = tmp.path().join("all-batch");
+    train(&config, &all_batch, &[every[0], at_batch[0]]);
+    assert_eq!(
+        read(&all_batch.join("reward.csv")),
+        read(&all_drawn.join("reward.csv"))
+    );
+    let e = config_error(SPLIT, &["irl.consistency_at=everywhere"]);
+    assert!(e.contains("consistency_at"), "{e}");
+}
+
+#[test]
 fn split_heads_and_the_penalty_are_refused_where_they_do_not_apply() {
     // A linear model has no heads: switching the family drops them, and the penalty that needs
     // them is refused.
