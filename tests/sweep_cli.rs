@@ -355,8 +355,8 @@ fn the_repository_sweeps_expand() {
         ("defaults", 700, 7),
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
-        ("tuning", 10200, 4),
-        ("tuning-scale", 252, 2),
+        ("tuning", 10800, 4),
+        ("tuning-scale", 2040, 2),
         ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),
     ] {

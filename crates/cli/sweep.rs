@@ -115,7 +115,11 @@ pub fn run(args: SweepArgs) -> anyhow::Result<ExitCode> {
         return sweep_cluster::status(dir, &args.only);
     }
     let file = args.config.as_deref().expect("clap requires --config");
-    let whole = Sweep::load(file, args.quick)?;
+    // A child of --jobs checks its own cell alone (its parent checked them all).
+    let whole = match args.cell {
+        Some(_) => Sweep::load_unchecked(file, args.quick)?,
+        None => Sweep::load(file, args.quick)?,
+    };
     // What this process read (children check that they read the same).
     let digest = digest_arg(&whole)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&whole));
@@ -356,12 +360,9 @@ fn run_one(sweep: &Sweep, out: &Path, slug: &str) -> anyhow::Result<ExitCode> {
     let Some(cell) = sweep.cell(slug) else {
         bail!("the sweep {} has no cell {slug}", sweep.name);
     };
-    let planned = sweep::plan(sweep, out, Shard::ALL)?;
-    let p = planned
-        .iter()
-        .find(|p| p.cell.index == cell.index)
-        .expect("every cell is planned");
-    match sweep::run_cell(sweep, p, &mut Silent) {
+    sweep.check_cell(cell)?;
+    let planned = sweep::plan_cell(sweep, out, cell)?;
+    match sweep::run_cell(sweep, &planned, &mut Silent) {
         Ok((_, s)) => {
             println!("{slug}  {}", describe(&s));
             Ok(ExitCode::SUCCESS)

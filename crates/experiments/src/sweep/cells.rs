@@ -177,8 +177,26 @@ pub fn plan<'a>(
     out: &Path,
     shard: Shard,
 ) -> Result<Vec<Planned<'a>>, TrainError> {
-    let manifest = out.join(MANIFEST_FILE);
-    if manifest.is_file() {
+    check_manifest(sweep, out)?;
+    sweep
+        .shard(shard)
+        .map(|cell| plan_folder(sweep, out, cell))
+        .collect()
+}
+
+/// [`plan`] for one cell (a `--jobs` child's): the manifest and that cell's folder alone.
+pub fn plan_cell<'a>(
+    sweep: &'a Sweep,
+    out: &Path,
+    cell: &'a Cell,
+) -> Result<Planned<'a>, TrainError> {
+    check_manifest(sweep, out)?;
+    plan_folder(sweep, out, cell)
+}
+
+/// A manifest of another sweep in `out` is an error.
+fn check_manifest(sweep: &Sweep, out: &Path) -> Result<(), TrainError> {
+    if out.join(MANIFEST_FILE).is_file() {
         let other = read_manifest(out)?;
         if other.name != sweep.name {
             return Err(TrainError::run_dir(
@@ -190,27 +208,33 @@ pub fn plan<'a>(
             ));
         }
     }
-    let mut planned = Vec::new();
-    for cell in sweep.shard(shard) {
-        let dir = cell_dir(out, cell);
-        let state = cell_state(&dir);
-        if state != CellState::New {
-            let found = ExperimentConfig::load(&dir.join(CONFIG_FILE), &[])?;
-            let expected = expected_config(sweep, cell)?;
-            if found != expected {
-                return Err(TrainError::run_dir(
-                    &dir,
-                    format!(
-                        "was run with another config than this sweep gives the cell ({}); \
-                         remove the folder to rerun it, or choose another --out",
-                        first_difference(&found, &expected)
-                    ),
-                ));
-            }
+    Ok(())
+}
+
+/// `cell`'s folder and state; a folder whose config is not the one the sweep gives the cell is
+/// an error.
+fn plan_folder<'a>(
+    sweep: &'a Sweep,
+    out: &Path,
+    cell: &'a Cell,
+) -> Result<Planned<'a>, TrainError> {
+    let dir = cell_dir(out, cell);
+    let state = cell_state(&dir);
+    if state != CellState::New {
+        let found = ExperimentConfig::load(&dir.join(CONFIG_FILE), &[])?;
+        let expected = expected_config(sweep, cell)?;
+        if found != expected {
+            return Err(TrainError::run_dir(
+                &dir,
+                format!(
+                    "was run with another config than this sweep gives the cell ({}); \
+                     remove the folder to rerun it, or choose another --out",
+                    first_difference(&found, &expected)
+                ),
+            ));
         }
-        planned.push(Planned { cell, dir, state });
     }
-    Ok(planned)
+    Ok(Planned { cell, dir, state })
 }
 
 /// Creates `out` and writes the manifest (updated when the grid was extended).

@@ -52,8 +52,8 @@ pub mod spec;
 pub mod status;
 
 pub use cells::{
-    cell_dir, cell_state, expected_config, init_out, plan, read_manifest, run_cell, CellRecord,
-    CellState, Planned, CELLS_DIR, CELL_FILE, MANIFEST_FILE,
+    cell_dir, cell_state, expected_config, init_out, plan, plan_cell, read_manifest, run_cell,
+    CellRecord, CellState, Planned, CELLS_DIR, CELL_FILE, MANIFEST_FILE,
 };
 pub use only::Only;
 pub use plots::{PlotScale, PlotSpec, METRICS};

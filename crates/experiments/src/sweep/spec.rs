@@ -121,6 +121,7 @@ impl Sweep {
         text: &str,
         path: &Path,
         quick: bool,
+        check_cells: bool,
     ) -> Result<(Self, Vec<PlotSpec>), TrainError> {
         let err = |message: String| TrainError::Config {
             file: path.to_path_buf(),
@@ -212,9 +213,10 @@ impl Sweep {
         for cell in &mut cells {
             cell.overrides.extend(quick_set.iter().cloned());
         }
-        for cell in &cells {
-            ExperimentConfig::parse(&base_text, &base, &cell.overrides)
-                .map_err(|e| err(format!("cell {}: {e}", cell.slug)))?;
+        if check_cells {
+            for cell in &cells {
+                check_cell(&base_text, &base, cell).map_err(|e| err(e.to_string()))?;
+            }
         }
         let sweep = Sweep {
             name,
@@ -536,6 +538,13 @@ fn short_names(axes: &[Axis]) -> Vec<String> {
 }
 
 /// The cartesian product of the axes, first axis outermost.
+/// `cell`'s config parsed from the base's text `base_text`: the error names the cell.
+pub(super) fn check_cell(base_text: &str, base: &Path, cell: &Cell) -> Result<(), InvalidSetting> {
+    ExperimentConfig::parse(base_text, base, &cell.overrides)
+        .map(|_| ())
+        .map_err(|e| invalid!("cell {}: {e}", cell.slug))
+}
+
 fn expand(axes: &[Axis], set: &[String]) -> Result<Vec<Cell>, InvalidSetting> {
     let shorts = short_names(axes);
     let total: usize = axes.iter().map(|a| a.values.len()).product();
