@@ -371,9 +371,10 @@ impl Run {
         Ok(PyArray1::from_vec(py, f))
     }
 
-    /// The reward head of a split-heads run on feature rows `[n, d]` (in the dataset's units, the
-    /// features alone: a value head's cell coordinates are not needed): `[n]`. A run of one
-    /// network for f (the paper's joint heads, linear, GP) has no reward head: its reward needs
+    /// The reward head of a split-heads run (an MLP or a GP reward head) on feature rows `[n, d]`
+    /// (in the dataset's units, the features alone: a value head's cell coordinates are not
+    /// needed): `[n]`. A run of one function for f (the paper's joint heads, linear, the paper's
+    /// GP) has no reward head: its reward needs
     /// the MDP, so this raises FairlError and says to use `reward` or `evaluate`.
     fn reward_of<'py>(
         &self,

@@ -3,6 +3,8 @@
 use std::path::Path;
 
 use burn::tensor::{Device, Tensor, TensorData};
+use fairl_mdp::error::InvalidSetting;
+use fairl_mdp::invalid;
 use fairl_mdp::{Dataset, Demonstrations, Features, Step};
 use serde::{Deserialize, Serialize};
 
@@ -125,6 +127,20 @@ pub fn ends_with_coordinates(names: &[String]) -> bool {
             .iter()
             .zip(COORDINATE_COLUMNS)
             .all(|(a, b)| a == b)
+}
+
+/// The first `k` columns of `features` (`k` <= its columns): what a reward head that does not
+/// read the cell coordinates sees.
+pub fn leading_columns(features: &Features, k: usize) -> Result<Features, InvalidSetting> {
+    let d = features.dim();
+    if k == 0 || k > d {
+        return Err(invalid!("{k} leading columns of {d} feature columns"));
+    }
+    let names = features.names()[..k].to_vec();
+    let data = (0..features.states())
+        .flat_map(|s| features.row(s)[..k].iter().copied())
+        .collect();
+    Features::new(names, data).map_err(|e| invalid!("{e}"))
 }
 
 /// `features` with two more columns, [`COORDINATE_COLUMNS`]: each state's cell (x, y) on `grid`

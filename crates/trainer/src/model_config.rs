@@ -54,6 +54,11 @@ impl ModelKind {
             ],
             ModelKind::Linear => &["normalize_features"],
             ModelKind::Gp => &[
+                "heads",
+                "hidden",
+                "value_coordinates",
+                "coordinate_span",
+                "activation",
                 "normalize_features",
                 "inducing",
                 "inducing_method",
@@ -84,11 +89,34 @@ impl ModelKind {
         });
     }
 
-    /// Removes from a `[model]` table the keys that this family does not accept: what an
-    /// override switching `model.kind` to this family does to the keys of the previous one.
+    /// Removes from a `[model]` table the keys that this family does not accept, and, unless the
+    /// table asks for split heads, the keys that only split heads read: what an override
+    /// switching `model.kind` to this family does to the keys of the previous one.
+    ///
+    /// The second rule is why a switch to `gp` gives the paper's GP from a base whose MLP is
+    /// joint (`hidden` and `activation` are then the MLP's network, not a value head) and the
+    /// split GP from a base with `heads = "split"`, whose value-head keys carry over.
     pub fn retain_own_keys(&self, model: &mut toml::Table) {
         let own = self.keys();
-        model.retain(|key, _| key == "kind" || own.contains(&key));
+        let split = model.get("heads").and_then(toml::Value::as_str) == Some("split");
+        let split_only = self.split_only_keys();
+        model.retain(|key, _| {
+            key == "kind" || (own.contains(&key) && (split || !split_only.contains(&key)))
+        });
+    }
+
+    /// The keys of this family that only split heads (`heads = "split"`) read.
+    pub fn split_only_keys(&self) -> &'static [&'static str] {
+        match self {
+            ModelKind::Mlp => &["reward_hidden", "value_coordinates", "coordinate_span"],
+            ModelKind::Linear => &[],
+            ModelKind::Gp => &[
+                "hidden",
+                "activation",
+                "value_coordinates",
+                "coordinate_span",
+            ],
+        }
     }
 
     /// The family that owns `key`, when another one does (for error messages).
@@ -99,15 +127,16 @@ impl ModelKind {
     }
 }
 
-/// `model.heads`: how an MLP VR function is built.
+/// `model.heads`: how an MLP or GP VR function is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VrHeads {
     /// One network for f, the reward R = f - gamma V (the paper).
     #[default]
     Joint,
-    /// A reward head r and a value head V, f = r + gamma V, the reward R = r; the heads are tied
-    /// by `irl.consistency` (a departure from the paper: see `fairl_model::vr::SplitVr`).
+    /// A reward head r (an MLP, or the sparse GP for `kind = "gp"`) and an MLP value head V,
+    /// f = r + gamma V, the reward R = r; the heads are tied by `irl.consistency` (a departure
+    /// from the paper: see `fairl_model::vr::SplitVr`).
     Split,
 }
 
@@ -189,10 +218,29 @@ impl Default for LinearConfig {
     }
 }
 
-/// `[model]` with `kind = "gp"`.
+/// `[model]` with `kind = "gp"`: the paper's GP for f (`heads = "joint"`, the default), or a
+/// sparse-GP reward head beside an MLP value head (`heads = "split"`, a departure: the split
+/// heads of `kind = "mlp"` with the GP as the reward head's family).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GpConfig {
+    /// One GP for f (`joint`, the paper) or a GP reward head and an MLP value head (`split`).
+    pub heads: VrHeads,
+    /// Split heads: the value head's hidden layer sizes (the MLP default, [64, 64], when absent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hidden: Option<Vec<usize>>,
+    /// Split heads: the value head's non-linearity (`tanh` when absent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub activation: Option<Activation>,
+    /// Split heads: the value head also reads the state's cell, as for `kind = "mlp"`
+    /// ([`MlpConfig::value_coordinates`]); the GP reward head and its supporting inputs keep the
+    /// features alone.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub value_coordinates: bool,
+    /// With `value_coordinates`: the span of the cell coordinates, as for `kind = "mlp"`
+    /// ([`MlpConfig::coordinate_span`]).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub coordinate_span: f64,
     /// Which feature columns are standardised (see [`ModelConfig::normalize_features`]).
     pub normalize_features: FeatureNormalization,
     /// Number of supporting states S_u (fewer when the data offer fewer distinct ones).
@@ -216,6 +264,11 @@ pub struct GpConfig {
 impl Default for GpConfig {
     fn default() -> Self {
         Self {
+            heads: VrHeads::Joint,
+            hidden: None,
+            activation: None,
+            value_coordinates: false,
+            coordinate_span: 0.0,
             normalize_features: FeatureNormalization::Standardize,
             inducing: 64,
             inducing_method: InducingMethod::Random,
@@ -229,8 +282,34 @@ impl Default for GpConfig {
 }
 
 impl GpConfig {
+    /// The value head's hidden layer sizes of split heads: `hidden`, or the MLP default.
+    pub fn value_hidden(&self) -> Vec<usize> {
+        self.hidden
+            .clone()
+            .unwrap_or_else(fairl_model::vr::default_hidden)
+    }
+
     /// The checks of the GP keys; the message names the key.
     pub fn validate(&self) -> Result<(), InvalidSetting> {
+        if self.heads != VrHeads::Split {
+            let given = [
+                ("hidden", self.hidden.is_some()),
+                ("activation", self.activation.is_some()),
+                ("value_coordinates", self.value_coordinates),
+                ("coordinate_span", self.coordinate_span != 0.0),
+            ];
+            if let Some((key, _)) = given.iter().find(|(_, given)| *given) {
+                return Err(invalid!(
+                    "model.{key} is a key of the value head of split heads (model.heads = \"split\"); \
+                     the paper's GP (model.heads = \"joint\", the default of model.kind = \"gp\") \
+                     is one kernel expansion for f: remove model.{key} or set model.heads = \"split\""
+                ));
+            }
+        }
+        if self.hidden.as_ref().is_some_and(|h| h.contains(&0)) {
+            return Err("model.hidden: layer sizes must be positive".into());
+        }
+        check_span(self.coordinate_span)?;
         if self.inducing == 0 {
             return Err("model.inducing must be at least 1".into());
         }
@@ -322,14 +401,41 @@ impl ModelConfig {
         }
     }
 
-    /// `model.value_coordinates` of split heads (false for every other family).
+    /// `model.value_coordinates` of split heads (false for the linear family).
     pub fn value_coordinates(&self) -> bool {
-        self.mlp().is_some_and(|c| c.value_coordinates)
+        match self {
+            ModelConfig::Mlp(c) => c.value_coordinates,
+            ModelConfig::Gp(c) => c.value_coordinates,
+            ModelConfig::Linear(_) => false,
+        }
     }
 
-    /// `model.heads` of an MLP; every other family has one function for f (`joint`).
+    /// Turns `model.value_coordinates` off (the fallback on a dataset without a grid).
+    pub fn disable_value_coordinates(&mut self) {
+        match self {
+            ModelConfig::Mlp(c) => c.value_coordinates = false,
+            ModelConfig::Gp(c) => c.value_coordinates = false,
+            ModelConfig::Linear(_) => {}
+        }
+    }
+
+    /// `model.coordinate_span` with `model.value_coordinates` (0 without them, or for the linear
+    /// family): the span the value head reads the cell at, 0 for the features' scaling.
+    pub fn coordinate_span(&self) -> f64 {
+        match self {
+            ModelConfig::Mlp(c) if c.value_coordinates => c.coordinate_span,
+            ModelConfig::Gp(c) if c.value_coordinates => c.coordinate_span,
+            _ => 0.0,
+        }
+    }
+
+    /// `model.heads` of an MLP or a GP; the linear family has one function for f (`joint`).
     pub fn heads(&self) -> VrHeads {
-        self.mlp().map_or(VrHeads::Joint, |c| c.heads)
+        match self {
+            ModelConfig::Mlp(c) => c.heads,
+            ModelConfig::Gp(c) => c.heads,
+            ModelConfig::Linear(_) => VrHeads::Joint,
+        }
     }
 
     /// The checks of the family's keys; the message names the key.
@@ -350,13 +456,7 @@ impl ModelConfig {
                         return Err("model.reward_hidden: layer sizes must be positive".into());
                     }
                 }
-                if !(c.coordinate_span.is_finite() && c.coordinate_span >= 0.0) {
-                    return Err(invalid!(
-                        "model.coordinate_span = {} must be a finite span >= 0 (0: the \
-                         coordinates are scaled as the features)",
-                        c.coordinate_span
-                    ));
-                }
+                check_span(c.coordinate_span)?;
                 if c.value_coordinates && c.heads != VrHeads::Split {
                     return Err(
                         "model.value_coordinates: only split heads have a value head of their own (model.heads = \"split\")"
@@ -415,4 +515,15 @@ fn foreign_key_hint(message: &str, kind: ModelKind) -> String {
 
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+/// `model.coordinate_span` must be a finite span >= 0.
+fn check_span(span: f64) -> Result<(), InvalidSetting> {
+    if span.is_finite() && span >= 0.0 {
+        return Ok(());
+    }
+    Err(invalid!(
+        "model.coordinate_span = {span} must be a finite span >= 0 (0: the coordinates are \
+         scaled as the features)"
+    ))
 }

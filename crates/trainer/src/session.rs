@@ -82,9 +82,7 @@ impl Session {
                 .map(|s| data::ends_with_coordinates(&s.names));
             match (trained_on_cells, dataset.mdp.grid) {
                 (Some(false), _) | (None, None) => {
-                    if let Some(mlp) = config.model.mlp_mut() {
-                        mlp.value_coordinates = false;
-                    }
+                    config.model.disable_value_coordinates();
                     fallbacks.push(Fallback::value_head_on_features(scaling_given));
                 }
                 (Some(true), None) => {
@@ -109,9 +107,7 @@ impl Session {
         let scaling = scaling.unwrap_or_else(|| {
             let mut scaling =
                 FeatureScaling::fit(&dataset.features, config.model.normalize_features());
-            let span = (config.model.mlp())
-                .filter(|m| m.value_coordinates && m.coordinate_span > 0.0)
-                .map(|m| m.coordinate_span);
+            let span = Some(config.model.coordinate_span()).filter(|&s| s > 0.0);
             if let (Some(span), Some(grid)) = (span, dataset.mdp.grid) {
                 scaling.span_coordinates(grid, span);
             }
@@ -297,11 +293,7 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
             SplitVrConfig::new(d_input)
                 .with_hidden(mlp.hidden.clone())
                 .with_reward_hidden(mlp.reward_hidden.clone())
-                // The coordinates are the last columns (data::with_grid_coordinates).
-                .with_reward_inputs(
-                    mlp.value_coordinates
-                        .then(|| d_input - data::COORDINATE_COLUMNS.len()),
-                )
+                .with_reward_inputs(reward_inputs(mlp.value_coordinates, d_input))
                 .with_activation(mlp.activation)
                 .with_gamma(gamma),
         ),
@@ -311,8 +303,39 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
                 .with_activation(mlp.activation),
         ),
         ModelConfig::Linear(_) => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
+        ModelConfig::Gp(gp) if gp.heads == VrHeads::Split => {
+            VrFunctionConfig::Split(gp_split_config(gp, d_input, gamma, None))
+        }
         ModelConfig::Gp(gp) => VrFunctionConfig::Gp(gp_config(gp, d_input)),
     }
+}
+
+/// The columns the reward head of split heads reads out of `d_input`: all but the cell
+/// coordinates that `value_coordinates` appends (they are the last columns,
+/// `data::with_grid_coordinates`).
+fn reward_inputs(value_coordinates: bool, d_input: usize) -> Option<usize> {
+    value_coordinates.then(|| d_input - data::COORDINATE_COLUMNS.len())
+}
+
+/// Split heads with a GP reward head on the reward head's columns, with the supporting inputs
+/// `inducing` (rows of those columns) when given, and an MLP value head on all `d_input`.
+fn gp_split_config(
+    gp: &GpConfig,
+    d_input: usize,
+    gamma: f64,
+    inducing: Option<Vec<f32>>,
+) -> SplitVrConfig {
+    let reward_inputs = reward_inputs(gp.value_coordinates, d_input);
+    let mut head = gp_config(gp, reward_inputs.unwrap_or(d_input));
+    if let Some(features) = inducing {
+        head = head.with_inducing_features(features);
+    }
+    SplitVrConfig::new(d_input)
+        .with_hidden(gp.value_hidden())
+        .with_activation(gp.activation.unwrap_or_default())
+        .with_reward_inputs(reward_inputs)
+        .with_reward_gp(Some(head))
+        .with_gamma(gamma)
 }
 
 /// The VR function config of `[model]` for `dataset` (features already scaled): for the GP, with
@@ -329,18 +352,33 @@ pub fn vr_config_for(
     let ModelConfig::Gp(gp) = model else {
         return Ok(vr_config(model, d_input, gamma));
     };
+    let split = gp.heads == VrHeads::Split;
+    // A GP reward head's supporting inputs are rows of the columns it reads: the features
+    // without the value head's cell coordinates, so that two cells with one feature row give one
+    // supporting input, not two nearly equal ones.
+    let reward_columns = reward_inputs(split && gp.value_coordinates, d_input);
+    let leading;
+    let features = match reward_columns {
+        Some(k) => {
+            leading = data::leading_columns(&dataset.features, k)?;
+            &leading
+        }
+        None => &dataset.features,
+    };
     let chosen = crate::inducing::select(
         gp.inducing_method,
         gp.inducing,
         &gp.inducing_states,
-        &dataset.features,
+        features,
         train_pairs,
         seed,
     )
     .map_err(|e| invalid!("model: {e}"))?;
-    Ok(VrFunctionConfig::Gp(
-        gp_config(gp, d_input).with_inducing_features(chosen.features),
-    ))
+    Ok(if split {
+        VrFunctionConfig::Split(gp_split_config(gp, d_input, gamma, Some(chosen.features)))
+    } else {
+        VrFunctionConfig::Gp(gp_config(gp, d_input).with_inducing_features(chosen.features))
+    })
 }
 
 /// The GP config of `[model]` without supporting inputs. An explicit list fixes the number of

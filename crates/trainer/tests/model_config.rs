@@ -78,9 +78,14 @@ fn switching_the_family_by_an_override_drops_the_old_keys() {
         e.contains("--set model.hidden=[4]") && e.contains("hidden"),
         "{e}"
     );
-    // Heads belong to the MLP family.
-    let e = parse(BASE, &["model.kind=gp", "model.heads=split"]).unwrap_err();
+    // Heads belong to the MLP and GP families; a joint MLP's layers are no GP's value head, so
+    // the switch drops them.
+    let e = parse(BASE, &["model.kind=linear", "model.heads=split"]).unwrap_err();
     assert!(e.contains("heads"), "{e}");
+    let ModelConfig::Gp(g) = parse(BASE, &["model.kind=gp"]).unwrap().model else {
+        panic!("a GP");
+    };
+    assert_eq!((g.heads, g.hidden), (VrHeads::Joint, None));
     assert_eq!(
         parse(BASE, &["model.heads=split"]).unwrap().model.heads(),
         VrHeads::Split

@@ -90,24 +90,26 @@ impl LinearVr {
 }
 
 impl SplitVr {
-    /// Both heads and the discount that joins them.
-    pub fn dense(&self) -> DenseVr {
-        DenseVr::Split {
-            reward: self.reward.dense(),
+    /// Both heads and the discount that joins them; `None` for a GP reward head (a kernel
+    /// expansion, not layers).
+    pub fn dense(&self) -> Option<DenseVr> {
+        Some(DenseVr::Split {
+            reward: self.reward.as_ref()?.dense(),
             value: self.value.dense(),
             gamma: self.gamma,
-        }
+        })
     }
 }
 
 impl VrFunction {
-    /// The dense form, or `None` for the GP (whose f is a kernel expansion, not layers) and for
-    /// an ensemble (several networks: take its members' dense forms).
+    /// The dense form, or `None` for the GP and split heads with a GP reward head (a kernel
+    /// expansion, not layers) and for an ensemble (several networks: take its members' dense
+    /// forms).
     pub fn dense(&self) -> Option<DenseVr> {
         match self {
             VrFunction::Mlp(m) => Some(DenseVr::Single(m.dense())),
             VrFunction::Linear(l) => Some(DenseVr::Single(l.dense())),
-            VrFunction::Split(s) => Some(s.dense()),
+            VrFunction::Split(s) => s.dense(),
             VrFunction::Gp(_) | VrFunction::Ensemble(_) => None,
         }
     }

@@ -28,7 +28,7 @@ pub enum VrFunctionConfig {
     Linear(LinearVrConfig),
     /// A sparse Gaussian process (`model.kind = "gp"`).
     Gp(GpVrConfig),
-    /// An MLP reward head and an MLP value head (`model.heads = "split"`).
+    /// A reward head (an MLP or a sparse GP) and an MLP value head (`model.heads = "split"`).
     Split(SplitVrConfig),
 }
 
@@ -126,15 +126,13 @@ impl VrFunction {
     }
 
     /// The log-prior of the parameters added to the log-likelihood (the GP prior term for the
-    /// Gaussian-process family); `None` for families without one and for an ensemble (which is
-    /// never trained as a whole).
+    /// Gaussian-process family and for split heads with a GP reward head): `[1]`; `None` for
+    /// families without one and for an ensemble (which is never trained as a whole).
     pub fn log_prior(&self) -> Option<Tensor<1>> {
         match self {
-            VrFunction::Mlp(_)
-            | VrFunction::Linear(_)
-            | VrFunction::Split(_)
-            | VrFunction::Ensemble(_) => None,
+            VrFunction::Mlp(_) | VrFunction::Linear(_) | VrFunction::Ensemble(_) => None,
             VrFunction::Gp(m) => Some(m.log_prior()),
+            VrFunction::Split(m) => m.log_prior(),
         }
     }
 }

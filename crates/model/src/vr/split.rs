@@ -8,6 +8,12 @@
 //! divides into r and V; [`crate::graph::consistency_penalty`] ties V to the backup of Q, which
 //! makes r the reward whose Bellman equation the heads satisfy.
 //!
+//! The reward head is of one of two families: an MLP (`model.kind = "mlp"`) or the sparse
+//! Gaussian process of [`super::GpVr`] (`model.kind = "gp"`, `reward_gp`), with its supporting
+//! inputs, kernel, whitening and log prior; the value head is always an MLP. The GP head's log
+//! prior is the split function's ([`SplitVr::log_prior`]), so training keeps the paper's GP prior
+//! term on the part of f that is the reward.
+//!
 //! With `reward_inputs` the reward head reads only the leading columns, and the value head also
 //! the rest: inputs on which the value of a state depends but its reward should not (the trainer's
 //! `model.value_coordinates` appends a grid cell's coordinates this way).
@@ -16,23 +22,25 @@ use burn::config::Config;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 
+use super::gp::{GpVr, GpVrConfig};
 use super::mlp::{Activation, MlpVr, MlpVrConfig};
 
-/// Configuration of [`SplitVr`]: two MLPs (`hidden`, `activation`; the reward head's hidden
-/// layers `reward_hidden` when given) on `d_input` features, joined by the discount `gamma`.
+/// Configuration of [`SplitVr`]: a reward head (an MLP of `reward_hidden`, or the sparse GP of
+/// `reward_gp`) and an MLP value head (`hidden`, `activation`) on `d_input` features, joined by
+/// the discount `gamma`.
 #[derive(Config, Debug)]
 pub struct SplitVrConfig {
     /// Number of input features, the same for both heads.
     pub d_input: usize,
-    /// Hidden layer sizes of the value head, and of the reward head unless `reward_hidden` is
+    /// Hidden layer sizes of the value head, and of an MLP reward head unless `reward_hidden` is
     /// given.
     #[config(default = "vec![32, 32]")]
     pub hidden: Vec<usize>,
-    /// The reward head's hidden layer sizes, when they differ from `hidden` (`Some(vec![])`: r
-    /// is linear in the features).
+    /// An MLP reward head's hidden layer sizes, when they differ from `hidden` (`Some(vec![])`:
+    /// r is linear in the features). Must be `None` with `reward_gp`.
     #[config(default = "None")]
     pub reward_hidden: Option<Vec<usize>>,
-    /// The non-linearity of both heads.
+    /// The non-linearity of the MLP heads.
     #[config(default = "Activation::Tanh")]
     pub activation: Activation,
     /// The discount that joins the heads: f = r + gamma V.
@@ -44,12 +52,23 @@ pub struct SplitVrConfig {
     /// features alias distinct cells.
     #[config(default = "None")]
     pub reward_inputs: Option<usize>,
+    /// A sparse-GP reward head instead of an MLP (`None`: an MLP). Its `d_input` must be the
+    /// number of columns the reward head reads (`reward_inputs`, or `d_input`), and its
+    /// supporting inputs are rows of those columns.
+    #[config(default = "None")]
+    pub reward_gp: Option<GpVrConfig>,
 }
 
-/// f(s) = r(s) + gamma V(s) with an MLP for each of r and V.
+/// f(s) = r(s) + gamma V(s) with an MLP or a sparse GP for r and an MLP for V.
+///
+/// Exactly one of `reward` and `reward_gp` is present. Two optional fields rather than an enum of
+/// heads: burn names a parameter by its path, an enum adds the variant's name to every path, and
+/// this way a split MLP's parameters keep the paths (`reward.layers.0.weight`, ...) of the
+/// checkpoints written before the GP head existed.
 #[derive(Module, Debug)]
 pub struct SplitVr {
-    pub(super) reward: MlpVr,
+    pub(super) reward: Option<MlpVr>,
+    pub(super) reward_gp: Option<GpVr>,
     pub(super) value: MlpVr,
     #[module(skip)]
     pub(super) gamma: f64,
@@ -58,17 +77,38 @@ pub struct SplitVr {
 }
 
 impl SplitVrConfig {
-    /// Initialises the reward head, then the value head (a fixed order, so a seed fixes both).
+    /// Initialises the reward head, then the value head (a fixed order, so a seed fixes both; the
+    /// GP head draws nothing).
+    ///
+    /// Panics when `reward_gp` is given together with `reward_hidden`, or with a `d_input` other
+    /// than the reward head's columns (and as [`GpVrConfig::init`] does).
     pub fn init(&self, device: &Device) -> SplitVr {
         let head = |d_input: usize, hidden: &[usize]| {
             MlpVrConfig::new(d_input)
                 .with_hidden(hidden.to_vec())
                 .with_activation(self.activation)
         };
-        let reward_hidden = self.reward_hidden.as_deref().unwrap_or(&self.hidden);
         let reward_inputs = self.reward_inputs.unwrap_or(self.d_input);
+        let (reward, reward_gp) = match &self.reward_gp {
+            Some(gp) => {
+                assert!(
+                    self.reward_hidden.is_none(),
+                    "SplitVrConfig: reward_hidden and reward_gp are two reward heads"
+                );
+                assert_eq!(
+                    gp.d_input, reward_inputs,
+                    "SplitVrConfig: the GP reward head reads {reward_inputs} columns"
+                );
+                (None, Some(gp.init(device)))
+            }
+            None => {
+                let hidden = self.reward_hidden.as_deref().unwrap_or(&self.hidden);
+                (Some(head(reward_inputs, hidden).init(device)), None)
+            }
+        };
         SplitVr {
-            reward: head(reward_inputs, reward_hidden).init(device),
+            reward,
+            reward_gp,
             value: head(self.d_input, &self.hidden).init(device),
             gamma: self.gamma,
             reward_inputs: self.reward_inputs,
@@ -85,15 +125,30 @@ impl SplitVr {
 
     /// The reward head: `[n, d_input]` -> r `[n]` (of the first `reward_inputs` columns).
     pub fn reward(&self, features: Tensor<2>) -> Tensor<1> {
-        match self.reward_inputs {
-            Some(d) => self.reward.forward(features.narrow(1, 0, d)),
-            None => self.reward.forward(features),
+        let features = match self.reward_inputs {
+            Some(d) => features.narrow(1, 0, d),
+            None => features,
+        };
+        match (&self.reward, &self.reward_gp) {
+            (Some(mlp), _) => mlp.forward(features),
+            (None, Some(gp)) => gp.forward(features),
+            (None, None) => unreachable!("SplitVrConfig::init builds one reward head"),
         }
     }
 
     /// The value head: `[n, d_input]` -> V `[n]`.
     pub fn value(&self, features: Tensor<2>) -> Tensor<1> {
         self.value.forward(features)
+    }
+
+    /// The GP reward head's log prior (see [`GpVr::log_prior`]): `[1]`; `None` for an MLP head.
+    pub fn log_prior(&self) -> Option<Tensor<1>> {
+        self.reward_gp.as_ref().map(GpVr::log_prior)
+    }
+
+    /// The reward head when it is a sparse GP (its kernel parameters and supporting inputs).
+    pub fn reward_gp(&self) -> Option<&GpVr> {
+        self.reward_gp.as_ref()
     }
 
     /// The discount that joins the heads.
