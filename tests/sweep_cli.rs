@@ -355,7 +355,7 @@ fn the_repository_sweeps_expand() {
         ("defaults", 700, 7),
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
-        ("tuning", 10200, 4),
+        ("tuning", 10350, 4),
         ("tuning-scale", 252, 2),
         ("tuning-5x5", 5760, 3),
         ("second-family", 140, 7),

@@ -21,6 +21,8 @@ import sys
 from collections import defaultdict
 
 FAMILIES = [("split", "FAIRL, split heads"), ("joint", "FAIRL, one network (the paper)"),
+            ("gp-split", "FAIRL-GP, a GP reward head beside an MLP value head"),
+            ("gp-joint", "FAIRL-GP, one GP for f (the paper)"),
             ("deep-maxent", "Deep MaxEnt"), ("maxent", "MaxEnt")]
 # Short spellings of a family in round-labelled names.
 ALIASES = {"deep": "deep-maxent"}
