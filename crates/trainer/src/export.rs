@@ -47,8 +47,8 @@ pub fn export_safetensors(run_dir: &Path, out: &Path) -> Result<(), TrainError> 
         .collect::<Option<Vec<DenseVr>>>()
         .ok_or_else(|| {
             TrainError::Invalid(format!(
-                "{}: a GP run, joint or split, cannot be exported as layers (its f or its \
-                 reward head is a kernel expansion over the inducing states); export an MLP or \
+                "{}: a GP run cannot be exported as layers, joint or split (its f, or its \
+                 reward head, is a kernel expansion over the inducing states); export an MLP or \
                  linear run",
                 run_dir.display()
             ))
