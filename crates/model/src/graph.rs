@@ -73,8 +73,8 @@ pub fn loss_and_nll(
     motion: MotionModel,
     prior_scale: f64,
 ) -> (Tensor<1>, Tensor<1>) {
-    let log_p = log_likelihood(model, features, batch, motion);
-    with_prior(model, log_p.mean().neg(), prior_scale)
+    let f = successor_values(model, features, batch);
+    loss_and_nll_of(model, f, batch, motion, prior_scale)
 }
 
 /// [`loss_and_nll`] from f on the batch's successors (`f`: [`successor_values`]'s
@@ -87,11 +87,6 @@ pub fn loss_and_nll_of(
     prior_scale: f64,
 ) -> (Tensor<1>, Tensor<1>) {
     let nll = log_likelihood_of(f, batch, motion).mean().neg();
-    with_prior(model, nll, prior_scale)
-}
-
-/// The loss `nll - prior_scale * log prior` beside the NLL alone.
-fn with_prior(model: &VrFunction, nll: Tensor<1>, prior_scale: f64) -> (Tensor<1>, Tensor<1>) {
     match model.log_prior() {
         Some(prior) => (nll.clone() - prior.mul_scalar(prior_scale), nll),
         None => (nll.clone(), nll),

@@ -164,17 +164,19 @@ impl<'a> Fairl<'a> {
                 let (loss, nll) =
                     graph::loss_and_nll_of(model, f.clone(), batch, s.motion, self.prior_scale);
                 let on_batch = weighted_penalties(c, model, &self.table_ad, batch, Some(f));
-                let drawn = c.states as f64;
-                let penalty = if at == ConsistencyAt::BatchAndDrawn {
+                let (rows, drawn) = (batch.rows as f64, c.states as f64);
+                let penalty = match at {
                     // One mean over the batch's states and the drawn ones.
-                    let rows = batch.rows as f64;
-                    let share = |p: Tensor<1>, n: f64| p.mul_scalar(n / (rows + drawn));
-                    match (on_batch, self.consistency_penalty(model, epoch, step)) {
-                        (Some(a), Some(b)) => Some(share(a, rows) + share(b, drawn)),
-                        (a, b) => a.or(b),
+                    ConsistencyAt::BatchAndDrawn => {
+                        match (on_batch, self.consistency_penalty(model, epoch, step)) {
+                            (Some(a), Some(b)) => Some(
+                                a.mul_scalar(rows / (rows + drawn))
+                                    + b.mul_scalar(drawn / (rows + drawn)),
+                            ),
+                            (a, b) => a.or(b),
+                        }
                     }
-                } else {
-                    on_batch
+                    _ => on_batch,
                 };
                 (loss, nll, penalty)
             }
