@@ -133,6 +133,33 @@ fn train_evaluate_and_transfer_to_another_mdp() {
     assert!(err.contains("not a fairl run directory"), "{err}");
 }
 
+/// Starts `fairl train --config config --out cut` and kills it (SIGKILL) a moment after `marker`
+/// (a path inside `cut`, a checkpoint) appears, mid-epoch; the run must not have finished.
+fn train_and_kill_after(config: &Path, cut: &Path, marker: &str) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fairl"))
+        .args(["train", "--config", s(config), "--out", s(cut), "--quiet"])
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !cut.join(marker).exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "{marker} did not appear"
+        );
+        if child.try_wait().unwrap().is_some() {
+            panic!("training finished before it could be interrupted");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(15));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !cut.join("summary.json").exists(),
+        "the run must have been interrupted"
+    );
+}
+
 #[test]
 fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
     let tmp = tempfile::tempdir().unwrap();
@@ -156,28 +183,7 @@ fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
     ]);
 
     let cut = tmp.path().join("cut");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fairl"))
-        .args(["train", "--config", s(&config), "--out", s(&cut), "--quiet"])
-        .spawn()
-        .unwrap();
-    let started = Instant::now();
-    while !cut.join("checkpoints/epoch-000002").exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "no checkpoint appeared"
-        );
-        if child.try_wait().unwrap().is_some() {
-            panic!("training finished before it could be interrupted");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    std::thread::sleep(Duration::from_millis(15));
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-    assert!(
-        !cut.join("summary.json").exists(),
-        "the run must have been interrupted"
-    );
+    train_and_kill_after(&config, &cut, "checkpoints/epoch-000002");
     // A damaged newest checkpoint (a bad copy, a disk fault): resume warns, names it, keeps it
     // aside and continues from the one before, to the same result.
     let mut epochs: Vec<_> = fs::read_dir(cut.join("checkpoints"))
@@ -213,6 +219,79 @@ fn a_run_killed_mid_epoch_and_resumed_equals_the_uninterrupted_run() {
     );
     let again = ok(&["resume", s(&cut)]);
     assert!(again.contains("already finished"), "{again}");
+}
+
+#[test]
+fn an_ensemble_killed_while_its_stacked_members_train_resumes_to_the_same_bits() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("exp.toml");
+    // Three members on two threads: member 0 alone, members 1 and 2 as one stack
+    // (train.member_axis; no validation split, with which each member stops on its own and they
+    // train apart), checkpoints every epoch; many small minibatches, so that the kill lands inside
+    // an epoch of the stack.
+    fs::write(
+        &config,
+        "[data.generate]\nenv = \"objectworld\"\ngrid = 12\ntrajectories = 120\nlength = 20\n\n\
+         [model]\nheads = \"split\"\nhidden = [16]\n\n\
+         [train]\nepochs = 12\nbatch_size = 16\nensemble = 3\nvalidation_fraction = 0.0\ncheckpoint_every = 1\n\
+         ground_truth_every = 0\n\n[train.early_stopping]\npatience = 0\n\n[backend]\nthreads = 2\n",
+    )
+    .unwrap();
+    let full = tmp.path().join("full");
+    ok(&[
+        "train",
+        "--config",
+        s(&config),
+        "--out",
+        s(&full),
+        "--quiet",
+    ]);
+    let stack = full.join("members/stack-1-2");
+    assert!(stack.is_dir(), "members 1 and 2 trained as one stack");
+
+    let cut = tmp.path().join("cut");
+    train_and_kill_after(&config, &cut, "members/stack-1-2/checkpoints/epoch-000003");
+    ok(&["resume", s(&cut), "--quiet"]);
+    for file in [
+        "reward.csv",
+        "members/1/reward.csv",
+        "members/2/reward.csv",
+        "members/2/q.csv",
+    ] {
+        assert_eq!(
+            fs::read(full.join(file)).unwrap(),
+            fs::read(cut.join(file)).unwrap(),
+            "{file} of the resumed run differs from the uninterrupted one"
+        );
+    }
+}
+
+#[test]
+fn a_dataset_with_an_unavailable_action_reads_but_does_not_train_yet() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("grid");
+    ok(&["generate", "gridworld", "--grid", "4", "--out", s(&data)]);
+    // Leave out every row of state 5's action 2: that action is unavailable there.
+    let path = data.join("transitions.csv");
+    let text = fs::read_to_string(&path).unwrap();
+    let kept: Vec<&str> = text.lines().filter(|l| !l.starts_with("5,2,")).collect();
+    assert!(kept.len() < text.lines().count());
+    fs::write(&path, kept.join("\n") + "\n").unwrap();
+    ok(&["inspect", s(&data)]);
+    let err = fails(&[
+        "train",
+        "--config",
+        "configs/objectworld.toml",
+        "--data",
+        s(&data),
+        "--out",
+        s(&tmp.path().join("run")),
+        "--quiet",
+    ]);
+    assert!(
+        err.contains("variable action sets") && err.contains("1 (state, action) pairs"),
+        "{err}"
+    );
 }
 
 #[test]

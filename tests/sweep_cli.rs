@@ -349,15 +349,17 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 3120, 52),
+        ("accuracy", 3960, 66),
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 700, 7),
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
-        ("tuning", 10950, 4),
-        ("tuning-scale", 2040, 2),
+        ("tuning", 11550, 4),
+        ("tuning-scale", 2760, 2),
         ("tuning-5x5", 5760, 3),
+        ("tuning-few", 7200, 3),
+        ("tuning-few-check", 60, 1),
         ("second-family", 140, 7),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

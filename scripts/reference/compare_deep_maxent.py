@@ -63,7 +63,8 @@ def settings(config_path, overrides):
     train = {**cm.TRAIN_DEFAULTS, **table.get("train", {})}
     if train["optimizer"] != "adam" or train.get("grad_clip") is not None:
         raise SystemExit(f"{config_path}: the reference has Adam without gradient clipping")
-    return float(train["learning_rate"]), float(train["weight_decay"])
+    return (float(train["learning_rate"]), float(train["weight_decay"]),
+            int(train.get("weight_decay_pairs", 0)))
 
 
 def main():
@@ -83,7 +84,7 @@ def main():
     args = p.parse_args()
     grid = argparse.Namespace(grid=10, objects=15, trajectories=20, length=8)
     overrides = FIXED + [f"train.epochs={args.epochs}"]
-    lr, weight_decay = settings(args.config, overrides)
+    lr, weight_decay, decay_pairs = settings(args.config, overrides)
     work = args.work or tempfile.mkdtemp(prefix="compare-deep-maxent-")
     rows = []
     for name, data_dir in cm.worlds(args.fairl, work, args.features, args.seeds, grid):
@@ -93,7 +94,9 @@ def main():
                                                      data_dir, os.path.join(work, "runs", name))
         if len(f_nll) != args.epochs:
             raise SystemExit(f"{name}: fairl trained {len(f_nll)} epochs, not {args.epochs}")
-        data, r_reward, r_nll = deep.run(data_dir, init, args.epochs, lr, weight_decay)
+        pairs = sum(len(t) for t in cm.ref.Dataset(data_dir).trajectories)
+        decay = cm.scaled_weight_decay(weight_decay, decay_pairs, pairs)
+        data, r_reward, r_nll = deep.run(data_dir, init, args.epochs, lr, decay)
         row = {
             **cm.compared(name, summary, f_reward, data, r_reward),
             "start_gap": abs(f_nll[0] - r_nll[0]),

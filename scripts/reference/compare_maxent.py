@@ -83,7 +83,7 @@ def worlds(fairl, work, features, seeds, grid):
 # fairl's defaults for the keys the reference reads (crates/trainer/src/config.rs, `TrainConfig`
 # and `ModelConfig`), used when the config leaves them out.
 TRAIN_DEFAULTS = {"optimizer": "adam", "learning_rate": 0.01, "epochs": 100,
-                  "validation_fraction": 0.2, "weight_decay": 0.0}
+                  "validation_fraction": 0.2, "weight_decay": 0.0, "weight_decay_pairs": 0}
 MODEL_DEFAULTS = {"kind": "mlp", "normalize_features": True}
 
 # What replaces a validation split for the comparison, when the config has one.
@@ -134,10 +134,19 @@ def settings(config, overrides):
         "learning_rate": float(train["learning_rate"]),
         "epochs": int(train["epochs"]),
         "weight_decay": float(train["weight_decay"]),
+        "weight_decay_pairs": int(train["weight_decay_pairs"]),
         "validation_fraction": float(train["validation_fraction"]),
         # true, false or "except-indicators" (the 0/1 columns stay raw).
         "normalize_features": model["normalize_features"],
     }
+
+
+def scaled_weight_decay(weight_decay, reference_pairs, pairs):
+    """`train.weight_decay_pairs` (also used by compare_deep_maxent.py): past `reference_pairs`
+    training pairs (0: never) the L2 penalty is scaled by reference_pairs / pairs."""
+    if reference_pairs == 0 or pairs <= reference_pairs:
+        return weight_decay
+    return weight_decay * reference_pairs / pairs
 
 
 def check_run(out, want):
@@ -186,11 +195,12 @@ def run_reference(data_dir, want, adam_eps):
     """The reference on the same data: (data, reward, loss per epoch)."""
     data = ref.Dataset(data_dir)
     objective = ref.MaxEntObjective(data.mdp, data.trajectories)
+    decay = scaled_weight_decay(want["weight_decay"], want["weight_decay_pairs"],
+                                sum(len(t) for t in data.trajectories))
     if want["optimizer"] == "adam":
-        optimizer = ref.Adam(want["learning_rate"], eps=adam_eps,
-                             weight_decay=want["weight_decay"])
+        optimizer = ref.Adam(want["learning_rate"], eps=adam_eps, weight_decay=decay)
     else:
-        optimizer = ref.Sgd(want["learning_rate"], weight_decay=want["weight_decay"])
+        optimizer = ref.Sgd(want["learning_rate"], weight_decay=decay)
     normalize = want["normalize_features"]
     if normalize == "except-indicators":
         x = ref.standardise(data.features, keep_indicators=True)

@@ -9,6 +9,8 @@
     python3 scripts/tables/readme_tables.py accuracy-tuned scripts/results/accuracy/r9-default/results.csv \
         scripts/results/accuracy/r10/results.csv scripts/results/accuracy/5x5-r5/results.csv \
         scripts/results/accuracy/5x5-r7/results.csv scripts/results/accuracy/r11/results.csv
+    python3 scripts/tables/readme_tables.py accuracy-few scripts/results/accuracy/r20-few/results.csv \
+        scripts/results/accuracy/r22-default/results.csv
 
     python3 scripts/tables/readme_tables.py paired fairl maxent scripts/results/defaults/r11/results.csv
 
@@ -57,6 +59,17 @@ METHODS = {
         ("deep-maxent-5x5-r5", "Deep MaxEnt tuned on 5×5, 5 rounds"),
         ("deep-maxent-5x5-r7", "Deep MaxEnt tuned on 5×5, 7 rounds"),
     ],
+    # Round 20 (few demonstrations): the shipped configs of round 17 and each method's pick of
+    # tuning rounds 18-20 (configs/sweeps/tuning-few.toml).
+    "accuracy-few": [
+        ("fairl-default-r22", "FAIRL (default, round 22)"),
+        ("fairl-default-r17", "FAIRL, round 17's default"),
+        ("fairl-few-r20", "FAIRL, planned objective + time-block folds (not shipped)"),
+        ("maxent-shipped-r17", "MaxEnt (shipped)"),
+        ("maxent-few-r20", "MaxEnt, every-size weight decay (tuned on few)"),
+        ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
+        ("deep-maxent-few-r20", "Deep MaxEnt, one layer of 4 (tuned on few)"),
+    ],
 }
 WORLDS = [
     ("10-continuous", "10×10 continuous"),
@@ -101,7 +114,7 @@ def main(kind, paths):
     by = defaultdict(list)
     for r in rows:
         by[r["method"]].append(r)
-    methods = METHODS[kind if kind in ("accuracy", "accuracy-tuned") else "defaults"]
+    methods = METHODS[kind if kind.startswith("accuracy") else "defaults"]
     for metric in ("pearson", "evd"):
         def values(method, keep=lambda r: True):
             return [float(r[metric]) for r in by[method] if keep(r) and r[metric] not in ("", "nan")]
@@ -121,6 +134,8 @@ def main(kind, paths):
             counts = sorted({int(r[key]) for r in rows})
             print(f"5×5 {metric}:\n")
             lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
+            if kind == "accuracy-few":
+                lines.append(("2-8", lambda m: values(m, lambda r: int(r[key]) <= 8)))
             lines.append(("16-64", lambda m: values(m, lambda r: int(r[key]) >= 16)))
             table("trajectories", lines, methods)
     if kind == "second-family":
@@ -158,7 +173,7 @@ def paired(a, b, paths):
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned")
+    kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned", "accuracy-few")
     if len(args) >= 4 and args[0] == "paired":
         paired(args[1], args[2], args[3:])
     elif len(args) >= 2 and args[0] in kinds:

@@ -1,4 +1,38 @@
 //! The MDP itself: sizes, discount and sparse transitions in a CSR layout.
+//!
+//! # Variable action sets (issue #34)
+//!
+//! Each state may have its own set of available actions, a subset of `0..actions`: `actions`
+//! is the number of action indices (the largest set), and an unavailable (state, action) pair
+//! is a CSR row with no successors. The layout stays S x A, so a fully-available MDP is stored,
+//! planned and hashed exactly as before, and the only cost of availability is one count kept
+//! by [`Transitions::new`]. A state with no available action ends the episode like a terminal
+//! state; a dataset must declare it in `mdp.toml`'s `terminal` (see [`crate::dataset`]).
+//!
+//! Q tables (row-major S x A, [`crate::planning::q_values`]) hold `f64::NEG_INFINITY` for an
+//! unavailable pair: it is the identity of max and logsumexp (exp(-inf) = 0), never wins an
+//! argmax and gets probability 0 from a softmax, and [`crate::Backup`] skips it in `pnorm`.
+//!
+//! The layers above this crate do not read availability yet (a dataset with missing pairs
+//! reads, but would train as if an unavailable action led nowhere with Q = 0). The plan:
+//!
+//! - `crates/model`: a batch x A (and S x A) mask built from [`Transitions::availability`]
+//!   beside the padded successors; Q of masked entries filled with a large finite negative
+//!   number rather than -inf before max, logsumexp and gsoft (exp underflows to exactly 0 in
+//!   the forward and the backward pass, where -inf risks 0 x inf = NaN), pnorm's shift and sum
+//!   over the mask, every motion model's softmax and the noisy Boltzmann's uniform term
+//!   (`noise / A` becomes `noise / available count`) masked, and rows without actions (dead
+//!   ends, V = 0 by the terminal mask) given Q = 0 so that nothing is NaN; the likelihood and
+//!   extraction follow from those graphs. Tests: finite differences with masks, a padded
+//!   action that changes no bit, a backup over one action equal to its Q.
+//! - `crates/trainer`: until the model masks, refuse a dataset whose transitions are not
+//!   [`Transitions::all_available`]; then MaxEnt's forward pass and visitation counts, BGI's
+//!   weights ([`crate::Backup::apply_with_weights`] already skips -inf entries) and Deep
+//!   MaxEnt loop over [`Transitions::actions_of`] or use -inf Q rows, and planning and EVD come
+//!   from this crate.
+//! - `crates/python`: the four-array form of `Dataset` may omit pairs already (empty rows); the
+//!   dense `[S, A, S]` form gets an optional `available` `[S, A]` array (an all-zero row is
+//!   otherwise a missing pair by accident); `docs/datasets.md` then documents missing pairs.
 
 use crate::error::MdpError;
 
@@ -14,13 +48,18 @@ pub struct Transitions {
     offsets: Vec<usize>,
     next_states: Vec<u32>,
     probs: Vec<f32>,
+    /// How many (state, action) rows are empty (unavailable pairs), counted once in `new` so
+    /// that a fully-available MDP takes today's code paths at no cost. Derived from `offsets`,
+    /// so the derived `PartialEq` compares the same thing as before.
+    unavailable: usize,
 }
 
 impl Transitions {
     /// Builds the CSR arrays, checking the layout: `offsets` has `states * actions + 1`
     /// non-decreasing entries starting at 0 and ending at `next_states.len()`, every successor is a
     /// valid state and every probability is finite and non-negative.
-    /// Row sums are not checked here (see [`Transitions::check_rows_sum_to_one`]).
+    /// Row sums are not checked here (see [`Transitions::check_rows_sum_to_one`]). An empty row
+    /// marks its (state, action) pair as unavailable (the module docs).
     pub fn new(
         states: usize,
         actions: usize,
@@ -68,17 +107,20 @@ impl Transitions {
                 "transition probability {bad} is not a finite non-negative number"
             )));
         }
+        let unavailable = offsets.windows(2).filter(|w| w[0] == w[1]).count();
         Ok(Self {
             states,
             actions,
             offsets,
             next_states,
             probs,
+            unavailable,
         })
     }
 
     /// Builds transitions from a per-row closure returning `(next_state, prob)` pairs, in state-major
-    /// then action order. Duplicate successors within a row are merged.
+    /// then action order. Duplicate successors within a row are merged; a row left empty makes
+    /// its pair unavailable.
     pub fn from_fn(
         states: usize,
         actions: usize,
@@ -113,10 +155,52 @@ impl Transitions {
     pub fn states(&self) -> usize {
         self.states
     }
-    /// Number of actions, the same in every state.
+    /// Number of action indices: the size of the largest action set, and the width of every
+    /// S x A table (see [`Transitions::available`] for which pairs exist).
     pub fn actions(&self) -> usize {
         self.actions
     }
+
+    /// Whether action `a` is available in state `s`: its row has at least one successor.
+    #[inline]
+    pub fn available(&self, s: usize, a: usize) -> bool {
+        let row = s * self.actions + a;
+        self.offsets[row] < self.offsets[row + 1]
+    }
+
+    /// Whether every (state, action) pair is available, as in every MDP before issue #34.
+    #[inline]
+    pub fn all_available(&self) -> bool {
+        self.unavailable == 0
+    }
+
+    /// The number of unavailable (state, action) pairs.
+    pub fn unavailable_pairs(&self) -> usize {
+        self.unavailable
+    }
+
+    /// The available actions of `s`, ascending.
+    pub fn actions_of(&self, s: usize) -> impl Iterator<Item = usize> + '_ {
+        (0..self.actions).filter(move |&a| self.available(s, a))
+    }
+
+    /// The number of available actions of `s` (0 for a dead end).
+    pub fn action_count(&self, s: usize) -> usize {
+        if self.all_available() {
+            return self.actions;
+        }
+        self.actions_of(s).count()
+    }
+
+    /// Row-major S x A flags, `true` where the pair is available: the mask of a padded action
+    /// axis. `None` when every pair is available, so that callers keep today's unmasked path.
+    pub fn availability(&self) -> Option<Vec<bool>> {
+        if self.all_available() {
+            return None;
+        }
+        Some(self.offsets.windows(2).map(|w| w[0] < w[1]).collect())
+    }
+
     /// Row offsets, `states * actions + 1` entries.
     pub fn offsets(&self) -> &[usize] {
         &self.offsets
@@ -134,7 +218,7 @@ impl Transitions {
         self.next_states.len()
     }
 
-    /// The successors of (s, a) and their probabilities.
+    /// The successors of (s, a) and their probabilities; both empty for an unavailable pair.
     #[inline]
     pub fn successors(&self, s: usize, a: usize) -> (&[u32], &[f32]) {
         let row = s * self.actions + a;
@@ -152,6 +236,8 @@ impl Transitions {
     }
 
     /// Expected value of `values` after taking `a` in `s`: sum_s' P(s'|s,a) values[s'].
+    /// An unavailable pair gives 0 (an empty sum): callers that mix available and unavailable
+    /// pairs ask [`Transitions::available`] first.
     #[inline]
     pub fn expect(&self, s: usize, a: usize, values: &[f64]) -> f64 {
         let (next, p) = self.successors(s, a);
@@ -161,11 +247,15 @@ impl Transitions {
             .sum()
     }
 
-    /// Checks that each row sums to 1 within `tolerance`; the error names the state and action.
+    /// Checks that each available pair's row sums to 1 within `tolerance` (an unavailable pair
+    /// has no row to sum); the error names the state and action.
     pub fn check_rows_sum_to_one(&self, tolerance: f64) -> Result<(), (usize, usize, f64)> {
         for s in 0..self.states {
             for a in 0..self.actions {
                 let (_, p) = self.successors(s, a);
+                if p.is_empty() {
+                    continue;
+                }
                 let sum: f64 = p.iter().map(|&p| p as f64).sum();
                 if (sum - 1.0).abs() > tolerance {
                     return Err((s, a, sum));
@@ -245,8 +335,25 @@ impl Mdp {
     pub fn states(&self) -> usize {
         self.transitions.states()
     }
-    /// Number of actions, the same in every state.
+    /// Number of action indices (the largest action set; see [`Transitions::available`]).
     pub fn actions(&self) -> usize {
         self.transitions.actions()
+    }
+
+    /// One flag per state: does an episode end there? A terminal state, or a state with no
+    /// available action (a dead end, which a dataset must also mark terminal). `None` when no
+    /// state ends, so that a continuing, fully-available MDP keeps its unmasked path.
+    pub fn episode_ends(&self) -> Option<Vec<bool>> {
+        let t = &self.transitions;
+        if t.all_available() {
+            return self.terminal_mask();
+        }
+        let mut mask = self
+            .terminal_mask()
+            .unwrap_or_else(|| vec![false; self.states()]);
+        for (s, m) in mask.iter_mut().enumerate() {
+            *m = *m || t.action_count(s) == 0;
+        }
+        mask.iter().any(|&m| m).then_some(mask)
     }
 }

@@ -48,7 +48,9 @@ pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
 /// max-backup value iteration on `learned_reward` (first maximiser on ties); both are evaluated
 /// under the true reward by [`policy_evaluation`]. Planning uses [`EVD_TOLERANCE`] and
 /// [`EVD_MAX_ITERATIONS`]. The result is exactly 0 when the two greedy policies agree, and can
-/// otherwise be negative only by about the planning tolerance.
+/// otherwise be negative only by about the planning tolerance. With variable action sets both
+/// policies choose among the available actions only, and a dead end counts as a start state of
+/// value 0 under both ([`crate::planning`]).
 ///
 /// # Panics
 /// If either reward does not have one value per state.

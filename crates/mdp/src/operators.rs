@@ -1,5 +1,11 @@
 //! Bellman backup operators and motion models (docs/method.md, "Backups and motion models"), as plain values shared by the
 //! planner here and the tensor graphs of the model crate.
+//!
+//! An entry of `f64::NEG_INFINITY` in a row of Q marks an unavailable action (the docs of
+//! [`crate::mdp`]): every backup then works over the other entries, so that a padded row gives
+//! the backup of its available actions. max and the softmax-based backups do so by themselves
+//! (exp(-inf) = 0); `pnorm` skips such entries in its shift, its sum and its weights. Finite
+//! rows give the same bits as before.
 
 use crate::error::InvalidSetting;
 use crate::invalid;
@@ -69,7 +75,8 @@ impl Backup {
         }
     }
 
-    /// V = backup(q) for one state's action values.
+    /// V = backup(q) for one state's action values; -inf entries are unavailable actions (the
+    /// module docs), and a row of them only gives -inf.
     pub fn apply(&self, q: &[f64]) -> f64 {
         match *self {
             Backup::Max => q.iter().copied().fold(f64::NEG_INFINITY, f64::max),
@@ -80,7 +87,8 @@ impl Backup {
     }
 
     /// V = backup(q) and its gradient dV/dq written into `weights` (same length as `q`).
-    /// For `max` the gradient goes to the first maximiser.
+    /// For `max` the gradient goes to the first maximiser. An unavailable (-inf) entry gets
+    /// weight 0 while any entry is available.
     pub fn apply_with_weights(&self, q: &[f64], weights: &mut [f64]) -> f64 {
         debug_assert_eq!(q.len(), weights.len());
         match *self {
@@ -100,16 +108,19 @@ impl Backup {
             Backup::GSoft { k } => softmax_weights(q, k, weights),
             Backup::PNorm { k } => {
                 let shift = pnorm_shift(q);
-                let m = q.iter().map(|&v| v - shift).fold(0.0, f64::max);
-                let norm = m * q
-                    .iter()
-                    .map(|&v| ((v - shift) / m).powf(k))
+                let m = available(q).map(|v| v - shift).fold(0.0, f64::max);
+                let norm = m * available(q)
+                    .map(|v| ((v - shift) / m).powf(k))
                     .sum::<f64>()
                     .powf(1.0 / k);
                 // d/dx_i ||x||_k = (x_i / ||x||)^(k-1); the shift's own gradient (through the row
                 // minimum) is 1 - sum_i w_i, given to the minimiser when the shift is active.
                 for (w, &v) in weights.iter_mut().zip(q) {
-                    *w = ((v - shift) / norm).powf(k - 1.0);
+                    *w = if v == f64::NEG_INFINITY {
+                        0.0
+                    } else {
+                        ((v - shift) / norm).powf(k - 1.0)
+                    };
                 }
                 if shift != 0.0 {
                     let total: f64 = weights.iter().sum();
@@ -148,20 +159,26 @@ fn softmax_weights(q: &[f64], k: f64, weights: &mut [f64]) -> f64 {
     v
 }
 
+/// The entries of an available action (all but -inf), in order.
+fn available(q: &[f64]) -> impl Iterator<Item = f64> + '_ {
+    q.iter().copied().filter(|&v| v != f64::NEG_INFINITY)
+}
+
+/// The first minimiser among the available entries (0 when none is).
 fn argmin(q: &[f64]) -> usize {
-    let mut arg = 0;
+    let mut arg = q.iter().position(|&v| v != f64::NEG_INFINITY).unwrap_or(0);
     for (i, &v) in q.iter().enumerate() {
-        if v < q[arg] {
+        if v < q[arg] && v != f64::NEG_INFINITY {
             arg = i;
         }
     }
     arg
 }
 
-/// The guard of `pnorm`: 0 when every q >= 1 (the paper's formula holds unchanged), otherwise
-/// `min q - 1`, so that the shifted values are all >= 1.
+/// The guard of `pnorm`: 0 when every available q >= 1 (the paper's formula holds unchanged),
+/// otherwise `min q - 1` over them, so that the shifted values are all >= 1.
 pub fn pnorm_shift(q: &[f64]) -> f64 {
-    let min = q.iter().copied().fold(f64::INFINITY, f64::min);
+    let min = available(q).fold(f64::INFINITY, f64::min);
     (min - 1.0).min(0.0)
 }
 
@@ -172,16 +189,21 @@ pub fn pnorm_shift(q: &[f64]) -> f64 {
 /// the plain p-norm; the operator is continuous, defined everywhere and translation-equivariant
 /// below 1. The norm is computed as `m * (sum (x/m)^k)^(1/k)` with `m = max x` so that large k
 /// never overflows. Note that the p-norm exceeds the max by up to a factor A^(1/k), so value
-/// iteration with it contracts only when gamma * A^(1/k) < 1.
+/// iteration with it contracts only when gamma * A^(1/k) < 1. Entries of -inf (unavailable
+/// actions) are left out; a row of them only gives -inf. Over one available action q the
+/// result is `(q - c) + c`, which is q exactly when q >= 1 (c = 0) and within one rounding of
+/// q otherwise.
 pub fn pnorm(q: &[f64], k: f64) -> f64 {
+    if available(q).next().is_none() {
+        return f64::NEG_INFINITY;
+    }
     let shift = pnorm_shift(q);
-    let m = q.iter().map(|&v| v - shift).fold(0.0, f64::max);
+    let m = available(q).map(|v| v - shift).fold(0.0, f64::max);
     if m == 0.0 || !m.is_finite() {
         return m + shift;
     }
-    m * q
-        .iter()
-        .map(|&v| ((v - shift) / m).powf(k))
+    m * available(q)
+        .map(|v| ((v - shift) / m).powf(k))
         .sum::<f64>()
         .powf(1.0 / k)
         + shift

@@ -10,6 +10,13 @@
 //! sweep; on a 1000 x 1000 grid with a single goal the latter would leave far cells at exactly 0
 //! (and their greedy action arbitrary) long after the residual is below any tolerance. Each sweep
 //! costs O(S x A x successors) and allocates nothing beyond a per-state Q buffer.
+//!
+//! Variable action sets (the docs of [`crate::mdp`]): every backup and policy runs over the
+//! available actions of a state only, so a backup over one available action is that action's
+//! Q, and a state with none ends the episode (V = 0, like a terminal state). Q tables keep the
+//! S x A layout with `f64::NEG_INFINITY` for an unavailable pair, which no greedy policy
+//! chooses and no Boltzmann policy gives probability. On a fully-available MDP every result
+//! has the same bits as before availability existed (`tests/same_bits.rs`).
 
 use crate::mdp::Mdp;
 use crate::operators::Backup;
@@ -99,7 +106,9 @@ pub fn value_iteration_from(
 /// [`value_iteration`].
 ///
 /// # Panics
-/// If `reward` or the policy has the wrong length, or a deterministic action is out of range.
+/// If `reward` or the policy has the wrong length, a deterministic action is out of range, or
+/// the policy chooses (gives probability to) an unavailable action in a state where the episode
+/// goes on.
 pub fn policy_evaluation(
     mdp: &Mdp,
     reward: &[f64],
@@ -128,6 +137,7 @@ pub fn policy_evaluation(
             )
         }
     }
+    check_available(mdp, policy);
     solve(
         mdp,
         reward,
@@ -136,6 +146,27 @@ pub fn policy_evaluation(
         tolerance,
         max_iterations,
     )
+}
+
+/// Panics where `policy` uses an unavailable action of a state whose episode goes on (where it
+/// ends, the policy is never read).
+fn check_available(mdp: &Mdp, policy: Policy) {
+    let t = &mdp.transitions;
+    let Some(ends) = mdp.episode_ends().filter(|_| !t.all_available()) else {
+        return;
+    };
+    let actions = t.actions();
+    for s in (0..t.states()).filter(|&s| !ends[s]) {
+        let bad = match policy {
+            Policy::Deterministic(p) => (!t.available(s, p[s] as usize)).then_some(p[s] as usize),
+            Policy::Stochastic(p) => {
+                (0..actions).find(|&a| p[s * actions + a] != 0.0 && !t.available(s, a))
+            }
+        };
+        if let Some(a) = bad {
+            panic!("the policy uses action {a} in state {s}, where it is not available");
+        }
+    }
 }
 
 fn solve(
@@ -158,16 +189,19 @@ fn solve(
         .zip(&values)
         .map(|(&r, &v)| r + gamma * v)
         .collect();
-    // An episode ends on arriving in a terminal state: its value is 0 (and what arriving there is
-    // worth, its reward alone).
-    let terminal = mdp.terminal_mask();
+    // An episode ends on arriving in a terminal state or a dead end: its value is 0 (and what
+    // arriving there is worth, its reward alone).
+    let terminal = mdp.episode_ends();
+    // Read once: the per-row test below is then a well-predicted branch on a constant.
+    let all_available = t.all_available();
     if let Some(mask) = &terminal {
         for (s, _) in mask.iter().enumerate().filter(|(_, &t)| t) {
             values[s] = 0.0;
             target[s] = reward[s];
         }
     }
-    let mut q = vec![0.0; actions];
+    let mut q = Vec::with_capacity(actions);
+    let available = |row: usize| all_available || offsets[row] < offsets[row + 1];
     let expect = |row: usize, target: &[f64]| -> f64 {
         let r = offsets[row]..offsets[row + 1];
         next[r.clone()]
@@ -196,9 +230,14 @@ fn solve(
             let base = s * actions;
             let v = match rule {
                 Rule::Backup(backup) => {
-                    for (a, qa) in q.iter_mut().enumerate() {
-                        *qa = expect(base + a, &target);
-                    }
+                    // The available actions' Q only, in action order: with all of them available
+                    // this is the same slice, and so the same bits, as before issue #34.
+                    q.clear();
+                    q.extend(
+                        (base..base + actions)
+                            .filter(|&row| available(row))
+                            .map(|row| expect(row, &target)),
+                    );
                     backup.apply(&q)
                 }
                 Rule::Policy(Policy::Deterministic(p)) => expect(base + p[s] as usize, &target),
@@ -230,21 +269,34 @@ fn solve(
 }
 
 /// The Q table of `values` under `reward`: row-major S x A,
-/// `Q(s, a) = sum_s' P(s'|s,a) (r(s') + gamma V(s'))`.
+/// `Q(s, a) = sum_s' P(s'|s,a) (r(s') + gamma V(s'))`, and `f64::NEG_INFINITY` where `a` is
+/// not available in `s`.
 pub fn q_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Vec<f64> {
     let target = arrival_values(mdp, reward, values);
     let (states, actions) = (mdp.states(), mdp.actions());
     let mut q = Vec::with_capacity(states * actions);
     for s in 0..states {
         for a in 0..actions {
-            q.push(mdp.transitions.expect(s, a, &target));
+            q.push(q_entry(mdp, s, a, &target));
         }
     }
     q
 }
 
+/// One entry of the Q table: -inf for an unavailable pair (the module docs).
+#[inline]
+fn q_entry(mdp: &Mdp, s: usize, a: usize, target: &[f64]) -> f64 {
+    let t = &mdp.transitions;
+    if t.all_available() || t.available(s, a) {
+        t.expect(s, a, target)
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
 /// The first maximiser of each row of a row-major Q table with `actions` columns (NaN entries
-/// never win).
+/// never win, nor do the -inf of unavailable actions unless the whole row is -inf: a state
+/// with no available action, which ends the episode, gets action 0).
 pub fn greedy_policy(q: &[f64], actions: usize) -> Vec<u32> {
     q.chunks_exact(actions)
         .map(|row| argmax(row) as u32)
@@ -259,7 +311,7 @@ pub fn greedy_policy_from_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> V
     (0..mdp.states())
         .map(|s| {
             for (a, qa) in q.iter_mut().enumerate() {
-                *qa = mdp.transitions.expect(s, a, &target);
+                *qa = q_entry(mdp, s, a, &target);
             }
             argmax(&q) as u32
         })
@@ -268,18 +320,32 @@ pub fn greedy_policy_from_values(mdp: &Mdp, reward: &[f64], values: &[f64]) -> V
 
 /// Boltzmann (softmax) policy `pi(a|s) ∝ exp(beta Q(s, a))`, row-major S x A, computed with the
 /// row maximum subtracted so that large `beta Q` never overflows. `beta = 0` gives the uniform
-/// policy.
+/// policy over the available actions. An entry of -inf (an unavailable action, [`q_values`])
+/// gets probability exactly 0 whatever `beta`, and a row of -inf only (a state with no
+/// available action) gets all zeros.
 pub fn boltzmann_policy(q: &[f64], actions: usize, beta: f64) -> Vec<f64> {
+    // Tested apart from `beta * v`, because 0 * -inf is NaN.
+    let unavailable = |v: f64| v == f64::NEG_INFINITY;
     let mut out = Vec::with_capacity(q.len());
     for row in q.chunks_exact(actions) {
         let m = row
             .iter()
+            .filter(|&&v| !unavailable(v))
             .map(|&v| beta * v)
             .fold(f64::NEG_INFINITY, f64::max);
         let start = out.len();
-        out.extend(row.iter().map(|&v| (beta * v - m).exp()));
+        out.extend(row.iter().map(|&v| {
+            if unavailable(v) {
+                0.0
+            } else {
+                (beta * v - m).exp()
+            }
+        }));
         let z: f64 = out[start..].iter().sum();
-        out[start..].iter_mut().for_each(|p| *p /= z);
+        // z is 0 only for a row without available actions (and NaN stays NaN, as before).
+        if z != 0.0 {
+            out[start..].iter_mut().for_each(|p| *p /= z);
+        }
     }
     out
 }

@@ -25,12 +25,16 @@ pub struct SamplerConfig {
 /// Samples trajectories of a deterministic policy (one greedy action per state).
 ///
 /// At each step the action is `policy[s]`, or with probability `random_action_prob` a uniformly
-/// random action (which may coincide with it); the recorded action is the one taken, and the next
-/// state is drawn from P(. | s, that action). Each trajectory has exactly `length` steps.
+/// random action among those available in `s` (which may coincide with it); the recorded action
+/// is the one taken, and the next state is drawn from P(. | s, that action). Each trajectory has
+/// exactly `length` steps, except that one ends early on reaching a state with no available
+/// action (a dead end, [`crate::mdp`]), where no step can be taken (one that starts there is
+/// empty).
 ///
 /// # Panics
 /// If `policy` does not have one in-range action per state, `random_action_prob` is outside
-/// [0, 1], `start_states` is empty or out of range, or some (s, a) has no successor.
+/// [0, 1], `start_states` is empty or out of range, or the policy chooses an unavailable action
+/// in a state that has others.
 pub fn sample_trajectories(mdp: &Mdp, policy: &[u32], cfg: &SamplerConfig) -> Demonstrations {
     sample_trajectories_with_rng(mdp, policy, cfg, &mut ChaCha8Rng::seed_from_u64(cfg.seed))
 }
@@ -118,9 +122,18 @@ fn sample_with<R: Rng>(
             };
             let mut steps = Vec::with_capacity(cfg.length);
             for _ in 0..cfg.length {
+                if !t.all_available() && t.action_count(s) == 0 {
+                    break;
+                }
                 let policy_action = choose(s, rng);
                 let a = if w > 0.0 && rng.random::<f64>() < w {
-                    rng.random_range(0..actions)
+                    if t.all_available() {
+                        // The draw of every MDP before variable action sets: the same samples.
+                        rng.random_range(0..actions)
+                    } else {
+                        let k = rng.random_range(0..t.action_count(s));
+                        t.actions_of(s).nth(k).expect("k is below the action count")
+                    }
                 } else {
                     policy_action
                 };
@@ -129,7 +142,10 @@ fn sample_with<R: Rng>(
                     action: a as u32,
                 });
                 let (next, probs) = t.successors(s, a);
-                assert!(!next.is_empty(), "state {s} action {a} has no successor");
+                assert!(
+                    !next.is_empty(),
+                    "state {s} action {a} has no successor: the action is not available there"
+                );
                 let u = rng.random::<f64>();
                 let mut acc = 0.0;
                 // The last successor takes whatever f32 rounding leaves above the cumulative sum.

@@ -152,7 +152,7 @@ fn empty_files() {
     expect_error(
         "transitions.csv",
         None,
-        &["state 0 action 0", "no transitions"],
+        &["state 0 has no transitions", "`terminal`"],
         |l| l.truncate(1),
     );
     let (_tmp, dir) = written(&small());
@@ -190,21 +190,22 @@ fn feature_rows_must_match_states() {
 
 #[test]
 fn missing_pairs_and_duplicates() {
-    // Drop every row of state 4 action 2 (the 23rd pair).
+    // A missing pair is an unavailable action (tests/dataset_actions.rs); a state without any
+    // pair must be terminal. State 4 is in the middle, state 8 the last.
     expect_error(
         "transitions.csv",
         None,
-        &["state 4 action 2", "no transitions"],
+        &["state 4 has no transitions", "`terminal`"],
         |l| {
-            l.retain(|line| !line.starts_with("4,2,"));
+            l.retain(|line| !line.starts_with("4,"));
         },
     );
     expect_error(
         "transitions.csv",
         None,
-        &["state 8 action 4", "no transitions"],
+        &["state 8 has no transitions", "`terminal`"],
         |l| {
-            l.retain(|line| !line.starts_with("8,4,"));
+            l.retain(|line| !line.starts_with("8,"));
         },
     );
     expect_error(

@@ -142,6 +142,30 @@ pub struct PairBatch {
     pub n_actions: usize,
     /// Padded number of successors per (state, action): the last axis of `probs`.
     pub k: usize,
+    /// The members' blocks of a batch of stacked members ([`PairBatch::stacked`]); `None` for
+    /// one model's batch.
+    pub members: Option<MemberBlocks>,
+}
+
+/// How many successors, states and pairs each member of a stacked batch has, in member order:
+/// member m's entries are a contiguous block of each axis.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MemberBlocks {
+    /// Distinct successors of each member.
+    pub successors: Vec<usize>,
+    /// Distinct states (rows) of each member.
+    pub states: Vec<usize>,
+    /// Pairs of each member.
+    pub pairs: Vec<usize>,
+}
+
+/// Which axis of a stacked batch a per-member mean runs over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Blocks {
+    /// The pairs: `[batch]`.
+    Pairs,
+    /// The distinct states: `[rows]`.
+    States,
 }
 
 impl PairBatch {
@@ -162,7 +186,91 @@ impl PairBatch {
             rows: r,
             n_actions: a,
             k,
+            members: None,
         }
+    }
+
+    /// The batches of M members as one batch, member m's successors, states and pairs the m-th
+    /// block of each axis (its indices shifted past the members before it), so that every
+    /// row-wise op of the graph serves all members at once and block m of each result is member
+    /// m's own. A part with fewer padded successors than the largest `k` is padded further as
+    /// [`BatchBuilder::build`] pads (probability 0, the part's first successor), which adds
+    /// exact zeros to its sums. `None` when the parts differ in actions, or there are none.
+    pub fn stacked(parts: &[PairBatchData], device: &Device) -> Option<Self> {
+        let first = parts.first()?;
+        if parts.iter().any(|p| p.n_actions != first.n_actions) {
+            return None;
+        }
+        let k = parts.iter().map(|p| p.k).max().unwrap_or(1);
+        let mut data = PairBatchData {
+            successors: Vec::new(),
+            states: Vec::new(),
+            pair_rows: Vec::new(),
+            slots: Vec::new(),
+            probs: Vec::new(),
+            actions: Vec::new(),
+            batch: 0,
+            n_actions: first.n_actions,
+            k,
+        };
+        let mut blocks = MemberBlocks {
+            successors: Vec::new(),
+            states: Vec::new(),
+            pairs: Vec::new(),
+        };
+        for p in parts {
+            let (succ_at, row_at) = (data.successors.len() as i32, data.states.len() as i32);
+            data.successors.extend_from_slice(&p.successors);
+            data.states.extend_from_slice(&p.states);
+            data.pair_rows
+                .extend(p.pair_rows.iter().map(|r| r + row_at));
+            for (slots, probs) in p.slots.chunks(p.k).zip(p.probs.chunks(p.k)) {
+                data.slots.extend(slots.iter().map(|s| s + succ_at));
+                data.slots.extend(std::iter::repeat_n(succ_at, k - p.k));
+                data.probs.extend_from_slice(probs);
+                data.probs.extend(std::iter::repeat_n(0.0, k - p.k));
+            }
+            data.actions.extend_from_slice(&p.actions);
+            data.batch += p.batch;
+            blocks.successors.push(p.successors.len());
+            blocks.states.push(p.rows());
+            blocks.pairs.push(p.batch);
+        }
+        let mut batch = Self::new(&data, device);
+        batch.members = Some(blocks);
+        Some(batch)
+    }
+
+    /// The members' blocks of distinct successors (`None` for one model's batch).
+    pub fn member_successors(&self) -> Option<&[usize]> {
+        self.members.as_ref().map(|m| &m.successors[..])
+    }
+
+    /// The members' blocks of distinct states (`None` for one model's batch).
+    pub fn member_states(&self) -> Option<&[usize]> {
+        self.members.as_ref().map(|m| &m.states[..])
+    }
+
+    /// The mean of `x` over `axis`: `[1]` for one model's batch, `[M]` (member m's mean over its
+    /// own block, the op it computes alone) for a stacked one.
+    pub fn member_means(&self, x: Tensor<1>, axis: Blocks) -> Tensor<1> {
+        let Some(members) = &self.members else {
+            return x.mean();
+        };
+        let blocks = match axis {
+            Blocks::Pairs => &members.pairs,
+            Blocks::States => &members.states,
+        };
+        let mut at = 0;
+        let means = blocks
+            .iter()
+            .map(|&len| {
+                let mean = x.clone().narrow(0, at, len).mean();
+                at += len;
+                mean
+            })
+            .collect();
+        Tensor::cat(means, 0)
     }
 
     /// log P(s'|s,a) with [`LOG_ZERO`] where P is 0: `[rows, actions, k]`.

@@ -1,33 +1,47 @@
 //! The FAIRL graph: from a VR function to Q and the log-likelihood of a minibatch.
+//!
+//! Every function takes one VR function and its batch, or M members stacked on a member axis
+//! ([`crate::vr::StackedVr`]) and their stacked batch ([`PairBatch::stacked`]): the ops are
+//! row-wise, the members' rows are blocks, and each mean is taken per member, so a "scalar `[1]`"
+//! below is then `[M]`, member m's value in place m, with the bits it has alone.
 
 use burn::tensor::Tensor;
 use fairl_mdp::{Backup, MotionModel};
 
 use crate::backup::backup;
-use crate::batch::PairBatch;
+use crate::batch::{Blocks, PairBatch};
 use crate::gather::gather;
 use crate::motion;
 use crate::successors::expected_successor_values;
-use crate::vr::VrFunction;
+use crate::vr::Heads;
 
 /// f on the successors of every distinct state of the batch, evaluated once per distinct
 /// successor: `features` `[states, d]` (the whole feature table, on the batch's device) ->
 /// `[rows, actions, k]`.
-pub fn successor_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<3> {
-    let f_distinct = model.forward(features.clone().select(0, batch.successors.clone()));
+pub fn successor_values(
+    model: &(impl Heads + ?Sized),
+    features: &Tensor<2>,
+    batch: &PairBatch,
+) -> Tensor<3> {
+    let x = features.clone().select(0, batch.successors.clone());
+    let f_distinct = model.f_rows(x, batch.member_successors());
     gather(f_distinct, batch.slots.clone()).reshape([batch.rows, batch.n_actions, batch.k])
 }
 
 /// Q(s, a) = sum_s' P(s'|s,a) f(s') for every distinct state of the batch (`batch.states`) and every
 /// action: `[rows, actions]`.
-pub fn q_values(model: &VrFunction, features: &Tensor<2>, batch: &PairBatch) -> Tensor<2> {
+pub fn q_values(
+    model: &(impl Heads + ?Sized),
+    features: &Tensor<2>,
+    batch: &PairBatch,
+) -> Tensor<2> {
     let f = successor_values(model, features, batch);
     expected_successor_values(f, batch.probs.clone())
 }
 
 /// log p(a|s) of every pair of the batch under `motion`: `[batch]`.
 pub fn log_likelihood(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     motion: MotionModel,
@@ -55,7 +69,7 @@ pub fn log_likelihood_of(f: Tensor<3>, batch: &PairBatch, motion: MotionModel) -
 /// The objective is `sum_pairs log p + log prior`; divided by the number N of training pairs it is
 /// a per-pair mean, so pass `prior_scale = 1 / N` for every minibatch.
 pub fn loss(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     motion: MotionModel,
@@ -67,7 +81,7 @@ pub fn loss(
 /// [`loss`] and, separately, the mean NLL of the batch's pairs alone (what a user compares across
 /// function families; the GP's prior term would otherwise make it negative): two scalars `[1]`.
 pub fn loss_and_nll(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     motion: MotionModel,
@@ -80,14 +94,16 @@ pub fn loss_and_nll(
 /// [`loss_and_nll`] from f on the batch's successors (`f`: [`successor_values`]'s
 /// `[rows, actions, k]`): two scalars `[1]`.
 pub fn loss_and_nll_of(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     f: Tensor<3>,
     batch: &PairBatch,
     motion: MotionModel,
     prior_scale: f64,
 ) -> (Tensor<1>, Tensor<1>) {
-    let nll = log_likelihood_of(f, batch, motion).mean().neg();
-    match model.log_prior() {
+    let nll = batch
+        .member_means(log_likelihood_of(f, batch, motion), Blocks::Pairs)
+        .neg();
+    match model.prior() {
         Some(prior) => (nll.clone() - prior.mul_scalar(prior_scale), nll),
         None => (nll.clone(), nll),
     }
@@ -97,13 +113,14 @@ pub fn loss_and_nll_of(
 ///
 /// Differentiable, so a penalty or a test can reach the backup operator through it.
 pub fn rewards(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     op: Backup,
     gamma: f64,
 ) -> Tensor<1> {
-    let f = model.forward(features.clone().select(0, batch.states.clone()));
+    let x = features.clone().select(0, batch.states.clone());
+    let f = model.f_rows(x, batch.member_states());
     let v = backup(q_values(model, features, batch), op);
     f - v.mul_scalar(gamma)
 }
@@ -119,13 +136,14 @@ pub fn rewards(
 /// `continuing` `[states]` (1 where an episode goes on, 0 at terminal states) makes the value
 /// head's target 0 at terminal states, whose value is 0 whatever their transitions say.
 pub fn consistency_penalty(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     op: Backup,
     continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
-    let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
+    let x = features.clone().select(0, batch.states.clone());
+    let v_head = model.value_rows(x, batch.member_states())?;
     let q = q_values(model, features, batch);
     Some(mean_square_gap(v_head, q, batch, op, continuing))
 }
@@ -135,14 +153,15 @@ pub fn consistency_penalty(
 /// minibatch's own states costs one value-head pass and no second evaluation of f: a scalar `[1]`,
 /// or `None` for a family without a value head.
 pub fn consistency_penalty_of(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
     f: Tensor<3>,
     op: Backup,
     continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
-    let v_head = model.value_head(features.clone().select(0, batch.states.clone()))?;
+    let x = features.clone().select(0, batch.states.clone());
+    let v_head = model.value_rows(x, batch.member_states())?;
     let q = expected_successor_values(f, batch.probs.clone());
     Some(mean_square_gap(v_head, q, batch, op, continuing))
 }
@@ -161,7 +180,7 @@ fn mean_square_gap(
         v = v * gather(c.clone(), batch.states.clone());
     }
     let gap = v_head - v;
-    (gap.clone() * gap).mean()
+    batch.member_means(gap.clone() * gap, Blocks::States)
 }
 
 /// The mean square of a split VR function's reward head over the distinct states of `batch`: a
@@ -169,10 +188,11 @@ fn mean_square_gap(
 /// zero-mean Gaussian prior on the reward of every state (Ramachandran & Amir 2007): where no
 /// demonstration constrains r, it stays near 0 instead of wherever the network extrapolates.
 pub fn reward_square(
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
 ) -> Option<Tensor<1>> {
-    let r = model.reward_head(features.clone().select(0, batch.states.clone()))?;
-    Some((r.clone() * r).mean())
+    let x = features.clone().select(0, batch.states.clone());
+    let r = model.reward_rows(x, batch.member_states())?;
+    Some(batch.member_means(r.clone() * r, Blocks::States))
 }

@@ -13,7 +13,8 @@ import fairl
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "configs" / "objectworld.toml"
 FAIRL = ROOT / "target" / "release" / "fairl"
-SHORT = {"train.epochs": 15, "train.early_stopping.folds": 3}
+# (min_fold_pairs = 0: the folds cross-validate even these 40 pairs, 13 held out per fold.)
+SHORT = {"train.epochs": 15, "train.early_stopping.folds": 3, "train.early_stopping.min_fold_pairs": 0}
 
 
 def small_world(seed=1):

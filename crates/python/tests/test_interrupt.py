@@ -14,8 +14,10 @@ import fairl
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "configs" / "objectworld.toml"
 FAIRL = ROOT / "target" / "release" / "fairl"
-# About 10 ms an epoch: the run takes seconds, so a Ctrl-C after a fraction of one stops it.
-LONG = {"train.epochs": 300, "train.early_stopping.folds": 0, "train.ensemble": 1}
+# About 10 ms an epoch (48 steps of 64 pairs, whatever the default batch): the run takes seconds,
+# so a Ctrl-C after a fraction of one stops it.
+LONG = {"train.epochs": 300, "train.batch_size": 64, "train.early_stopping.folds": 0,
+        "train.ensemble": 1}
 
 
 def world():

@@ -107,7 +107,7 @@ impl Checkpoints {
     /// folders (at least this one) and the best-model file the state names.
     pub fn save(
         &self,
-        model: &VrFunction,
+        model: &impl Module,
         optim: &ModuleOptimizer,
         state: &TrainState,
         keep: usize,
@@ -184,10 +184,21 @@ impl Checkpoints {
         device: &burn::tensor::Device,
         warn: &mut dyn FnMut(&str),
     ) -> Result<Option<(VrFunction, ModuleOptimizer, TrainState)>, TrainError> {
+        self.load_latest_into(|| config.init(device), fresh_optim, warn)
+    }
+
+    /// [`Checkpoints::load_latest`] for any module: each checkpoint's `model.bpk` is loaded into
+    /// a `template()` of the module's shape (the stacked members of [`crate::member_stack`]).
+    pub fn load_latest_into<M: Module>(
+        &self,
+        template: impl Fn() -> M,
+        fresh_optim: impl Fn() -> ModuleOptimizer,
+        warn: &mut dyn FnMut(&str),
+    ) -> Result<Option<(M, ModuleOptimizer, TrainState)>, TrainError> {
         let mut rejected = Vec::new();
         for epoch in self.epochs().into_iter().rev() {
             let dir = self.epoch_dir(epoch);
-            match self.load_epoch(&dir, config, fresh_optim(), device) {
+            match self.load_epoch(&dir, template(), fresh_optim()) {
                 Ok(loaded) => return Ok(Some(loaded)),
                 Err(why) => {
                     let corrupt = self.dir.join(format!("epoch-{epoch:06}.corrupt"));
@@ -216,13 +227,12 @@ impl Checkpoints {
 
     /// One checkpoint folder, verified against its checksums (folders written before checksums
     /// existed have none and are only loaded).
-    fn load_epoch(
+    fn load_epoch<M: Module>(
         &self,
         dir: &Path,
-        config: &VrFunctionConfig,
+        template: M,
         fresh_optim: ModuleOptimizer,
-        device: &burn::tensor::Device,
-    ) -> Result<(VrFunction, ModuleOptimizer, TrainState), String> {
+    ) -> Result<(M, ModuleOptimizer, TrainState), String> {
         let sums = dir.join(CHECKSUMS_FILE);
         if sums.is_file() {
             let text = fs::read_to_string(&sums).map_err(|e| format!("{CHECKSUMS_FILE}: {e}"))?;
@@ -237,8 +247,7 @@ impl Checkpoints {
             fs::read_to_string(dir.join("state.json")).map_err(|e| format!("state.json: {e}"))?;
         let state: TrainState =
             serde_json::from_str(&text).map_err(|e| format!("state.json: {e}"))?;
-        let model = config
-            .init(device)
+        let model = template
             .try_load_file(dir.join("model.bpk"))
             .map_err(|e| format!("model.bpk: {e}"))?;
         let optim = fresh_optim

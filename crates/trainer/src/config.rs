@@ -10,6 +10,7 @@ use fairl_mdp::{Backup, MotionModel};
 use serde::{Deserialize, Serialize};
 
 pub use crate::batch_size::BatchSize;
+pub use crate::early_stopping::{EarlyStoppingConfig, FoldBy, SelectionObjective};
 pub use crate::model_config::{GpConfig, LinearConfig, MlpConfig, ModelConfig, ModelKind, VrHeads};
 
 /// The whole experiment.
@@ -174,6 +175,14 @@ pub struct IrlConfig {
     /// Weight of the Bellman-consistency penalty of split heads (`model.heads = "split"`):
     /// `consistency * mean_s (V_head(s) - backup_a Q(s, a))^2` is added to the per-pair NLL.
     pub consistency: f64,
+    /// The consistency penalty as a prior over this many pairs on smaller training sets (0, the
+    /// default when absent: `consistency` at every size). On N < `consistency_pairs` training
+    /// pairs the weight is `consistency * consistency_pairs / N`: against the summed NLL the
+    /// penalty weighs what it weighs at `consistency_pairs` pairs, so with a few demonstrations
+    /// V follows the backup of the reward more closely ([`crate::weight_decay::below`]);
+    /// `summary.json` states the weight applied (`consistency`).
+    #[serde(default)]
+    pub consistency_pairs: usize,
     /// Weight of a zero-mean Gaussian prior on the reward head of split heads:
     /// `reward_l2 * mean_s r(s)^2` over the same states as the consistency penalty.
     pub reward_l2: f64,
@@ -212,6 +221,7 @@ impl Default for IrlConfig {
             noise: 0.0,
             gamma: None,
             consistency: 0.0,
+            consistency_pairs: 0,
             reward_l2: 0.0,
             consistency_states: 1024,
             consistency_at: ConsistencyAt::Drawn,
@@ -271,8 +281,24 @@ pub struct TrainConfig {
     pub validation_fraction: f64,
     /// `[train.early_stopping]`: patience, restoring the best epoch, cross-validated epoch count.
     pub early_stopping: EarlyStoppingConfig,
-    /// L2 penalty on the parameters.
+    /// L2 penalty on the parameters: the weight of a Gaussian prior against the mean NLL per
+    /// pair, on a training set of at most `weight_decay_pairs` pairs.
     pub weight_decay: f64,
+    /// Weight decay as a prior over this many pairs (0, the default: `weight_decay` at every
+    /// size). The loss is a mean over the training pairs, so a fixed `weight_decay` is a prior
+    /// whose weight grows with the data, N times `weight_decay` against the summed NLL; on a
+    /// training set of N > `weight_decay_pairs` pairs the penalty is
+    /// `weight_decay * weight_decay_pairs / N` instead, the same prior against the sum of N pairs
+    /// as at `weight_decay_pairs`. A rule by the dataset's size (a fold model's or held-out
+    /// split's N is its own training pairs); `summary.json` states the penalty applied
+    /// ([`crate::weight_decay`]).
+    #[serde(default)]
+    pub weight_decay_pairs: usize,
+    /// Where `weight_decay_pairs` scales the penalty: past it only (`"past-pairs"`, the
+    /// default), or at every size (`"every-size"`: `weight_decay * weight_decay_pairs / N`
+    /// below it too, a prior of fixed weight however few the pairs).
+    #[serde(default)]
+    pub weight_decay_rule: WeightDecayRule,
     /// Largest gradient norm; no clipping when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
@@ -321,6 +347,19 @@ pub struct TrainConfig {
     /// large ones.
     #[serde(default)]
     pub single_model_from_pairs: usize,
+    /// Train the fold models of `early_stopping.folds`, and the members after the first of
+    /// `ensemble`, as batched computations (true, the default): their parameters stacked on a
+    /// member axis, one product per layer and one optimiser step for all of a stack
+    /// ([`crate::stacked`], [`crate::member_stack`]). Every fold's and member's bits are those
+    /// of its own training, so the outcome is the same either way (tested); false trains them
+    /// side by side as separate trainings. Applies to FAIRL with MLP heads (joint or split)
+    /// without `grad_clip`, without `irl.consistency_at = "batch-and-drawn"` and where the L2
+    /// penalties and consistency weights agree (`weight_decay_pairs` and `irl.consistency_pairs`
+    /// scale each fold's by its training pairs); the
+    /// members also need no validation split (each member's early stopping would be its own)
+    /// and at least two of them after the first. Otherwise they train apart. Stacked members
+    /// checkpoint as their stack, in `RUN/members/stack-a-b/checkpoints/`.
+    pub member_axis: bool,
 }
 
 impl Default for TrainConfig {
@@ -333,6 +372,8 @@ impl Default for TrainConfig {
             validation_fraction: 0.2,
             early_stopping: EarlyStoppingConfig::default(),
             weight_decay: 0.0,
+            weight_decay_pairs: 0,
+            weight_decay_rule: WeightDecayRule::PastPairs,
             grad_clip: None,
             checkpoint_every: 0,
             checkpoint_seconds: 10.0,
@@ -344,60 +385,23 @@ impl Default for TrainConfig {
             seed: 0,
             ensemble: 1,
             single_model_from_pairs: 0,
+            member_axis: true,
         }
     }
 }
 
-/// `[train.early_stopping]` on the validation NLL.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EarlyStoppingConfig {
-    /// Stop after this many epochs without an improvement of at least `min_delta`; 0 disables.
-    pub patience: usize,
-    /// Smallest decrease of the validation NLL that counts as an improvement (0: any decrease).
-    pub min_delta: f64,
-    /// Restore the parameters of the best validation epoch at the end.
-    pub restore_best: bool,
-    /// k-fold cross-validated epoch count (0: off, the validation split of
-    /// `train.validation_fraction` decides). With k >= 2 the run first trains k models in
-    /// lockstep, model i on every trajectory but the i-th fold, stops when the mean held-out
-    /// objective over the folds has not improved for `patience` epochs, and then trains the
-    /// reported model on every trajectory for the epoch count that minimised that mean
-    /// (`cross-validation.csv`). The epoch is chosen by held-out behaviour alone, from k times
-    /// more held-out trajectories than one split, and no trajectory is withheld from the final
-    /// model. Needs `train.validation_fraction = 0`; costs about k + 1 trainings. A dataset of
-    /// fewer than k trajectories gets one fold per trajectory (leave-one-out).
-    pub folds: usize,
-    /// What the folds hold out: whole trajectories, or contiguous time blocks of the pairs (every
-    /// pair, trajectory after trajectory, cut into k blocks). `auto` (the default) folds over
-    /// trajectories when there are two or more, and over time blocks otherwise (one trajectory,
-    /// or loose (state, action) pairs), named in `summary.json` ([`crate::fallback`]).
-    pub fold_by: FoldBy,
-}
-
-/// `train.early_stopping.fold_by`: the unit that the cross-validation's folds hold out.
+/// `train.weight_decay_rule`: the sizes at which `train.weight_decay_pairs` scales the L2 penalty
+/// ([`crate::weight_decay`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
-pub enum FoldBy {
-    /// Trajectories when the dataset has two or more, time blocks otherwise.
+pub enum WeightDecayRule {
+    /// `weight_decay * weight_decay_pairs / N` on N > `weight_decay_pairs` pairs, `weight_decay`
+    /// below (tuning round 17: the datasets the default was tuned on keep their penalty).
     #[default]
-    Auto,
-    /// Whole trajectories (the folds of [`fairl_mdp::Demonstrations::fold`]); needs two or more.
-    Trajectories,
-    /// Contiguous time blocks of the pairs ([`fairl_mdp::Demonstrations::fold_time_blocks`]).
-    TimeBlocks,
-}
-
-impl Default for EarlyStoppingConfig {
-    fn default() -> Self {
-        Self {
-            patience: 10,
-            min_delta: 0.0,
-            restore_best: true,
-            folds: 0,
-            fold_by: FoldBy::Auto,
-        }
-    }
+    PastPairs,
+    /// `weight_decay * weight_decay_pairs / N` at every N: the same prior against the summed NLL
+    /// at every dataset size, stronger than `weight_decay` on fewer pairs.
+    EverySize,
 }
 
 /// `backend.device`: the burn device a run computes on. Every name parses in every build;
@@ -486,6 +490,21 @@ impl ExperimentConfig {
         }
         if t.ensemble == 0 {
             return Err("train.ensemble = 0 has no model; use 1 (one model) or more".into());
+        }
+        if t.early_stopping.objective == SelectionObjective::PlannedLikelihood {
+            let boltzmann = matches!(
+                self.irl.motion,
+                MotionName::BoltzmannQ | MotionName::NoisyBoltzmannQ
+            );
+            if self.method.name != MethodName::Fairl || !boltzmann {
+                return Err(invalid!(
+                    "train.early_stopping.objective = \"planned-likelihood\" needs method.name = \
+                     \"fairl\" and irl.motion = \"boltzmann-q\" or \"noisy-boltzmann-q\" (got \
+                     \"{}\" and \"{}\"); use objective = \"likelihood\"",
+                    self.method.name.as_str(),
+                    self.irl.motion.as_str()
+                ));
+            }
         }
         if !(t.early_stopping.min_delta >= 0.0 && t.early_stopping.min_delta.is_finite()) {
             return Err("train.early_stopping.min_delta must be >= 0".into());

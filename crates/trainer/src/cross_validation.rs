@@ -4,7 +4,8 @@
 //! four, and when those four visit states the other sixteen never reach, the held-out NLL can be
 //! lowest at the first epoch, so early stopping returns a nearly untrained model. Here k models
 //! train in lockstep, model i on every trajectory but fold i (the folds of
-//! [`fairl_mdp::Demonstrations::fold`]), all from the parameters the final model starts from.
+//! [`fairl_mdp::Demonstrations::fold`]), all from the parameters the final model starts from
+//! (with `train.member_axis`, as one batched computation: [`crate::stacked`]).
 //! Their mean held-out objective decides the epoch count: patience applies to the mean, and the
 //! count is its minimum. The reported model then trains on every trajectory for that many
 //! epochs, through the ordinary, checkpointed loop of [`crate::train`].
@@ -29,7 +30,8 @@ use crate::observer::Observer;
 use crate::output::write_atomic;
 pub use crate::output::CrossValidation;
 use crate::registry;
-use crate::session::{optimizer, Session};
+use crate::session::Session;
+use crate::stacked::StackedFolds;
 
 /// The file of a run directory with the fold phase's curves.
 pub const FILE: &str = "cross-validation.csv";
@@ -109,31 +111,55 @@ fn train_folds(
                 FoldUnit::Trajectories => demos.fold(fold, folds, t.seed),
                 FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, folds),
             };
-            session.with_split(train, held_out)
+            let mut fold = session.with_split(train, held_out)?;
+            fold.fold_phase = true;
+            Ok::<_, TrainError>(fold)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let mut fold_models = sessions
+    let initial: Vec<VrFunction> = sessions
         .iter()
-        .map(|s| {
-            Ok(FoldModel {
-                method: registry::build(s)?,
-                model: Some(s.init_model(&s.ad, t.seed)),
-                optim: optimizer(t),
+        .map(|s| s.init_model(&s.ad, t.seed))
+        .collect();
+    // The folds as one batched computation where they can be (`train.member_axis`), the same
+    // bits as below; otherwise side by side.
+    let mut stacked = StackedFolds::new(&sessions, &initial);
+    if let Some(stacked) = &stacked {
+        observer.note(&format!(
+            "the {folds} fold models train as {} batched computation(s) (train.member_axis)",
+            stacked.stacks()
+        ));
+    }
+    let mut fold_models = match stacked {
+        Some(_) => Vec::new(),
+        None => sessions
+            .iter()
+            .zip(initial)
+            .map(|(s, model)| {
+                Ok(FoldModel {
+                    method: registry::build(s)?,
+                    model: Some(model),
+                    optim: s.optimizer(),
+                })
             })
-        })
-        .collect::<Result<Vec<_>, TrainError>>()?;
+            .collect::<Result<Vec<_>, TrainError>>()?,
+    };
     let mut curves = Curves::new();
     let (mut best_mean, mut since_best) = (f64::INFINITY, 0);
     for epoch in 1..=t.epochs {
-        // The folds' epochs are independent computations, run side by side on the session's
-        // threads; each gives the bits it gives alone (no product's bits depend on the thread
-        // count: fairl_model's dense layer), and errors are taken in fold order, so the outcome
-        // does not depend on which thread finishes first.
-        let outcomes: Vec<Result<f64, TrainError>> = fold_models
-            .par_iter_mut()
-            .map(|fold| fold.train_epoch(epoch))
-            .collect();
-        let row = outcomes.into_iter().collect::<Result<Vec<f64>, _>>()?;
+        let row = match stacked.as_mut() {
+            Some(stacked) => stacked.train_epoch(epoch)?,
+            None => {
+                // The folds' epochs are independent computations, run side by side on the
+                // session's threads; each gives the bits it gives alone (no product's bits
+                // depend on the thread count: fairl_model's dense layer), and errors are taken
+                // in fold order, so the outcome does not depend on which thread finishes first.
+                let outcomes: Vec<Result<f64, TrainError>> = fold_models
+                    .par_iter_mut()
+                    .map(|fold| fold.train_epoch(epoch))
+                    .collect();
+                outcomes.into_iter().collect::<Result<Vec<f64>, _>>()?
+            }
+        };
         let mean = row.iter().sum::<f64>() / folds as f64;
         curves.push(row);
         if mean < best_mean - t.early_stopping.min_delta {

@@ -6,7 +6,8 @@ use burn::tensor::{Tensor, TensorData};
 use fairl_mdp::error::InvalidSetting;
 use fairl_mdp::invalid;
 use fairl_mdp::{Backup, Step};
-use fairl_model::batch::{BatchBuilder, PairBatch};
+use fairl_model::batch::{BatchBuilder, PairBatch, PairBatchData};
+use fairl_model::vr::Heads;
 use fairl_model::{graph, Extraction, VrFunction};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -15,6 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::config::{BatchSize, ConsistencyAt, ExperimentConfig, VrHeads};
 use crate::error::TrainError;
 use crate::method::{Method, MethodBuilder};
+use crate::planned::PlannedLikelihood;
 use crate::session::Session;
 
 /// How many pairs one inference forward pass takes.
@@ -64,6 +66,9 @@ pub struct Fairl<'a> {
     /// order of pairs inside a batch does not change its gradient).
     full_batch: Option<PairBatch>,
     consistency: Option<Consistency>,
+    /// The planned policy's held-out NLL, with `train.early_stopping.objective =
+    /// "planned-likelihood"`.
+    planned: Option<PlannedLikelihood<'a>>,
 }
 
 impl<'a> Fairl<'a> {
@@ -75,7 +80,7 @@ impl<'a> Fairl<'a> {
         let split = config.model.heads() == VrHeads::Split;
         let penalised = irl.consistency > 0.0 || irl.reward_l2 > 0.0;
         let consistency = (split && penalised).then(|| Consistency {
-            weight: irl.consistency,
+            weight: session.consistency(),
             reward_l2: irl.reward_l2,
             backup: session.backup,
             states: irl.consistency_states,
@@ -97,48 +102,78 @@ impl<'a> Fairl<'a> {
             prior_scale: 1.0 / session.train_pairs.len() as f64,
             full_batch: None,
             consistency,
+            planned: session.plans_selection().then(|| {
+                PlannedLikelihood::new(
+                    &session.dataset.mdp,
+                    session.gamma,
+                    session.backup,
+                    session.motion,
+                    session.fold_phase,
+                )
+            }),
             session,
         }
     }
 
-    /// The weighted consistency penalty and reward prior for gradient step `step` of `epoch`
-    /// (`None` without either): over every state, or over `states` states drawn by a function of
-    /// (seed, epoch, step) alone, so a resumed run draws what an uninterrupted one does.
-    fn consistency_penalty(
-        &mut self,
-        model: &VrFunction,
-        epoch: usize,
-        step: usize,
-    ) -> Option<Tensor<1>> {
-        let c = self.consistency.as_mut()?;
+    /// Where the penalties of a step run: over every state or drawn ones ([`ConsistencyAt::Drawn`],
+    /// also when the MDP has no more states than `irl.consistency_states`), over the batch's
+    /// states, or both.
+    pub(crate) fn penalty_at(&self) -> ConsistencyAt {
+        self.consistency
+            .as_ref()
+            .filter(|c| self.session.states() > c.states)
+            .map_or(ConsistencyAt::Drawn, |c| c.at)
+    }
+
+    /// The states of the penalties for gradient step `step` of `epoch` other than the batch's own
+    /// (`None` without penalties, or when they run over the batch's states alone): every state,
+    /// or `states` states drawn by a function of (seed, epoch, step) alone, so a resumed run
+    /// draws what an uninterrupted one does. As pairs: one (state, action 0) per state.
+    pub(crate) fn penalty_states(&mut self, epoch: usize, step: usize) -> Option<PairBatchData> {
+        let c = self.consistency.as_ref()?;
+        if self.penalty_at() == ConsistencyAt::Batch {
+            return None;
+        }
         let s = self.session;
         let n = s.states();
-        let transitions = &s.dataset.mdp.transitions;
         let one_pair = |state: usize| Step {
             state: state as u32,
             action: 0,
         };
-        let batch = if n <= c.states {
-            let builder = &mut self.builder;
-            // A clone of tensor handles, not of their data.
-            c.all
-                .get_or_insert_with(|| {
-                    let pairs: Vec<Step> = (0..n).map(one_pair).collect();
-                    PairBatch::new(&builder.build(transitions, &pairs), &s.ad)
-                })
-                .clone()
+        let pairs: Vec<Step> = if n <= c.states {
+            (0..n).map(one_pair).collect()
         } else {
             let stream = self.seed.wrapping_mul(0xA076_1D64_78BD_642F)
                 ^ (epoch as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
                 ^ (step as u64).wrapping_mul(0x8EBC_6AF0_9C88_C6E3);
             let mut rng = ChaCha8Rng::seed_from_u64(stream);
-            let pairs: Vec<Step> = rand::seq::index::sample(&mut rng, n, c.states)
+            rand::seq::index::sample(&mut rng, n, c.states)
                 .into_iter()
                 .map(one_pair)
-                .collect();
-            PairBatch::new(&self.builder.build(transitions, &pairs), &s.ad)
+                .collect()
         };
-        weighted_penalties(c, model, &self.table_ad, &batch, None)
+        Some(self.builder.build(&s.dataset.mdp.transitions, &pairs))
+    }
+
+    /// [`Fairl::penalty_states`] as a batch; the batch of every state is built once.
+    fn penalty_batch(&mut self, epoch: usize, step: usize) -> Option<PairBatch> {
+        let every = self
+            .consistency
+            .as_ref()
+            .is_some_and(|c| self.session.states() <= c.states);
+        if every {
+            if let Some(all) = self.consistency.as_ref().and_then(|c| c.all.as_ref()) {
+                // A clone of tensor handles, not of their data.
+                return Some(all.clone());
+            }
+        }
+        let batch = PairBatch::new(&self.penalty_states(epoch, step)?, &self.session.ad);
+        if every {
+            if let Some(c) = self.consistency.as_mut() {
+                c.all = Some(batch.clone());
+            }
+        }
+        Some(batch)
     }
 
     /// The loss of `batch` (the NLL, the family's prior share and the consistency penalty) and
@@ -150,25 +185,43 @@ impl<'a> Fairl<'a> {
         epoch: usize,
         step: usize,
     ) -> Result<(Tensor<1>, f64), TrainError> {
+        let states = self.penalty_batch(epoch, step);
+        let (loss, nll) = self.loss_of(model, batch, states.as_ref());
+        let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
+        if !value.is_finite() {
+            return Err(TrainError::Diverged { epoch, loss: value });
+        }
+        Ok((loss, nll))
+    }
+
+    /// The loss and the NLL of `batch` ([`Fairl::step_loss`]'s), with the penalties over
+    /// `states` ([`Fairl::penalty_states`]) where they run there: `[1]` each, or one per member
+    /// `[M]` for the stacked members' batch of [`crate::stacked`] (whose penalties do not run
+    /// over both the batch and drawn states: their weights depend on each batch's size).
+    pub(crate) fn loss_of(
+        &self,
+        model: &(impl Heads + ?Sized),
+        batch: &PairBatch,
+        states: Option<&PairBatch>,
+    ) -> (Tensor<1>, Tensor<1>) {
         let s = self.session;
-        // The penalties' states: every state, drawn ones, or (also) the batch's own.
-        let at = self
-            .consistency
-            .as_ref()
-            .filter(|c| s.states() > c.states)
-            .map_or(ConsistencyAt::Drawn, |c| c.at);
+        let at = self.penalty_at();
+        let table = &self.table_ad;
         let (mut loss, nll, penalty) = match (at, self.consistency.as_ref()) {
             (ConsistencyAt::Batch | ConsistencyAt::BatchAndDrawn, Some(c)) => {
                 // f on the batch's successors serves the likelihood and the penalty alike.
-                let f = graph::successor_values(model, &self.table_ad, batch);
+                let f = graph::successor_values(model, table, batch);
                 let (loss, nll) =
                     graph::loss_and_nll_of(model, f.clone(), batch, s.motion, self.prior_scale);
-                let on_batch = weighted_penalties(c, model, &self.table_ad, batch, Some(f));
+                let on_batch = weighted_penalties(c, model, table, batch, Some(f));
                 let (rows, drawn) = (batch.rows as f64, c.states as f64);
                 let penalty = match at {
                     // One mean over the batch's states and the drawn ones.
                     ConsistencyAt::BatchAndDrawn => {
-                        match (on_batch, self.consistency_penalty(model, epoch, step)) {
+                        debug_assert!(batch.members.is_none(), "one batch size per weight");
+                        let drawn_penalty =
+                            states.and_then(|st| weighted_penalties(c, model, table, st, None));
+                        match (on_batch, drawn_penalty) {
                             (Some(a), Some(b)) => Some(
                                 a.mul_scalar(rows / (rows + drawn))
                                     + b.mul_scalar(drawn / (rows + drawn)),
@@ -182,18 +235,54 @@ impl<'a> Fairl<'a> {
             }
             _ => {
                 let (loss, nll) =
-                    graph::loss_and_nll(model, &self.table_ad, batch, s.motion, self.prior_scale);
-                (loss, nll, self.consistency_penalty(model, epoch, step))
+                    graph::loss_and_nll(model, table, batch, s.motion, self.prior_scale);
+                let penalty = match (self.consistency.as_ref(), states) {
+                    (Some(c), Some(st)) => weighted_penalties(c, model, table, st, None),
+                    _ => None,
+                };
+                (loss, nll, penalty)
             }
         };
         if let Some(penalty) = penalty {
             loss = loss + penalty;
         }
-        let (value, nll) = (loss.clone().into_scalar::<f64>(), nll.into_scalar::<f64>());
-        if !value.is_finite() {
-            return Err(TrainError::Diverged { epoch, loss: value });
+        (loss, nll)
+    }
+
+    /// The minibatches of `epoch`, in order, as [`Method::train_epoch`] steps through them (one
+    /// batch of every training pair when a batch holds them all).
+    pub(crate) fn step_batches(&mut self, epoch: usize) -> Vec<PairBatchData> {
+        let s = self.session;
+        let transitions = &s.dataset.mdp.transitions;
+        let n = s.train_pairs.len();
+        if self.batch_size.is_full(n) {
+            return vec![self.builder.build(transitions, &s.train_pairs)];
         }
-        Ok((loss, nll))
+        let order = epoch_order(n, self.seed, epoch);
+        let builder = &mut self.builder;
+        order
+            .chunks(self.batch_size.pairs(n))
+            .map(|chunk| {
+                let pairs: Vec<Step> = chunk.iter().map(|&i| s.train_pairs[i]).collect();
+                builder.build(transitions, &pairs)
+            })
+            .collect()
+    }
+
+    /// Whether one batch holds every training pair (one step per epoch, whose NLL is the
+    /// epoch's).
+    pub(crate) fn full_batch(&self) -> bool {
+        self.batch_size.is_full(self.session.train_pairs.len())
+    }
+
+    /// Gradient steps per epoch.
+    pub(crate) fn steps_per_epoch(&self) -> usize {
+        self.batch_size.steps(self.session.train_pairs.len())
+    }
+
+    /// The session this method trains over.
+    pub(crate) fn session(&self) -> &Session {
+        self.session
     }
 
     /// One gradient step on `batch` (gradient step `step` of `epoch`): the loss, its gradient
@@ -217,7 +306,7 @@ impl<'a> Fairl<'a> {
 /// (the minibatch's own states), spares evaluating it again.
 fn weighted_penalties(
     c: &Consistency,
-    model: &VrFunction,
+    model: &(impl Heads + ?Sized),
     table: &Tensor<2>,
     states: &PairBatch,
     f: Option<Tensor<3>>,
@@ -358,6 +447,11 @@ impl Method for Fairl<'_> {
 
     fn selection_nll(&mut self, model: &VrFunction) -> f64 {
         let valid = &self.session.valid_pairs;
+        if self.planned.is_some() && !valid.is_empty() {
+            let reward = self.reward(model);
+            let planned = self.planned.as_mut().expect("checked above");
+            return planned.nll(&reward, valid);
+        }
         self.nll(model, valid)
     }
 

@@ -7,6 +7,7 @@
 //! | `model.value_coordinates = true` | the dataset has a grid (`mdp.toml grid`) | the value head reads the features alone, as the reward head |
 //! | `train.early_stopping.folds >= 2` over trajectories (`fold_by = "auto"`) | 2 or more trajectories | folds over contiguous time blocks of the pairs |
 //! | the same, over time blocks | 2 or more pairs | no cross-validation: `train.epochs` epochs |
+//! | `train.early_stopping.folds` | each fold holds out at least `train.early_stopping.min_fold_pairs` pairs | no cross-validation: `train.epochs` epochs |
 //! | `train.early_stopping.folds` and `train.ensemble` | fewer pairs than `train.single_model_from_pairs` (or fewer than 10 trajectories) | one model, its epoch count on 20 % of the trajectories held out |
 //!
 //! An existing run (resume, evaluate, export) repeats its own choice: the value head's inputs are
@@ -62,6 +63,25 @@ impl Fallback {
             key: "train.early_stopping.folds".into(),
             instead: format!("no cross-validation: the model trains for train.epochs = {epochs}"),
             because: "the dataset has a single (state, action) pair".into(),
+        }
+    }
+
+    /// No cross-validation: the folds would hold out fewer pairs each than
+    /// `train.early_stopping.min_fold_pairs`.
+    pub(crate) fn too_few_pairs_to_fold(
+        epochs: usize,
+        folds: usize,
+        pairs: usize,
+        min: usize,
+    ) -> Self {
+        Self {
+            key: "train.early_stopping.folds".into(),
+            instead: format!("no cross-validation: the model trains for train.epochs = {epochs}"),
+            because: format!(
+                "{folds} folds of the dataset's {pairs} pairs would hold out fewer than \
+                 train.early_stopping.min_fold_pairs = {min} pairs each, too few to judge an \
+                 epoch count"
+            ),
         }
     }
 

@@ -64,7 +64,7 @@ pub fn plan(
             fallback.then(|| Fallback::folds_over_time_blocks(count, trajectories, pairs)),
         )
     };
-    Ok(match train.early_stopping.fold_by {
+    let planned = match train.early_stopping.fold_by {
         _ if pairs < 2 => (None, Some(Fallback::no_cross_validation(train.epochs))),
         FoldBy::TimeBlocks => over_blocks(false),
         FoldBy::Auto if trajectories < 2 => over_blocks(true),
@@ -82,6 +82,20 @@ pub fn plan(
             }),
             None,
         ),
+    };
+    // Each fold holds out pairs / count on average (whole trajectories or time blocks).
+    let min = train.early_stopping.min_fold_pairs;
+    Ok(match planned {
+        (Some(f), _) if min > 0 && pairs < f.count * min => (
+            None,
+            Some(Fallback::too_few_pairs_to_fold(
+                train.epochs,
+                f.count,
+                pairs,
+                min,
+            )),
+        ),
+        other => other,
     })
 }
 

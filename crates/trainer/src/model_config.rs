@@ -51,6 +51,7 @@ impl ModelKind {
                 "coordinate_span",
                 "activation",
                 "normalize_features",
+                "output_init",
             ],
             ModelKind::Linear => &["normalize_features"],
             ModelKind::Gp => &[
@@ -182,6 +183,33 @@ pub struct MlpConfig {
     pub activation: Activation,
     /// Which feature columns are standardised (see [`ModelConfig::normalize_features`]).
     pub normalize_features: FeatureNormalization,
+    /// How the output layer of the network (of each head, with split heads) starts.
+    #[serde(skip_serializing_if = "OutputInit::is_random")]
+    pub output_init: OutputInit,
+}
+
+/// `model.output_init`: how an MLP's output layer starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputInit {
+    /// burn's default initialiser, as every other layer (the paper's network).
+    #[default]
+    Random,
+    /// Weights and bias at zero: f (r and V) starts at 0, the uniform policy, whatever the hidden
+    /// layers' draws, so that early stopping shrinks towards a zero reward rather than towards
+    /// a random one (`fairl_model::vr::MlpVrConfig::zero_output`).
+    Zeros,
+}
+
+impl OutputInit {
+    fn is_random(&self) -> bool {
+        *self == OutputInit::Random
+    }
+
+    /// Whether the output layer starts at zero.
+    pub fn zeros(&self) -> bool {
+        *self == OutputInit::Zeros
+    }
 }
 
 impl Default for MlpConfig {
@@ -198,6 +226,7 @@ impl Default for MlpConfig {
             coordinate_span: 0.0,
             activation: Activation::default(),
             normalize_features: FeatureNormalization::Standardize,
+            output_init: OutputInit::Random,
         }
     }
 }

@@ -16,10 +16,11 @@ use burn::optim::ModuleOptimizer;
 use fairl_model::VrFunction;
 
 use crate::checkpoint::{Checkpoints, TrainState};
+use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::method::Method;
 use crate::metrics::{append_metrics, truncate_metrics, METRICS_FILE};
-use crate::session::{optimizer, Session};
+use crate::session::Session;
 
 /// The file of a finished run's reported model.
 pub const MODEL_FILE: &str = "model.bpk";
@@ -56,10 +57,14 @@ impl<'a> ModelDir<'a> {
         let (s, t) = (self.session, &self.session.config.train);
         let loaded = self
             .checkpoints
-            .load_latest(&s.vr_config, || optimizer(t), &s.ad, warn)?;
+            .load_latest(&s.vr_config, || s.optimizer(), &s.ad, warn)?;
         let (model, optim, state) = match loaded {
             Some(loaded) => loaded,
-            None => (s.init_model(&s.ad, t.seed), optimizer(t), TrainState::new()),
+            None => (
+                s.init_model(&s.ad, t.seed),
+                s.optimizer(),
+                TrainState::new(),
+            ),
         };
         truncate_metrics(&self.metrics, state.epoch)?;
         method.set_warm_start(&state.warm_start);
@@ -85,9 +90,7 @@ impl<'a> ModelDir<'a> {
         interrupted: bool,
     ) -> Result<(), TrainError> {
         let t = &self.session.config.train;
-        let due = (t.checkpoint_every > 0 && state.epoch.is_multiple_of(t.checkpoint_every))
-            || (t.checkpoint_seconds > 0.0
-                && self.last_checkpoint.elapsed().as_secs_f64() >= t.checkpoint_seconds);
+        let due = checkpoint_due(t, state.epoch, self.last_checkpoint);
         if !(due || state.stopped || interrupted) {
             return Ok(());
         }
@@ -113,6 +116,15 @@ impl<'a> ModelDir<'a> {
         }
         .valid())
     }
+}
+
+/// Whether a checkpoint is due after `epoch` by `[train]`'s schedule: every
+/// `train.checkpoint_every` epochs, or `train.checkpoint_seconds` after `last` (the previous
+/// checkpoint, or the start of this attempt). The last epoch and an interruption checkpoint too,
+/// whatever the schedule.
+pub(crate) fn checkpoint_due(t: &TrainConfig, epoch: usize, last: Instant) -> bool {
+    (t.checkpoint_every > 0 && epoch.is_multiple_of(t.checkpoint_every))
+        || (t.checkpoint_seconds > 0.0 && last.elapsed().as_secs_f64() >= t.checkpoint_seconds)
 }
 
 /// Writes `model` as `run_dir/model.bpk`, atomically (a temporary file, synced, then renamed):

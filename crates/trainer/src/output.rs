@@ -179,6 +179,20 @@ pub struct Summary {
     /// instead ([`crate::fallback`]); absent when every setting applied.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub fallbacks: Vec<crate::fallback::Fallback>,
+    /// The L2 penalty the reported model trained with, when `train.weight_decay_pairs` sets a
+    /// rule by the training set's size ([`crate::weight_decay`]); absent otherwise, when it is
+    /// `train.weight_decay`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight_decay: Option<f64>,
+    /// The split heads' consistency weight the reported model trained with, when
+    /// `irl.consistency_pairs` sets a rule by the training set's size; absent otherwise, when it
+    /// is `irl.consistency`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consistency: Option<f64>,
+    /// The held-out objective of early stopping and the folds, when it is the planned policy's
+    /// likelihood (`train.early_stopping.objective`); absent for f's likelihood.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection_objective: Option<crate::config::SelectionObjective>,
     /// With split heads, the Bellman residual of the reported reward head against
     /// f - gamma backup(Q) ([`BellmanResidual`]); absent for one network, whose reward is that
     /// difference by definition.

@@ -62,6 +62,10 @@ pub struct Session {
     /// The `[backend] threads` that the session's work runs on ([`Session::in_pool`]).
     /// Shared by the sessions of one run's cross-validation folds ([`Session::with_split`]).
     pool: Arc<rayon::ThreadPool>,
+    /// A fold of the cross-validation ([`crate::cross_validation`]): a phase without checkpoints
+    /// that a resumed run repeats whole, so its held-out scores may carry state from epoch to
+    /// epoch (the planned objective's warm-started solve, [`crate::planned`]).
+    pub fold_phase: bool,
 }
 
 impl Session {
@@ -72,6 +76,17 @@ impl Session {
         mut dataset: Dataset,
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
+        let unavailable = dataset.mdp.transitions.unavailable_pairs();
+        if unavailable > 0 {
+            // fairl_mdp reads and plans over variable action sets; the VR function's tensors do
+            // not mask them yet, and would train as if every missing action had a value.
+            return Err(TrainError::Invalid(format!(
+                "the dataset's transitions leave out {unavailable} (state, action) pairs \
+                 (actions unavailable in their state): training with variable action sets is \
+                 not supported yet (issue #34); give every state, terminal ones included, a row \
+                 for every action"
+            )));
+        }
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
         let mut fallbacks = Vec::new();
@@ -155,6 +170,7 @@ impl Session {
             device,
             dataset: Arc::new(dataset),
             pool,
+            fold_phase: false,
         })
     }
 
@@ -189,6 +205,7 @@ impl Session {
             device: self.device.clone(),
             ad: self.ad.clone(),
             pool: Arc::clone(&self.pool),
+            fold_phase: self.fold_phase,
         })
     }
 
@@ -206,6 +223,44 @@ impl Session {
     pub fn init_reported(&self, device: &Device) -> fairl_model::VrFunction {
         self.vr_config
             .init_ensemble(device, self.config.train.ensemble)
+    }
+
+    /// The L2 penalty this session's model trains with: `train.weight_decay`, scaled by its
+    /// training pairs past `train.weight_decay_pairs` ([`crate::weight_decay`]).
+    pub fn weight_decay(&self) -> f64 {
+        let t = &self.config.train;
+        crate::weight_decay::scaled(
+            t.weight_decay,
+            t.weight_decay_pairs,
+            t.weight_decay_rule,
+            self.train_pairs.len(),
+        )
+    }
+
+    /// The weight of the split heads' consistency penalty for this session's training set:
+    /// `irl.consistency`, scaled below `irl.consistency_pairs` pairs
+    /// ([`crate::weight_decay::below`]).
+    pub fn consistency(&self) -> f64 {
+        let irl = &self.config.irl;
+        crate::weight_decay::below(
+            irl.consistency,
+            irl.consistency_pairs,
+            self.train_pairs.len(),
+        )
+    }
+
+    /// Whether held-out pairs are scored under the policy planned from the reward
+    /// (`train.early_stopping.objective = "planned-likelihood"` in an MDP of at most
+    /// `planned_max_states` states; [`crate::planned`]).
+    pub fn plans_selection(&self) -> bool {
+        let e = &self.config.train.early_stopping;
+        e.objective == crate::config::SelectionObjective::PlannedLikelihood
+            && (e.planned_max_states == 0 || self.states() <= e.planned_max_states)
+    }
+
+    /// A fresh optimiser of `[train]` for this session's model, with [`Session::weight_decay`].
+    pub fn optimizer(&self) -> ModuleOptimizer {
+        optimizer_with_decay(&self.config.train, self.weight_decay())
     }
 
     /// States of the dataset's MDP.
@@ -295,12 +350,14 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
                 .with_reward_hidden(mlp.reward_hidden.clone())
                 .with_reward_inputs(reward_inputs(mlp.value_coordinates, d_input))
                 .with_activation(mlp.activation)
-                .with_gamma(gamma),
+                .with_gamma(gamma)
+                .with_zero_output(mlp.output_init.zeros()),
         ),
         ModelConfig::Mlp(mlp) => VrFunctionConfig::Mlp(
             MlpVrConfig::new(d_input)
                 .with_hidden(mlp.hidden.clone())
-                .with_activation(mlp.activation),
+                .with_activation(mlp.activation)
+                .with_zero_output(mlp.output_init.zeros()),
         ),
         ModelConfig::Linear(_) => VrFunctionConfig::Linear(LinearVrConfig::new(d_input)),
         ModelConfig::Gp(gp) if gp.heads == VrHeads::Split => {
@@ -396,9 +453,15 @@ fn gp_config(gp: &GpConfig, d_input: usize) -> GpVrConfig {
         .with_whiten(gp.whiten)
 }
 
-/// A fresh optimiser of `[train]`.
+/// A fresh optimiser of `[train]`, with `train.weight_decay` as it stands (a session's
+/// [`Session::optimizer`] scales it by its training pairs, `train.weight_decay_pairs`).
 pub fn optimizer(t: &TrainConfig) -> ModuleOptimizer {
-    let decay = (t.weight_decay > 0.0).then(|| WeightDecayConfig::new(t.weight_decay as f32));
+    optimizer_with_decay(t, t.weight_decay)
+}
+
+/// A fresh optimiser of `[train]` with the L2 penalty `weight_decay`.
+fn optimizer_with_decay(t: &TrainConfig, weight_decay: f64) -> ModuleOptimizer {
+    let decay = (weight_decay > 0.0).then(|| WeightDecayConfig::new(weight_decay as f32));
     let clip = t.grad_clip.map(|c| GradientClippingConfig::Norm(c as f32));
     match t.optimizer {
         OptimizerKind::Adam => AdamConfig::new()

@@ -62,7 +62,17 @@ pub fn train_session(
                 train_model(session, method.as_mut(), run_dir, &mut relay, epochs)
             },
             || {
-                crate::ensemble::train_members(session, run_dir, &shared, |member, dir, obs| {
+                // A stacked member's outputs, from its slice of the stack ([`crate::member_stack`]).
+                let finish_member = |member: &Session,
+                                     method: &mut dyn Method,
+                                     dir: &Path,
+                                     model: VrFunction,
+                                     state: TrainState,
+                                     started: Instant| {
+                    let trained = Trained { model, state };
+                    finish(member, method, dir, trained, None, None, started)
+                };
+                let train_one = |member: &Session, dir: &Path, obs: &mut dyn Observer| {
                     let member_started = Instant::now();
                     let mut method = registry::build(member)?;
                     let trained = train_model(member, method.as_mut(), dir, obs, epochs)?;
@@ -75,7 +85,15 @@ pub fn train_session(
                         None,
                         member_started,
                     )
-                })
+                };
+                crate::ensemble::train_members(
+                    session,
+                    run_dir,
+                    epochs,
+                    &shared,
+                    train_one,
+                    &finish_member,
+                )
             },
         );
         // Member 0's outcome first: its interruption names the run directory itself.
@@ -263,6 +281,11 @@ fn finish(
         ensemble: members,
         f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
         fallbacks: session.fallbacks.clone(),
+        weight_decay: (config.train.weight_decay_pairs > 0).then(|| session.weight_decay()),
+        consistency: (config.irl.consistency_pairs > 0).then(|| session.consistency()),
+        selection_objective: session
+            .plans_selection()
+            .then_some(crate::config::SelectionObjective::PlannedLikelihood),
         bellman_residual: valid_model
             .has_reward_head()
             .then(|| BellmanResidual::of(&ex.bellman_residuals(session.gamma)))

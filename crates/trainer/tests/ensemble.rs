@@ -10,7 +10,7 @@ use fairl_trainer::ensemble::member_dir;
 use fairl_trainer::run::{self, Resumed};
 use fairl_trainer::train::Silent;
 
-use common::{config_error, copy_dir, crash, read, train, write_config};
+use common::{config_error, copy_dir, crash, read, train, without_seconds, write_config};
 
 /// [`common::SPLIT`] with a fixed epoch count on every trajectory (no validation split, so a
 /// member is exactly a run of one model with its seed).
@@ -29,18 +29,6 @@ fn numbers(path: &Path) -> Vec<f64> {
             l.split(',')
                 .filter_map(|f| f.parse::<f64>().ok())
                 .collect::<Vec<_>>()
-        })
-        .collect()
-}
-
-/// A metrics.csv without its wall-clock column (`seconds`, the fourth).
-fn without_seconds(metrics: &str) -> Vec<String> {
-    metrics
-        .lines()
-        .map(|l| {
-            let mut fields: Vec<&str> = l.split(',').collect();
-            fields.remove(3);
-            fields.join(",")
         })
         .collect()
 }
@@ -121,7 +109,13 @@ fn an_ensemble_interrupted_in_a_later_member_resumes_to_the_same_result() {
     let tmp = tempfile::tempdir().unwrap();
     let config = write_config(tmp.path(), &split());
     let full = tmp.path().join("full");
-    let summary = train(&config, &full, &["train.ensemble=3"]);
+    // Members trained apart keep checkpoints of their own (stacked, they are the stack's:
+    // tests/member_stack.rs).
+    let summary = train(
+        &config,
+        &full,
+        &["train.ensemble=3", "train.member_axis=false"],
+    );
     // A crash after epoch 2 of member 2: members 0 and 1 finished, member 2's later checkpoints
     // and every output of it and of the ensemble gone.
     let cut = tmp.path().join("cut");

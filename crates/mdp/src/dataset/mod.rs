@@ -4,7 +4,8 @@
 //! mdp.toml         states, actions, gamma, optional name, optional grid = [width, height],
 //!                  optional terminal = [states where an episode ends (their value is 0)]
 //! features.csv     header of feature names; row i is state i (no state column)
-//! transitions.csv  state,action,next_state,prob  (every (s,a) present; each group sums to 1)
+//! transitions.csv  state,action,next_state,prob  (each group sums to 1; a missing (s,a) is
+//!                  unavailable, a state with none must be terminal)
 //! demos.csv        trajectory,step,state,action
 //! reward.csv       state,reward   (optional ground truth)
 //! objects.csv      x,y,inner,outer (optional, objectworld only)
@@ -14,6 +15,14 @@
 //! [`MdpError::Dataset`] with the file, the 1-based line (the header is line 1) and the problem.
 //! [`Dataset::write`] writes each file under a temporary name and renames it into place, with
 //! floats in Rust's shortest round-trip form, so that reading back gives an equal dataset.
+//!
+//! Variable action sets (issue #34, the docs of [`crate::mdp`]): `actions` in `mdp.toml` is the
+//! number of action indices, and `transitions.csv` lists the available pairs only. A state
+//! with no pair must be in `terminal`; a terminal state lists every action (the format before
+//! variable action sets; planning ignores those rows) or none; a demonstration step must take
+//! an available action. A dataset where every pair is listed reads, writes and plans exactly
+//! as before. (docs/datasets.md does not describe missing pairs yet: the trainer and the model
+//! do not mask unavailable actions so far.)
 
 mod csvio;
 mod read;
@@ -102,10 +111,12 @@ impl Dataset {
 
     /// Checks everything that [`Dataset::read`] checks, so that a valid dataset always reads back
     /// after [`Dataset::write`]: sizes agree, gamma in [0, 1), the grid covers the states, every
-    /// (state, action) has successors summing to 1 (within [`ROW_SUM_TOLERANCE`]), feature names
+    /// available (state, action) has successors summing to 1 (within [`ROW_SUM_TOLERANCE`]),
+    /// every state that is not terminal has an available action and every terminal state all
+    /// or none (the module docs), feature names
     /// are non-empty, unique and without surrounding whitespace, there is at least one
     /// demonstration step, every trajectory is non-empty with a unique id and in-range states and
-    /// actions, the reward is finite, and objects lie on the grid.
+    /// available actions, the reward is finite, and objects lie on the grid.
     pub fn validate(&self) -> Result<(), MdpError> {
         let (states, actions) = (self.mdp.states(), self.mdp.actions());
         let bad = |m: String| Err(MdpError::Invalid(m));
@@ -121,10 +132,24 @@ impl Dataset {
             }
         }
         let t = &self.mdp.transitions;
-        for s in 0..states {
-            for a in 0..actions {
-                if t.successors(s, a).0.is_empty() {
-                    return bad(format!("state {s} action {a} has no transitions"));
+        if !t.all_available() {
+            let terminal = self
+                .mdp
+                .terminal_mask()
+                .unwrap_or_else(|| vec![false; states]);
+            for (s, &end) in terminal.iter().enumerate() {
+                let n = t.action_count(s);
+                if !end && n == 0 {
+                    return bad(format!(
+                        "state {s} has no available action and is not terminal: give it a \
+                         transition, or mark it terminal (mdp.toml `terminal`, Mdp::set_terminal)"
+                    ));
+                }
+                if end && n > 0 && n < actions {
+                    return bad(format!(
+                        "terminal state {s} has {n} of the {actions} actions: a terminal state \
+                         has every action (as before variable action sets) or none"
+                    ));
                 }
             }
         }
@@ -167,6 +192,12 @@ impl Dataset {
                         "trajectory {}: state {} action {} out of range ({states} states, \
                          {actions} actions)",
                         traj.id, step.state, step.action
+                    ));
+                }
+                if !t.available(step.state as usize, step.action as usize) {
+                    return bad(format!(
+                        "trajectory {}: action {} is not available in state {}",
+                        traj.id, step.action, step.state
                     ));
                 }
             }

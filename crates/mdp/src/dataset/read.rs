@@ -12,16 +12,19 @@ use super::{
 use crate::demos::{Demonstrations, Step, Trajectory};
 use crate::error::MdpError;
 use crate::features::Features;
-use crate::mdp::Mdp;
+use crate::mdp::{Mdp, Transitions};
 use crate::objects::Object;
 
 impl Dataset {
     /// Reads a dataset directory (docs/datasets.md), validating everything.
     ///
     /// Every problem is an [`MdpError::Dataset`] naming the file, the 1-based line (the header
-    /// is line 1; `None` for a problem of the whole file, such as a missing file, a missing
-    /// (state, action) pair, too few feature rows or an empty `demos.csv`) and the problem.
-    /// Files are streamed record by record; `transitions.csv` may list its rows in any order.
+    /// is line 1; `None` for a problem of the whole file, such as a missing file, a
+    /// non-terminal state without transitions, too few feature rows or an empty `demos.csv`) and
+    /// the problem. Files are streamed record by record; `transitions.csv` may list its rows in
+    /// any order and may leave out (state, action) pairs: those are unavailable (the docs of
+    /// [`crate::mdp`]). A demonstration step that takes an unavailable action is refused, with
+    /// its line in `demos.csv`.
     pub fn read(dir: &Path) -> Result<Dataset, MdpError> {
         if !dir.is_dir() {
             let why = if dir.exists() {
@@ -40,8 +43,13 @@ impl Dataset {
         let header = read_header(&dir.join(MDP_FILE))?;
         let (states, actions) = (header.states, header.actions);
         let features = read_features(&dir.join(FEATURES_FILE), states)?;
-        let transitions = read_transitions(&dir.join(TRANSITIONS_FILE), states, actions)?;
-        let demos = read_demos(&dir.join(DEMOS_FILE), states, actions)?;
+        let transitions = read_transitions(
+            &dir.join(TRANSITIONS_FILE),
+            states,
+            actions,
+            &header.terminal,
+        )?;
+        let demos = read_demos(&dir.join(DEMOS_FILE), &transitions)?;
         let reward = read_reward(&dir.join(REWARD_FILE), states)?;
         let objects = read_objects(&dir.join(OBJECTS_FILE), header.grid)?;
         let mut mdp = Mdp::new(header.gamma, transitions)
@@ -177,7 +185,8 @@ fn read_features(path: &Path, states: usize) -> Result<Features, MdpError> {
     Features::new(names, data).map_err(|e| csv.err_file(e.to_string()))
 }
 
-fn read_demos(path: &Path, states: usize, actions: usize) -> Result<Demonstrations, MdpError> {
+fn read_demos(path: &Path, transitions: &Transitions) -> Result<Demonstrations, MdpError> {
+    let (states, actions) = (transitions.states(), transitions.actions());
     let mut csv = CsvInput::open_required(path)?;
     let [ct, cs, cst, ca] = csv.columns(["trajectory", "step", "state", "action"])?;
     let mut trajectories: Vec<Trajectory> = Vec::new();
@@ -187,6 +196,9 @@ fn read_demos(path: &Path, states: usize, actions: usize) -> Result<Demonstratio
         let step = csv.index(cs, "step")?;
         let state = csv.index_below(cst, "state", states, "states")? as u32;
         let action = csv.index_below(ca, "action", actions, "actions")? as u32;
+        if !transitions.available(state as usize, action as usize) {
+            return Err(csv.err(unavailable_step(transitions, id, step, state, action)));
+        }
         match trajectories.last_mut() {
             Some(t) if t.id == id => {
                 let expected = t.steps.len() as u64;
@@ -220,6 +232,23 @@ fn read_demos(path: &Path, states: usize, actions: usize) -> Result<Demonstratio
         return Err(csv.err_file("empty demonstrations: no steps after the header"));
     }
     Ok(Demonstrations::new(trajectories))
+}
+
+/// Why a demonstration step's action cannot be taken, with the actions that can.
+fn unavailable_step(t: &Transitions, id: u64, step: u64, state: u32, action: u32) -> String {
+    let available: Vec<String> = t
+        .actions_of(state as usize)
+        .map(|a| a.to_string())
+        .collect();
+    let instead = if available.is_empty() {
+        format!("state {state} has no action (an episode ends there), so no step can start in it")
+    } else {
+        format!("its actions are {}", available.join(", "))
+    };
+    format!(
+        "trajectory {id} step {step}: action {action} is not available in state {state} \
+         ({TRANSITIONS_FILE} has no row for that pair; {instead})"
+    )
 }
 
 fn read_reward(path: &Path, states: usize) -> Result<Option<Vec<f64>>, MdpError> {

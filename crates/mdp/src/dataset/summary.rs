@@ -62,9 +62,14 @@ impl Dataset {
     /// Sizes, sparsity, demonstration and reward statistics.
     pub fn summary(&self) -> DatasetSummary {
         let t = &self.mdp.transitions;
-        let rows = t.offsets().windows(2).map(|w| w[1] - w[0]);
+        let rows = t
+            .offsets()
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|&n| n > 0);
         let lengths = self.demos.trajectories.iter().map(|t| t.steps.len());
-        let pairs = (self.mdp.states() * self.mdp.actions()).max(1);
+        // Over the available pairs: an unavailable one has no successors to average.
+        let pairs = (self.mdp.states() * self.mdp.actions() - t.unavailable_pairs()).max(1);
         DatasetSummary {
             name: self.mdp.name.clone(),
             grid: self.mdp.grid,

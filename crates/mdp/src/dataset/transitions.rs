@@ -5,6 +5,13 @@
 //! entry. Any other row order is accepted too: when the first pass meets a pair out of order it
 //! stops, and a second pass collects all entries with their lines and sorts them (about 24 bytes
 //! per entry). Both passes report the same problems.
+//!
+//! A (state, action) pair without rows is unavailable (variable action sets, the docs of
+//! [`crate::mdp`]) and gets an empty CSR row. Each state is checked once its rows have gone by
+//! (`Progress`): a state without any row must be terminal in `mdp.toml`, and a terminal state
+//! lists either every action (the format before variable action sets, whose rows planning
+//! ignores) or none. Empty rows are only added for states that pass, so a header that claims
+//! many states with a short file is refused before its offsets are allocated.
 
 use std::path::Path;
 
@@ -66,15 +73,105 @@ impl Input {
     }
 }
 
-/// Reads and validates `transitions.csv` for an MDP of the given size.
+/// Reads and validates `transitions.csv` for an MDP of the given size, whose terminal states
+/// (`mdp.toml`'s `terminal`, in range) are `terminal`.
 pub(crate) fn read_transitions(
     path: &Path,
     states: usize,
     actions: usize,
+    terminal: &[u32],
 ) -> Result<Transitions, MdpError> {
-    match read_grouped(path, states, actions)? {
+    let mut terminal = terminal.to_vec();
+    terminal.sort_unstable();
+    terminal.dedup();
+    let progress = Progress {
+        path,
+        actions,
+        terminal: &terminal,
+        state: 0,
+        count: 0,
+        first_line: None,
+    };
+    match read_grouped(path, states, actions, progress.clone())? {
         Some(t) => Ok(t),
-        None => read_any_order(path, states, actions),
+        None => read_any_order(path, states, actions, progress),
+    }
+}
+
+/// The state whose rows are going by, checked when the next state's rows begin.
+#[derive(Clone)]
+struct Progress<'a> {
+    path: &'a Path,
+    actions: usize,
+    /// Sorted and deduplicated; searched rather than expanded to S flags, which a header could
+    /// make huge.
+    terminal: &'a [u32],
+    state: usize,
+    /// The available actions of `state` seen so far.
+    count: usize,
+    /// The first line of `state`'s rows.
+    first_line: Option<usize>,
+}
+
+impl Progress<'_> {
+    /// Before the group of `row` (rows ascending), whose first line is `line`, is appended:
+    /// checks every state that ends before it and pads the CSR with empty rows up to `row`.
+    fn enter(&mut self, csr: &mut Csr, row: usize, line: usize) -> Result<(), MdpError> {
+        while self.state < row / self.actions {
+            self.close(csr)?;
+        }
+        pad(csr, row);
+        self.count += 1;
+        self.first_line = Some(self.first_line.map_or(line, |l| l.min(line)));
+        Ok(())
+    }
+
+    /// After the last group: checks the remaining states, padding the CSR to `states` states.
+    fn finish(&mut self, csr: &mut Csr, states: usize) -> Result<(), MdpError> {
+        while self.state < states {
+            self.close(csr)?;
+        }
+        Ok(())
+    }
+
+    /// Checks `state` now that all its rows have gone by, pads it to its last action and moves
+    /// on to the next state.
+    fn close(&mut self, csr: &mut Csr) -> Result<(), MdpError> {
+        let (s, n, all) = (self.state, self.count, self.actions);
+        let terminal = self.terminal.binary_search(&(s as u32)).is_ok();
+        if terminal && n > 0 && n < all {
+            return Err(MdpError::dataset(
+                self.path,
+                self.first_line,
+                format!(
+                    "state {s} is terminal (mdp.toml `terminal`) but lists {n} of the {all} \
+                     actions: list every action of a terminal state (its rows are ignored) or \
+                     none, or remove it from `terminal`"
+                ),
+            ));
+        }
+        if !terminal && n == 0 {
+            return Err(MdpError::dataset(
+                self.path,
+                None,
+                format!(
+                    "state {s} has no transitions, so no available action: give it at least one \
+                     (state, action) row, or list it in mdp.toml's `terminal` if an episode ends \
+                     there"
+                ),
+            ));
+        }
+        pad(csr, (s + 1) * all);
+        (self.state, self.count, self.first_line) = (s + 1, 0, None);
+        Ok(())
+    }
+}
+
+/// Appends empty rows (unavailable pairs) until the CSR has `rows` rows.
+fn pad(csr: &mut Csr, rows: usize) {
+    let end = csr.next.len();
+    while csr.offsets.len() - 1 < rows {
+        csr.offsets.push(end);
     }
 }
 
@@ -127,18 +224,6 @@ fn push_group(
     Ok(problem)
 }
 
-fn missing(path: &Path, row: usize, actions: usize) -> MdpError {
-    MdpError::dataset(
-        path,
-        None,
-        format!(
-            "state {} action {} has no transitions (every (state, action) pair needs at least one row)",
-            row / actions,
-            row % actions
-        ),
-    )
-}
-
 fn finish(path: &Path, states: usize, actions: usize, csr: Csr) -> Result<Transitions, MdpError> {
     let Csr {
         offsets,
@@ -157,6 +242,7 @@ fn read_grouped(
     path: &Path,
     states: usize,
     actions: usize,
+    mut progress: Progress,
 ) -> Result<Option<Transitions>, MdpError> {
     let mut input = Input::open(path, states, actions)?;
     let rows = states * actions;
@@ -167,9 +253,10 @@ fn read_grouped(
     };
     csr.offsets.push(0);
     let mut group: Vec<Entry> = Vec::new();
-    // A bad sum or a skipped pair is only an error if the file turns out to be grouped (a later
-    // out-of-order row could complete it), so the first one is kept until the end. Skipped pairs
-    // get no offsets, so the arrays only ever grow with the data, whatever the header claims.
+    // A bad sum or a state's problem (see `Progress`) is only an error if the file turns out to
+    // be grouped (a later out-of-order row could complete it), so the first one is kept until
+    // the end. After it the offsets are no longer padded (the arrays are then never used), so
+    // they only ever grow with the data and the terminal states, whatever the header claims.
     let mut deferred: Option<MdpError> = None;
     while let Some(e) = input.next()? {
         match group.last() {
@@ -182,9 +269,8 @@ fn read_grouped(
                     deferred = deferred.or(problem);
                     group.clear();
                 }
-                let expected = csr.offsets.len() - 1;
-                if deferred.is_none() && e.row > expected {
-                    deferred = Some(missing(path, expected, actions));
+                if deferred.is_none() {
+                    deferred = progress.enter(&mut csr, e.row, e.line).err();
                 }
             }
         }
@@ -194,18 +280,23 @@ fn read_grouped(
     if let Some(problem) = push_group(&mut csr, &group, actions, path)? {
         deferred = deferred.or(Some(problem));
     }
+    if deferred.is_none() {
+        deferred = progress.finish(&mut csr, states).err();
+    }
     if let Some(problem) = deferred {
         return Err(problem);
-    }
-    if csr.offsets.len() - 1 < rows {
-        return Err(missing(path, csr.offsets.len() - 1, actions));
     }
     finish(path, states, actions, csr).map(Some)
 }
 
 /// Collects every entry with its line, sorts by (state, action, next_state) and checks groups in
 /// that order.
-fn read_any_order(path: &Path, states: usize, actions: usize) -> Result<Transitions, MdpError> {
+fn read_any_order(
+    path: &Path,
+    states: usize,
+    actions: usize,
+    mut progress: Progress,
+) -> Result<Transitions, MdpError> {
     let mut input = Input::open(path, states, actions)?;
     let mut entries = Vec::new();
     while let Some(e) = input.next()? {
@@ -220,16 +311,12 @@ fn read_any_order(path: &Path, states: usize, actions: usize) -> Result<Transiti
     };
     csr.offsets.push(0);
     for group in entries.chunk_by(|a, b| a.row == b.row) {
-        let expected = csr.offsets.len() - 1;
-        if group[0].row != expected {
-            return Err(missing(path, expected, actions));
-        }
+        let line = group.iter().map(|e| e.line).min().unwrap_or(0);
+        progress.enter(&mut csr, group[0].row, line)?;
         if let Some(problem) = push_group(&mut csr, group, actions, path)? {
             return Err(problem);
         }
     }
-    if csr.offsets.len() - 1 < rows {
-        return Err(missing(path, csr.offsets.len() - 1, actions));
-    }
+    progress.finish(&mut csr, states)?;
     finish(path, states, actions, csr)
 }

@@ -97,9 +97,27 @@ fn product(
     bias: Option<&[f32]>,
     act: impl Fn(&mut [f32]) + Sync,
 ) -> FlexTensor {
+    let (m, n) = (lhs.rows, rhs.cols);
+    let mut out: Vec<f32> = Vec::with_capacity(m * n);
+    product_to(lhs, rhs, bias, &act, &mut out.spare_capacity_mut()[..m * n]);
+    // SAFETY: `product_to` wrote all of the first m n elements.
+    unsafe { out.set_len(m * n) };
+    FlexTensor::from_data(TensorData::new(out, [m, n]))
+}
+
+/// [`product`] into `spare` (`[lhs.rows, rhs.cols]`, row-major), which it writes in full: the
+/// body that one product and each member block of [`DenseOps::fused_dense_blocks`] share, so
+/// that a block's bits are those of the product on that block alone.
+fn product_to(
+    lhs: &Operand,
+    rhs: &Operand,
+    bias: Option<&[f32]>,
+    act: &(impl Fn(&mut [f32]) + Sync),
+    spare: &mut [MaybeUninit<f32>],
+) {
     let (m, k, n) = (lhs.rows, lhs.cols, rhs.cols);
     assert_eq!(k, rhs.rows, "dense layer: inner sizes differ");
-    let mut out: Vec<f32> = Vec::with_capacity(m * n);
+    assert_eq!(spare.len(), m * n, "dense layer: output size");
     // The bias as a row of the uninitialised output, so that each row is one copy (a memcpy).
     let bias_row: Option<Vec<MaybeUninit<f32>>> = bias.map(|b| {
         assert_eq!(b.len(), n, "dense layer: one bias per output");
@@ -121,7 +139,6 @@ fn product(
     } else {
         1
     };
-    let spare = &mut out.spare_capacity_mut()[..m * n];
     if n > 0 && m > 0 {
         if parts <= 1 {
             part(0, spare);
@@ -133,9 +150,27 @@ fn product(
                 .for_each(|(i, out)| part(i * rows_per_part, out));
         }
     }
-    // SAFETY: the parts cover the first m n elements and each wrote all of its own.
-    unsafe { out.set_len(m * n) };
-    FlexTensor::from_data(TensorData::new(out, [m, n]))
+}
+
+/// Member `i`'s products of [`DenseOps::fused_dense_blocks`] and its gradients, each into its
+/// part of one `[rows, cols]` output: `each(i, part)` writes part i (`sizes[i]` rows) in full.
+fn blocks_to(
+    rows: usize,
+    cols: usize,
+    sizes: impl Iterator<Item = usize>,
+    mut each: impl FnMut(usize, &mut [MaybeUninit<f32>]),
+) -> FlexTensor {
+    let mut out: Vec<f32> = Vec::with_capacity(rows * cols);
+    let mut spare = &mut out.spare_capacity_mut()[..rows * cols];
+    for (i, size) in sizes.enumerate() {
+        let (part, rest) = spare.split_at_mut(size * cols);
+        each(i, part);
+        spare = rest;
+    }
+    assert!(spare.is_empty(), "dense layer: the blocks cover the rows");
+    // SAFETY: the parts cover the rows x cols elements and each was written in full.
+    unsafe { out.set_len(rows * cols) };
+    FlexTensor::from_data(TensorData::new(out, [rows, cols]))
 }
 
 /// `out := out + lhs rhs` (`read_init`) or `out := lhs rhs`, on this thread; `out` row-major
@@ -170,6 +205,15 @@ fn product_into(lhs: &Operand, rhs: &Operand, out: &mut [f32], read_init: bool) 
     }
 }
 
+/// The activation applied in place over a product.
+fn in_place(activation: LayerActivation) -> fn(&mut [f32]) {
+    match activation {
+        LayerActivation::Identity => |_| {},
+        LayerActivation::Tanh => tanh_in_place,
+        LayerActivation::Relu => relu_in_place,
+    }
+}
+
 /// `xs[i] = relu(xs[i])` as flex's relu computes it: NaN propagates.
 fn relu_in_place(xs: &mut [f32]) {
     xs.iter_mut()
@@ -191,6 +235,20 @@ fn plain(o: &Operand) -> bool {
     o.row_stride > 0 && o.col_stride > 0
 }
 
+/// A layer's input, weight and (contiguous) bias as gemm operands, `None` where one cannot be
+/// given to gemm as it is (the caller then takes burn's ops).
+fn layer_operands<'a>(
+    x: &'a FlexTensor,
+    weight: &'a FlexTensor,
+    bias: &'a FlexTensor,
+) -> Option<(Operand<'a>, Operand<'a>, &'a [f32])> {
+    Some((
+        Operand::of(x).filter(plain)?,
+        Operand::of(weight).filter(plain)?,
+        bias.as_slice::<f32>()?,
+    ))
+}
+
 impl DenseOps for Flex {
     fn fused_dense(
         x: FloatTensor<Self>,
@@ -199,19 +257,73 @@ impl DenseOps for Flex {
         activation: LayerActivation,
     ) -> FloatTensor<Self> {
         let bias = bias.to_contiguous();
-        let (Some(lhs), Some(rhs), Some(b)) = (
-            Operand::of(&x).filter(plain),
-            Operand::of(&weight).filter(plain),
-            bias.as_slice::<f32>(),
-        ) else {
+        let Some((lhs, rhs, b)) = layer_operands(&x, &weight, &bias) else {
             return super::dense_by_ops::<Flex>(x, weight, bias, activation);
         };
-        let act: fn(&mut [f32]) = match activation {
-            LayerActivation::Identity => |_| {},
-            LayerActivation::Tanh => tanh_in_place,
-            LayerActivation::Relu => relu_in_place,
+        product(&lhs, &rhs, Some(b), in_place(activation))
+    }
+
+    fn fused_dense_blocks(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        blocks: Vec<usize>,
+        activation: LayerActivation,
+    ) -> FloatTensor<Self> {
+        let bias = bias.to_contiguous();
+        let Some((lhs, rhs, b)) = layer_operands(&x, &weight, &bias) else {
+            return super::blocks::dense_by_blocks::<Flex>(x, weight, bias, &blocks, activation);
         };
-        product(&lhs, &rhs, Some(b), act)
+        let (d_in, d_out) = (rhs.rows / blocks.len(), rhs.cols);
+        let act = in_place(activation);
+        let starts: Vec<(usize, usize)> = super::blocks::offsets(&blocks).collect();
+        blocks_to(lhs.rows, d_out, blocks.iter().copied(), |m, part| {
+            let (start, len) = starts[m];
+            let bias = &b[m * d_out..(m + 1) * d_out];
+            let w = rhs.rows(m * d_in, d_in);
+            product_to(&lhs.rows(start, len), &w, Some(bias), &act, part);
+        })
+    }
+
+    fn dense_blocks_input_grad(
+        dz: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        blocks: Vec<usize>,
+    ) -> FloatTensor<Self> {
+        let (Some(g), Some(w)) = (
+            Operand::of(&dz).filter(plain),
+            Operand::of(&weight).filter(plain),
+        ) else {
+            return super::blocks::input_grad_by_blocks::<Flex>(dz, weight, &blocks);
+        };
+        let d_in = w.rows / blocks.len();
+        let starts: Vec<(usize, usize)> = super::blocks::offsets(&blocks).collect();
+        blocks_to(g.rows, d_in, blocks.iter().copied(), |m, part| {
+            let (start, len) = starts[m];
+            let w = w.rows(m * d_in, d_in).t();
+            product_to(&g.rows(start, len), &w, None, &|_: &mut [f32]| {}, part);
+        })
+    }
+
+    fn dense_blocks_weight_grad(
+        x: FloatTensor<Self>,
+        dz: FloatTensor<Self>,
+        blocks: Vec<usize>,
+    ) -> FloatTensor<Self> {
+        let (Some(x), Some(g)) = (
+            Operand::of(&x).filter(plain),
+            Operand::of(&dz).filter(plain),
+        ) else {
+            return super::blocks::weight_grad_by_blocks::<Flex>(x, dz, &blocks);
+        };
+        let (d_in, d_out) = (x.cols, g.cols);
+        let starts: Vec<(usize, usize)> = super::blocks::offsets(&blocks).collect();
+        let sizes = std::iter::repeat_n(d_in, blocks.len());
+        blocks_to(blocks.len() * d_in, d_out, sizes, |m, part| {
+            let (start, len) = starts[m];
+            let (x, g) = (x.rows(start, len).t(), g.rows(start, len));
+            product_to(&x, &g, None, &|_: &mut [f32]| {}, part);
+        })
     }
 
     fn dense_slope(

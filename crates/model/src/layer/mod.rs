@@ -25,6 +25,7 @@
 #![allow(deprecated)]
 
 mod autodiff;
+mod blocks;
 mod flex;
 
 use burn::backend::tensor::FloatTensor;
@@ -82,6 +83,38 @@ pub trait DenseOps: Backend {
     fn dense_weight_grad(x: FloatTensor<Self>, dz: FloatTensor<Self>) -> FloatTensor<Self> {
         Self::float_matmul(Self::float_transpose(x), dz)
     }
+
+    /// [`DenseOps::fused_dense`] of M members at once: `x` `[n, d_in]` is M blocks of rows of
+    /// `blocks[m]` rows each (in order, summing to n), `weight` `[M d_in, d_out]` member m's
+    /// weight at rows `m d_in..`, `bias` `[M, d_out]`; block m of the output `[n, d_out]` is
+    /// `act(x_m W_m + b_m)`.
+    fn fused_dense_blocks(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        blocks: Vec<usize>,
+        activation: LayerActivation,
+    ) -> FloatTensor<Self> {
+        blocks::dense_by_blocks::<Self>(x, weight, bias, &blocks, activation)
+    }
+
+    /// The gradient at the blocks' input: block m is `dz_m W_m^T`, `[n, d_in]`.
+    fn dense_blocks_input_grad(
+        dz: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        blocks: Vec<usize>,
+    ) -> FloatTensor<Self> {
+        blocks::input_grad_by_blocks::<Self>(dz, weight, &blocks)
+    }
+
+    /// The gradient at the stacked weight: rows `m d_in..` are `x_m^T dz_m`, `[M d_in, d_out]`.
+    fn dense_blocks_weight_grad(
+        x: FloatTensor<Self>,
+        dz: FloatTensor<Self>,
+        blocks: Vec<usize>,
+    ) -> FloatTensor<Self> {
+        blocks::weight_grad_by_blocks::<Self>(x, dz, &blocks)
+    }
 }
 
 /// `act(x W + b)` from the backend's own ops, as burn's `Linear` and activations compute it.
@@ -133,6 +166,37 @@ pub fn dense(
         x.into_dispatch(),
         weight.into_dispatch(),
         bias.into_dispatch(),
+        activation,
+    ))
+}
+
+/// [`dense`] of M members, each on its own block of rows (a member axis without padding: the
+/// members' batches differ in size): `x` `[n, d_in]` is `blocks.len()` blocks of `blocks[m]`
+/// rows, in order; `weight` `[M, d_in, d_out]`, `bias` `[M, d_out]` -> `[n, d_out]`, block m
+/// being `act(x_m W_m + b_m)`.
+///
+/// One op and one autodiff node per layer for all members; on flex each block's products are
+/// those of [`dense`] on that block alone (the same gemm calls on the same operands), so every
+/// member's output and gradients are the bits it gets alone (tested).
+pub fn dense_blocks(
+    x: Tensor<2>,
+    weight: Tensor<3>,
+    bias: Tensor<2>,
+    blocks: &[usize],
+    activation: LayerActivation,
+) -> Tensor<2> {
+    let [members, d_in, d_out] = weight.dims();
+    assert_eq!(members, blocks.len(), "dense_blocks: one block per member");
+    assert_eq!(
+        blocks.iter().sum::<usize>(),
+        x.dims()[0],
+        "dense_blocks: the blocks cover the rows"
+    );
+    Tensor::from_dispatch(<Dispatch as DenseOps>::fused_dense_blocks(
+        x.into_dispatch(),
+        weight.reshape([members * d_in, d_out]).into_dispatch(),
+        bias.into_dispatch(),
+        blocks.to_vec(),
         activation,
     ))
 }

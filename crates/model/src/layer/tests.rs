@@ -184,3 +184,65 @@ fn thread_count_does_not_change_the_bits() {
         }
     }
 }
+
+/// The member blocks of `dense_blocks` are `dense` on each block with that member's weight and
+/// bias, bit for bit, forward and backward, on flex (one output buffer) and on ndarray (the ops
+/// of each block joined).
+#[test]
+fn blocks_equal_each_members_layer() {
+    for device in [Device::flex().autodiff(), Device::ndarray().autodiff()] {
+        device.seed(19);
+        let layers: Vec<Linear> = (0..3)
+            .map(|_| LinearConfig::new(5, 7).init(&device))
+            .collect();
+        let blocks = [4, 1, 9];
+        for activation in ACTIVATIONS {
+            let x = inputs(14, 5, &device).require_grad();
+            let weight = Tensor::stack(layers.iter().map(|l| l.weight.val()).collect(), 0);
+            let bias = Tensor::stack(
+                layers
+                    .iter()
+                    .map(|l| l.bias.as_ref().unwrap().val())
+                    .collect(),
+                0,
+            );
+            let y = dense_blocks(x.clone(), weight, bias, &blocks, activation);
+            let grads = (y.clone() * y.clone()).sum().backward();
+            let mut at = 0;
+            let mut expected = Vec::new();
+            for (layer, &len) in layers.iter().zip(&blocks) {
+                let part = inputs(14, 5, &device).narrow(0, at, len).require_grad();
+                let y = fused(layer, part.clone(), activation);
+                let g = (y.clone() * y.clone()).sum().backward();
+                expected.push([
+                    y.into_data(),
+                    part.grad(&g).unwrap().into_data(),
+                    layer.weight.grad(&g).unwrap().into_data(),
+                    bias_grad(layer, &g),
+                ]);
+                at += len;
+            }
+            let mut at = 0;
+            for (m, &len) in blocks.iter().enumerate() {
+                y.clone()
+                    .narrow(0, at, len)
+                    .into_data()
+                    .assert_eq(&expected[m][0], true);
+                let dx = x.grad(&grads).unwrap().narrow(0, at, len).into_data();
+                dx.assert_eq(&expected[m][1], true);
+                at += len;
+            }
+            // The stacked weight and bias are leaves of their own: their gradients reach the
+            // members' layers through the stack.
+            for (m, layer) in layers.iter().enumerate() {
+                layer
+                    .weight
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data()
+                    .assert_eq(&expected[m][2], true);
+                bias_grad(layer, &grads).assert_eq(&expected[m][3], true);
+            }
+        }
+    }
+}

@@ -2,7 +2,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
-use burn::nn::{Linear, LinearConfig};
+use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::tensor::activation;
 use burn::tensor::{Device, Tensor};
 use fairl_mdp::error::InvalidSetting;
@@ -77,6 +77,11 @@ pub struct MlpVrConfig {
     /// The non-linearity after every hidden layer.
     #[config(default = "Activation::default()")]
     pub activation: Activation,
+    /// Start the output layer at zero (weights and bias), so that f starts at 0 whatever the
+    /// hidden layers' draws: early stopping then shrinks towards f = 0 (the uniform policy)
+    /// rather than towards a random function. `false`: burn's default initialiser.
+    #[config(default = false)]
+    pub zero_output: bool,
 }
 
 /// f(s) as a multi-layer perceptron of the state's features.
@@ -90,7 +95,8 @@ pub struct MlpVr {
 
 impl MlpVrConfig {
     /// Initialises the hidden layers, input side first, then the output layer, with burn's default
-    /// `Linear` initialiser (so a seeded device gives the same network).
+    /// `Linear` initialiser (so a seeded device gives the same network; the output layer at zero
+    /// with `zero_output`).
     pub fn init(&self, device: &Device) -> MlpVr {
         let mut layers = Vec::with_capacity(self.hidden.len());
         let mut d = self.d_input;
@@ -98,9 +104,15 @@ impl MlpVrConfig {
             layers.push(LinearConfig::new(d, h).init(device));
             d = h;
         }
+        let output = LinearConfig::new(d, 1);
+        let output = if self.zero_output {
+            output.with_initializer(Initializer::Zeros)
+        } else {
+            output
+        };
         MlpVr {
             layers,
-            output: LinearConfig::new(d, 1).init(device),
+            output: output.init(device),
             activation: self.activation,
         }
     }
@@ -158,5 +170,26 @@ mod tests {
                 .into_scalar::<f32>();
             assert!(diff < 1e-5, "hidden {hidden:?}: differs by {diff}");
         }
+    }
+
+    /// `zero_output` starts f at 0 everywhere; without it f starts as a random function.
+    #[test]
+    fn zero_output_starts_f_at_zero() {
+        let device = Device::flex();
+        let config = MlpVrConfig::new(4).with_hidden(vec![6, 5]);
+        let x: Vec<f32> = (0..20).map(|i| (i as f32 - 9.5) / 4.0).collect();
+        let x = Tensor::<2>::from_data(TensorData::new(x, [5, 4]), &device);
+        device.seed(5);
+        let zero = config.clone().with_zero_output(true).init(&device);
+        let f = zero
+            .forward(x.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        assert!(f.iter().all(|&v| v == 0.0), "{f:?}");
+        device.seed(5);
+        let random = config.init(&device);
+        let r = random.forward(x).into_data().try_to_vec::<f32>().unwrap();
+        assert!(r.iter().any(|&v| v != 0.0));
     }
 }

@@ -8,12 +8,14 @@ mod gp;
 mod linear;
 mod mlp;
 mod split;
+mod stacked;
 
 pub use ensemble::EnsembleVr;
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
 pub use mlp::{default_hidden, Activation, MlpVr, MlpVrConfig};
 pub use split::{SplitVr, SplitVrConfig};
+pub use stacked::StackedVr;
 
 use burn::config::Config;
 use burn::module::Module;
@@ -134,5 +136,54 @@ impl VrFunction {
             VrFunction::Gp(m) => Some(m.log_prior()),
             VrFunction::Split(m) => m.log_prior(),
         }
+    }
+}
+
+/// What the FAIRL graph ([`crate::graph`]) evaluates: one VR function, or M members stacked
+/// ([`StackedVr`]), each member on its own block of the rows (`blocks`: the rows of each member,
+/// in order; `None` for one VR function).
+pub trait Heads {
+    /// f at `features` `[n, d_input]` -> `[n]`.
+    fn f_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Tensor<1>;
+    /// The reward head r `[n]`; `None` for a family without one.
+    fn reward_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>>;
+    /// The value head V `[n]`; `None` for a family without one.
+    fn value_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>>;
+    /// The log-prior of the parameters ([`VrFunction::log_prior`]), one per member: `[1]` or
+    /// `[M]`; `None` without one.
+    fn prior(&self) -> Option<Tensor<1>>;
+}
+
+impl Heads for VrFunction {
+    fn f_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Tensor<1> {
+        debug_assert!(blocks.is_none(), "one VR function has no member blocks");
+        self.forward(features)
+    }
+    fn reward_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>> {
+        debug_assert!(blocks.is_none(), "one VR function has no member blocks");
+        self.reward_head(features)
+    }
+    fn value_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>> {
+        debug_assert!(blocks.is_none(), "one VR function has no member blocks");
+        self.value_head(features)
+    }
+    fn prior(&self) -> Option<Tensor<1>> {
+        self.log_prior()
+    }
+}
+
+impl Heads for StackedVr {
+    fn f_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Tensor<1> {
+        self.forward(features, blocks.expect("stacked members need their blocks"))
+    }
+    fn reward_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>> {
+        self.reward(features, blocks.expect("stacked members need their blocks"))
+    }
+    fn value_rows(&self, features: Tensor<2>, blocks: Option<&[usize]>) -> Option<Tensor<1>> {
+        self.value(features, blocks.expect("stacked members need their blocks"))
+    }
+    /// The stacked families (MLP heads) have no prior.
+    fn prior(&self) -> Option<Tensor<1>> {
+        None
     }
 }

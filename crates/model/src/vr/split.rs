@@ -57,6 +57,9 @@ pub struct SplitVrConfig {
     /// supporting inputs are rows of those columns.
     #[config(default = "None")]
     pub reward_gp: Option<GpVrConfig>,
+    /// Start both MLP heads' output layers at zero ([`MlpVrConfig::zero_output`]): r = V = 0.
+    #[config(default = false)]
+    pub zero_output: bool,
 }
 
 /// f(s) = r(s) + gamma V(s) with an MLP or a sparse GP for r and an MLP for V.
@@ -87,6 +90,7 @@ impl SplitVrConfig {
             MlpVrConfig::new(d_input)
                 .with_hidden(hidden.to_vec())
                 .with_activation(self.activation)
+                .with_zero_output(self.zero_output)
         };
         let reward_inputs = self.reward_inputs.unwrap_or(self.d_input);
         let (reward, reward_gp) = match &self.reward_gp {

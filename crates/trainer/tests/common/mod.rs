@@ -142,3 +142,15 @@ pub fn config_error(text: &str, overrides: &[&str]) -> String {
         Err(e) => e.to_string(),
     }
 }
+
+/// A metrics.csv without its wall-clock column (`seconds`, the fourth).
+pub fn without_seconds(metrics: &str) -> Vec<String> {
+    metrics
+        .lines()
+        .map(|l| {
+            let mut fields: Vec<&str> = l.split(',').collect();
+            fields.remove(3);
+            fields.join(",")
+        })
+        .collect()
+}

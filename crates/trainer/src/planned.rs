@@ -1,0 +1,183 @@
+//! `train.early_stopping.objective = "planned-likelihood"`: held-out pairs judged under the
+//! policy planned from the reward, not under f's own.
+//!
+//! FAIRL's likelihood is that of f = r + gamma V; its held-out NLL measures f. With a handful of
+//! demonstrations the value part of f fits the training states' behaviour (the value head reads
+//! the cell, and nothing ties it to unvisited states but the consistency penalty), so the
+//! held-out NLL of f is lowest after a few epochs, while the reward head keeps improving for
+//! many more: on 5 x 5 worlds with two trajectories the cross-validation then stops at about 20
+//! epochs, with the reward nearly at its random start (tuning round 19). Here the reward the run
+//! reports is planned on the MDP (value iteration with the run's backup and discount), and the
+//! held-out pairs are scored under the run's motion model on that Q: the reward is judged by the
+//! behaviour it explains on demonstrations it never saw, as MaxEnt's held-out NLL judges its own.
+//!
+//! Each evaluation solves the MDP, O(S x A x successors) per sweep. In the folds of the
+//! cross-validation the solve starts from the previous epoch's values (a few sweeps: the reward
+//! moves little per epoch); the fold phase writes no checkpoints and a resumed run repeats it
+//! whole, so the sequence of starts, and every score, is the same. Elsewhere (a validation split
+//! inside the checkpointed loop) it starts from V = 0, a pure function of the reward, so that a
+//! resumed run scores what an uninterrupted one did: about `log(tolerance) / log(gamma)` sweeps
+//! per evaluation, which is why `train.early_stopping.planned_max_states` bounds the MDPs that
+//! plan at all.
+
+use std::borrow::Cow;
+
+use fairl_mdp::operators::log_sum_exp;
+use fairl_mdp::planning::{q_values, value_iteration, value_iteration_from};
+use fairl_mdp::{Backup, Mdp, MotionModel, Step};
+
+/// Convergence of the solve: the sup-norm change of a sweep.
+const TOLERANCE: f64 = 1e-9;
+/// At most this many sweeps (gamma = 0.99 needs about 2,000 to reach the tolerance).
+const MAX_SWEEPS: usize = 100_000;
+
+/// The planned policy's NLL of held-out pairs.
+pub(crate) struct PlannedLikelihood<'a> {
+    /// The dataset's MDP, with the run's discount (`irl.gamma`) where it differs.
+    mdp: Cow<'a, Mdp>,
+    backup: Backup,
+    motion: MotionModel,
+    /// The values of the last solve, the next one's start, when solves may warm-start.
+    warm: Option<Vec<f64>>,
+}
+
+impl<'a> PlannedLikelihood<'a> {
+    /// Planning on `mdp` with discount `gamma`, the `backup` and the (Boltzmann) `motion` of the
+    /// run; each solve starting from the last one's values with `warm_start`.
+    pub fn new(
+        mdp: &'a Mdp,
+        gamma: f64,
+        backup: Backup,
+        motion: MotionModel,
+        warm_start: bool,
+    ) -> Self {
+        let mdp = if mdp.gamma == gamma {
+            Cow::Borrowed(mdp)
+        } else {
+            let mut own = mdp.clone();
+            own.gamma = gamma;
+            Cow::Owned(own)
+        };
+        Self {
+            warm: warm_start.then(|| vec![0.0; mdp.states()]),
+            mdp,
+            backup,
+            motion,
+        }
+    }
+
+    /// The mean NLL of `pairs` under the policy of `reward` (one value per state); NaN without
+    /// pairs, infinite when the solve diverges.
+    pub fn nll(&mut self, reward: &[f32], pairs: &[Step]) -> f64 {
+        if pairs.is_empty() {
+            return f64::NAN;
+        }
+        let reward: Vec<f64> = reward.iter().map(|&r| r as f64).collect();
+        let solved = match &self.warm {
+            Some(start) => value_iteration_from(
+                &self.mdp,
+                &reward,
+                start,
+                self.backup,
+                TOLERANCE,
+                MAX_SWEEPS,
+            ),
+            None => value_iteration(&self.mdp, &reward, self.backup, TOLERANCE, MAX_SWEEPS),
+        };
+        if !solved.values.iter().all(|v| v.is_finite()) {
+            if let Some(start) = self.warm.as_mut() {
+                start.fill(0.0);
+            }
+            return f64::INFINITY;
+        }
+        if let Some(start) = self.warm.as_mut() {
+            start.copy_from_slice(&solved.values);
+        }
+        let q = q_values(&self.mdp, &reward, &solved.values);
+        let actions = self.mdp.actions();
+        let total: f64 = pairs
+            .iter()
+            .map(|step| {
+                let s = step.state as usize;
+                -log_probability(self.motion, &q[s * actions..(s + 1) * actions], step.action)
+            })
+            .sum();
+        total / pairs.len() as f64
+    }
+}
+
+/// log p(action | s) of a Boltzmann motion model on the state's Q row.
+fn log_probability(motion: MotionModel, q: &[f64], action: u32) -> f64 {
+    // b Q(s, a) - log sum exp(b Q(s, .)), with log_sum_exp(q, b) = (1/b) log sum exp(b q).
+    let boltzmann =
+        |confidence: f64| confidence * (q[action as usize] - log_sum_exp(q, confidence));
+    match motion {
+        MotionModel::BoltzmannQ { confidence } => boltzmann(confidence),
+        MotionModel::NoisyBoltzmannQ { confidence, noise } => {
+            let p = (1.0 - noise) * boltzmann(confidence).exp() + noise / q.len() as f64;
+            p.ln()
+        }
+        // Refused by the config's check (crate::config).
+        MotionModel::MaxEntReward | MotionModel::LmdpValue => {
+            unreachable!("planned-likelihood takes a Boltzmann motion")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fairl_mdp::Transitions;
+
+    /// Two states, two actions: action 0 stays, action 1 moves to the other state.
+    fn flip() -> Mdp {
+        let t = Transitions::from_fn(2, 2, |s, a, row| {
+            let next = if a == 0 { s } else { 1 - s };
+            row.push((next as u32, 1.0));
+        })
+        .unwrap();
+        Mdp::new(0.9, t).unwrap()
+    }
+
+    #[test]
+    fn a_reward_that_explains_the_pairs_scores_better_than_its_opposite() {
+        let mdp = flip();
+        let mut planned = PlannedLikelihood::new(
+            &mdp,
+            0.9,
+            Backup::LogSumExp,
+            MotionModel::BoltzmannQ { confidence: 1.0 },
+            false,
+        );
+        // Staying in state 1 and moving from 0 to 1: the behaviour of a reward on state 1.
+        let pairs = [
+            Step {
+                state: 1,
+                action: 0,
+            },
+            Step {
+                state: 0,
+                action: 1,
+            },
+        ];
+        let good = planned.nll(&[0.0, 1.0], &pairs);
+        let bad = planned.nll(&[1.0, 0.0], &pairs);
+        let flat = planned.nll(&[0.0, 0.0], &pairs);
+        // The uniform policy, up to the solve's tolerance (Gauss-Seidel leaves the two states'
+        // values a little apart).
+        assert!((flat - 2f64.ln()).abs() < 1e-6, "{flat}");
+        assert!(good < flat && flat < bad, "{good} {flat} {bad}");
+        // A warm start reaches the same scores, to the solve's tolerance.
+        let mut warm = PlannedLikelihood::new(
+            &mdp,
+            0.9,
+            Backup::LogSumExp,
+            MotionModel::BoltzmannQ { confidence: 1.0 },
+            true,
+        );
+        for (reward, cold) in [([0.0, 1.0], good), ([1.0, 0.0], bad), ([0.0, 0.0], flat)] {
+            let score = warm.nll(&reward, &pairs);
+            assert!((score - cold).abs() < 1e-6, "{score} against {cold}");
+        }
+    }
+}
