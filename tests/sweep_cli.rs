@@ -358,8 +358,8 @@ fn the_repository_sweeps_expand() {
         ("tuning", 11550, 4),
         ("tuning-scale", 2760, 2),
         ("tuning-5x5", 5760, 3),
-        ("tuning-few", 7200, 3),
-        ("tuning-few-check", 60, 1),
+        ("tuning-few", 7920, 3),
+        ("tuning-few-check", 80, 1),
         ("second-family", 140, 7),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

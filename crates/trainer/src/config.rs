@@ -10,7 +10,9 @@ use fairl_mdp::{Backup, MotionModel};
 use serde::{Deserialize, Serialize};
 
 pub use crate::batch_size::BatchSize;
-pub use crate::early_stopping::{EarlyStoppingConfig, FoldBy, SelectionObjective};
+pub use crate::early_stopping::{
+    EarlyStoppingConfig, FoldBy, PlannedTemperature, SelectionObjective,
+};
 pub use crate::model_config::{GpConfig, LinearConfig, MlpConfig, ModelConfig, ModelKind, VrHeads};
 
 /// The whole experiment.
@@ -505,6 +507,11 @@ impl ExperimentConfig {
                     self.irl.motion.as_str()
                 ));
             }
+        } else if t.early_stopping.planned_temperature != PlannedTemperature::Fixed {
+            return Err(invalid!(
+                "train.early_stopping.planned_temperature = \"fitted\" applies to objective = \
+                 \"planned-likelihood\" only; set that objective or leave the temperature out"
+            ));
         }
         if !(t.early_stopping.min_delta >= 0.0 && t.early_stopping.min_delta.is_finite()) {
             return Err("train.early_stopping.min_delta must be >= 0".into());

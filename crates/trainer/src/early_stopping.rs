@@ -38,6 +38,11 @@ pub struct EarlyStoppingConfig {
     /// objective that applied).
     #[serde(skip_serializing_if = "is_zero_usize")]
     pub planned_max_states: usize,
+    /// With `objective = "planned-likelihood"`: the planned policy's confidence as the motion
+    /// model states it (`"fixed"`, the default), or scaled by the temperature that fits the
+    /// training pairs best (`"fitted"`, [`PlannedTemperature`]).
+    #[serde(skip_serializing_if = "PlannedTemperature::is_fixed")]
+    pub planned_temperature: PlannedTemperature,
     /// Cross-validate only when each fold holds out at least this many pairs on average (0:
     /// always); with fewer the run trains `train.epochs` epochs without folds, a fallback named
     /// in `summary.json` ([`crate::fallback`]). A handful of held-out pairs judges an epoch count
@@ -65,6 +70,29 @@ pub enum SelectionObjective {
     PlannedLikelihood,
 }
 
+/// `train.early_stopping.planned_temperature`: the confidence of the planned policy that scores
+/// held-out pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannedTemperature {
+    /// The motion model's confidence on the planned Q.
+    #[default]
+    Fixed,
+    /// The confidence times the scale t > 0 that maximises the likelihood of the *training*
+    /// pairs under the planned Q, fitted anew at each evaluation; the held-out pairs are scored
+    /// at that t. Why: the planned policy sharpens as the reward's scale grows over the epochs,
+    /// so with a fixed confidence the held-out score also rewards a larger scale, not only a
+    /// better shape; with t fitted, only the shape of Q (the order and gaps of the actions'
+    /// values) is judged, as pearson judges the reward.
+    Fitted,
+}
+
+impl PlannedTemperature {
+    fn is_fixed(&self) -> bool {
+        *self == PlannedTemperature::Fixed
+    }
+}
+
 /// `train.early_stopping.fold_by`: the unit that the cross-validation's folds hold out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -88,6 +116,7 @@ impl Default for EarlyStoppingConfig {
             fold_by: FoldBy::Auto,
             objective: SelectionObjective::Likelihood,
             planned_max_states: 0,
+            planned_temperature: PlannedTemperature::Fixed,
             min_fold_pairs: 0,
         }
     }

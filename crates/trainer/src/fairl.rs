@@ -108,6 +108,7 @@ impl<'a> Fairl<'a> {
                     session.gamma,
                     session.backup,
                     session.motion,
+                    config.train.early_stopping.planned_temperature,
                     session.fold_phase,
                 )
             }),
@@ -450,7 +451,7 @@ impl Method for Fairl<'_> {
         if self.planned.is_some() && !valid.is_empty() {
             let reward = self.reward(model);
             let planned = self.planned.as_mut().expect("checked above");
-            return planned.nll(&reward, valid);
+            return planned.nll(&reward, valid, &self.session.train_pairs);
         }
         self.nll(model, valid)
     }
