@@ -116,3 +116,37 @@ fn a_method_or_motion_without_a_planned_policy_is_refused() {
         );
     }
 }
+
+#[test]
+fn a_fitted_temperature_scores_other_curves_and_needs_the_planned_objective() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), FOLDS);
+    let planned = "train.early_stopping.objective=planned-likelihood";
+    let fixed = train(&config, &tmp.path().join("fixed"), &[planned]);
+    let fitted = train(
+        &config,
+        &tmp.path().join("fitted"),
+        &[planned, "train.early_stopping.planned_temperature=fitted"],
+    );
+    assert_eq!(
+        fitted.selection_objective,
+        Some(SelectionObjective::PlannedLikelihood)
+    );
+    assert_eq!(fixed.selection_objective, fitted.selection_objective);
+    assert_ne!(
+        read(&tmp.path().join("fitted"), "cross-validation.csv"),
+        read(&tmp.path().join("fixed"), "cross-validation.csv"),
+        "the fitted temperature scores the held-out pairs at another confidence"
+    );
+
+    let text = "[train.early_stopping]\nplanned_temperature = \"fitted\"\n\
+                [data.generate]\nenv = \"objectworld\"\n";
+    let err = ExperimentConfig::parse(text, Path::new("x.toml"), &[])
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("planned_temperature") && err.contains("planned-likelihood"),
+        "{err}"
+    );
+}
