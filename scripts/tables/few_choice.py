@@ -33,7 +33,7 @@ def main(path, eligible):
         cells[row["method"]][int(row["data.generate.trajectories"])].append(
             (float(row["pearson"]), float(row["evd"])))
     counts = sorted({t for per in cells.values() for t in per})
-    print("# Tuning rounds 18-21: few demonstrations (5 x 5, tuning seeds 1001-1034)\n")
+    print("# Tuning rounds 18-23: few demonstrations (5 x 5, tuning seeds 1001-1034)\n")
     print("Each cell: mean pearson / mean evd over the tuning worlds (their number in the header's "
           "n). M_p, M_e: the means over the trajectory counts. The pick (bold): the highest M_p; "
           "among the settings within 0.005 of it, the lowest M_e "
