@@ -2,11 +2,14 @@
 //!
 //! The likelihood of a pair needs Q(s, a') for every action a', hence f on every successor of s.
 //! Neighbouring states share successors, so f is evaluated once per *distinct* successor of the
-//! batch and gathered into a padded `[batch, actions, max_successors]` layout.
+//! batch and gathered into a padded `[batch, actions, max_successors]` layout. Beside it, where
+//! some of the batch's states lack some actions, a `[rows, actions]` mask of the unavailable ones
+//! ([`crate::mask`]).
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Step, Transitions};
 
+use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::padded_successors;
 
 /// Log-probability used for padding slots: exp of it is exactly 0 in f32, and it stays finite so
@@ -38,6 +41,9 @@ pub struct PairBatchData {
     pub n_actions: usize,
     /// Padded number of successors per (state, action): the largest in the batch.
     pub k: usize,
+    /// Where an action is unavailable in a row's state (that has some action): `[rows *
+    /// actions]`, row-major; `None` when no entry is (see [`crate::mask`]).
+    pub unavailable: Option<Vec<bool>>,
 }
 
 impl PairBatchData {
@@ -105,6 +111,7 @@ impl BatchBuilder {
             self.state_row[s as usize] = u32::MAX;
         }
         let actions = pairs.iter().map(|p| p.action as i32).collect();
+        let unavailable = unavailable_flags(transitions, states.iter().map(|&s| s as usize));
         PairBatchData {
             successors,
             states,
@@ -115,6 +122,7 @@ impl BatchBuilder {
             batch: pairs.len(),
             n_actions,
             k,
+            unavailable,
         }
     }
 }
@@ -142,6 +150,9 @@ pub struct PairBatch {
     pub n_actions: usize,
     /// Padded number of successors per (state, action): the last axis of `probs`.
     pub k: usize,
+    /// The unavailable actions of the rows ([`crate::mask`]); `None` when every row has every
+    /// action (or none).
+    pub mask: Option<ActionMask>,
     /// The members' blocks of a batch of stacked members ([`PairBatch::stacked`]); `None` for
     /// one model's batch.
     pub members: Option<MemberBlocks>,
@@ -186,6 +197,10 @@ impl PairBatch {
             rows: r,
             n_actions: a,
             k,
+            mask: data
+                .unavailable
+                .as_ref()
+                .map(|flags| ActionMask::new(flags, a, device)),
             members: None,
         }
     }
@@ -195,7 +210,9 @@ impl PairBatch {
     /// row-wise op of the graph serves all members at once and block m of each result is member
     /// m's own. A part with fewer padded successors than the largest `k` is padded further as
     /// [`BatchBuilder::build`] pads (probability 0, the part's first successor), which adds
-    /// exact zeros to its sums. `None` when the parts differ in actions, or there are none.
+    /// exact zeros to its sums. When any part has a mask of unavailable actions ([`crate::mask`]),
+/// the stacked batch has one, false throughout the rows of the parts without. `None` when the
+/// parts differ in actions, or there are none.
     pub fn stacked(parts: &[PairBatchData], device: &Device) -> Option<Self> {
         let first = parts.first()?;
         if parts.iter().any(|p| p.n_actions != first.n_actions) {
@@ -212,7 +229,9 @@ impl PairBatch {
             batch: 0,
             n_actions: first.n_actions,
             k,
+            unavailable: None,
         };
+        let masked = parts.iter().any(|p| p.unavailable.is_some());
         let mut blocks = MemberBlocks {
             successors: Vec::new(),
             states: Vec::new(),
@@ -231,6 +250,13 @@ impl PairBatch {
                 data.probs.extend(std::iter::repeat_n(0.0, k - p.k));
             }
             data.actions.extend_from_slice(&p.actions);
+            if masked {
+                let flags = data.unavailable.get_or_insert_with(Vec::new);
+                match &p.unavailable {
+                    Some(own) => flags.extend_from_slice(own),
+                    None => flags.extend(std::iter::repeat_n(false, p.rows() * p.n_actions)),
+                }
+            }
             data.batch += p.batch;
             blocks.successors.push(p.successors.len());
             blocks.states.push(p.rows());

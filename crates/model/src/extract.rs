@@ -4,8 +4,9 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Backup, Features, Transitions};
 use rayon::prelude::*;
 
-use crate::backup::backup;
+use crate::backup::masked_backup;
 use crate::gather::gather;
+use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::{expected_successor_values, padded_successors};
 use crate::vr::VrFunction;
 
@@ -14,9 +15,10 @@ use crate::vr::VrFunction;
 pub struct Extraction {
     /// VR values f(s): `[states]`.
     pub f: Vec<f32>,
-    /// Q(s, a) = sum_s' P(s'|s,a) f(s'): `[states * actions]`, row-major.
+    /// Q(s, a) = sum_s' P(s'|s,a) f(s'): `[states * actions]`, row-major; `f32::NEG_INFINITY`
+    /// where `a` is not available in `s`, as in [`fairl_mdp::planning::q_values`].
     pub q: Vec<f32>,
-    /// V(s) = backup_a Q(s, a): `[states]`.
+    /// V(s) = backup_a Q(s, a) over the available actions of s: `[states]`.
     pub v: Vec<f32>,
     /// The reward: R(s) = f(s) - gamma V(s) `[states]`, or, for a split VR function, its reward
     /// head r(s).
@@ -106,6 +108,8 @@ fn per_state(
 
 /// The full-state pass: f, Q, V and R for every state, computed as tensors in chunks of `chunk`
 /// states on `device` and read back once per chunk. For a split VR function R is its reward head.
+/// V backs up the available actions of each state ([`crate::mask`]); a state without any (a dead
+/// end, which the caller ends with [`end_episodes`]) backs up a row of zeros.
 pub fn extract(
     model: &VrFunction,
     features: &Features,
@@ -135,7 +139,9 @@ pub fn extract(
         let probs = Tensor::<3>::from_data(TensorData::new(probs, [rows, n_actions, k]), device);
         let succ = gather(f_all.clone(), idx).reshape([rows, n_actions, k]);
         let q = expected_successor_values(succ, probs);
-        let v = backup(q.clone(), op);
+        let mask = unavailable_flags(transitions, start..end)
+            .map(|flags| ActionMask::new(&flags, n_actions, device));
+        let v = masked_backup(q.clone(), op, mask.as_ref());
         let f = f_all.clone().narrow(0, start, rows);
         let r = match &r_head {
             Some(head) => head.clone().narrow(0, start, rows),
@@ -149,6 +155,13 @@ pub fn extract(
         );
         out.v.extend(to_vec(v));
         out.r.extend(to_vec(r));
+    }
+    if !transitions.all_available() {
+        for (i, q) in out.q.iter_mut().enumerate() {
+            if !transitions.available(i / n_actions, i % n_actions) {
+                *q = f32::NEG_INFINITY;
+            }
+        }
     }
     out
 }

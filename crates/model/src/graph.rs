@@ -8,7 +8,7 @@
 use burn::tensor::Tensor;
 use fairl_mdp::{Backup, MotionModel};
 
-use crate::backup::backup;
+use crate::backup::masked_backup;
 use crate::batch::{Blocks, PairBatch};
 use crate::gather::gather;
 use crate::motion;
@@ -60,6 +60,7 @@ pub fn log_likelihood_of(f: Tensor<3>, batch: &PairBatch, motion: MotionModel) -
         || batch.log_probs(),
         batch.pair_rows.clone(),
         batch.actions.clone(),
+        batch.mask.as_ref(),
     )
 }
 
@@ -121,7 +122,7 @@ pub fn rewards(
 ) -> Tensor<1> {
     let x = features.clone().select(0, batch.states.clone());
     let f = model.f_rows(x, batch.member_states());
-    let v = backup(q_values(model, features, batch), op);
+    let v = masked_backup(q_values(model, features, batch), op, batch.mask.as_ref());
     f - v.mul_scalar(gamma)
 }
 
@@ -175,7 +176,7 @@ fn mean_square_gap(
     op: Backup,
     continuing: Option<&Tensor<1>>,
 ) -> Tensor<1> {
-    let mut v = backup(q, op);
+    let mut v = masked_backup(q, op, batch.mask.as_ref());
     if let Some(c) = continuing {
         v = v * gather(c.clone(), batch.states.clone());
     }

@@ -27,7 +27,7 @@
 //!
 //! Modules: [`vr`] (the function families), [`batch`] (minibatches with distinct successors),
 //! [`graph`] (Q and the likelihood), [`backup`] and [`motion`] (the operators), [`mod@extract`] (the
-//! full-state pass).
+//! full-state pass), [`mask`] (variable action sets: which entries of Q are unavailable actions).
 
 #![warn(missing_docs)]
 
@@ -38,6 +38,7 @@ pub mod extract;
 pub mod gather;
 pub mod graph;
 pub mod layer;
+pub mod mask;
 pub mod motion;
 pub mod params;
 pub mod successors;

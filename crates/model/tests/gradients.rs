@@ -1,5 +1,7 @@
 //! The gradient of the FAIRL objective with respect to the parameters matches central finite
-//! differences, for every backup x motion model combination, on an f64 device.
+//! differences, for every backup x motion model combination, on an f64 device: on an MDP where
+//! every action is available, and on one with variable action sets (issue #34: masked Q, states
+//! with one action, a dead end).
 
 mod common;
 
@@ -30,14 +32,36 @@ fn objective(
 }
 
 fn check(config: VrFunctionConfig, label: &str) {
+    let transitions = random_transitions(STATES, ACTIONS, 3, 1);
+    let pairs = random_pairs(STATES, ACTIONS, 12, 3);
+    check_on(&transitions, &pairs, config, label);
+}
+
+fn check_masked(config: VrFunctionConfig, label: &str) {
+    let transitions = masked_transitions(STATES, ACTIONS, 3, 1);
+    assert!((0..STATES).any(|s| transitions.action_count(s) == 1));
+    let mut pairs = available_pairs(&transitions, 12, 3);
+    // The dead end's row is unmasked (Q = 0 throughout): finite, with finite gradients.
+    pairs.push(fairl_mdp::Step {
+        state: STATES as u32 - 1,
+        action: 0,
+    });
+    check_on(&transitions, &pairs, config, label);
+}
+
+fn check_on(
+    transitions: &fairl_mdp::Transitions,
+    pairs: &[fairl_mdp::Step],
+    config: VrFunctionConfig,
+    label: &str,
+) {
     let mut base = Device::flex();
     // An f64 device makes the finite differences exact enough for a tight tolerance.
     let _ = base.configure(FloatDType::F64);
     let ad = base.clone().autodiff();
-    let transitions = random_transitions(STATES, ACTIONS, 3, 1);
     let features = random_features(STATES, 3, 2);
-    let pairs = random_pairs(STATES, ACTIONS, 12, 3);
-    let data = BatchBuilder::new(STATES).build(&transitions, &pairs);
+    let data = BatchBuilder::new(STATES).build(transitions, pairs);
+    assert_eq!(data.unavailable.is_some(), !transitions.all_available());
     let weights: Vec<f64> = (0..data.rows())
         .map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.5)
         .collect();
@@ -97,4 +121,20 @@ fn mlp_gradients_match_finite_differences_for_every_combination() {
 #[test]
 fn linear_gradients_match_finite_differences_for_every_combination() {
     check(VrFunctionConfig::Linear(LinearVrConfig::new(3)), "linear");
+}
+
+#[test]
+fn masked_mlp_gradients_match_finite_differences_for_every_combination() {
+    let config = MlpVrConfig::new(3)
+        .with_hidden(vec![4, 3])
+        .with_activation(Activation::Tanh);
+    check_masked(VrFunctionConfig::Mlp(config), "masked mlp");
+}
+
+#[test]
+fn masked_linear_gradients_match_finite_differences_for_every_combination() {
+    check_masked(
+        VrFunctionConfig::Linear(LinearVrConfig::new(3)),
+        "masked linear",
+    );
 }

@@ -191,6 +191,46 @@ fn members_with_fewer_successors_keep_their_bits() {
     });
 }
 
+/// Variable action sets (issue #34): members whose minibatches have masked rows and a member
+/// whose minibatch has none (only states with every action) keep their bits when stacked.
+#[test]
+fn members_with_and_without_masks_keep_their_bits() {
+    // States 0 mod 3 keep every action; the others lose actions (some all but one).
+    let t = without_pairs(&transitions(true), |s, a| {
+        s % 3 == 0 || a <= s % 3 || a == 3
+    });
+    let full_states: Vec<u32> = (0..STATES as u32).filter(|s| s % 3 == 0).collect();
+    check(&t, |i, step| {
+        let pairs = available_pairs(&t, 10 + 3 * i as usize, 10 * step + i);
+        match i {
+            0 => pairs
+                .into_iter()
+                .map(|p| Step {
+                    state: full_states[p.state as usize % full_states.len()],
+                    ..p
+                })
+                .collect(),
+            _ => pairs,
+        }
+    });
+    let only_full: Vec<Step> = full_states
+        .iter()
+        .map(|&s| Step {
+            state: s,
+            action: 1,
+        })
+        .collect();
+    assert!(BatchBuilder::new(STATES)
+        .build(&t, &only_full)
+        .unavailable
+        .is_none());
+    let some = available_pairs(&t, 10, 1);
+    assert!(BatchBuilder::new(STATES)
+        .build(&t, &some)
+        .unavailable
+        .is_some());
+}
+
 /// Stacking and taking apart gives back the members, and the stacked inference (no autodiff)
 /// gives each member's f, reward and value to the bit.
 #[test]

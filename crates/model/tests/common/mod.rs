@@ -86,3 +86,47 @@ pub fn all_motions() -> Vec<fairl_mdp::MotionModel> {
         MotionModel::LmdpValue,
     ]
 }
+
+/// `t` without the (state, action) pairs where `keep` is false: those actions become
+/// unavailable (empty rows), and a state that keeps none is a dead end.
+pub fn without_pairs(t: &Transitions, keep: impl Fn(usize, usize) -> bool) -> Transitions {
+    Transitions::from_fn(t.states(), t.actions(), |s, a, row| {
+        if keep(s, a) {
+            let (next, p) = t.successors(s, a);
+            row.extend(next.iter().copied().zip(p.iter().copied()));
+        }
+    })
+    .unwrap()
+}
+
+/// A random MDP with variable action sets: state s keeps action a unless (s + 2a) % 5 < 2 (every
+/// state keeps at least one, some keep exactly one), and the last state is a dead end (no
+/// action at all).
+pub fn masked_transitions(
+    states: usize,
+    actions: usize,
+    max_succ: usize,
+    seed: u64,
+) -> Transitions {
+    let full = random_transitions(states, actions, max_succ, seed);
+    without_pairs(&full, |s, a| {
+        s + 1 < states && (a == s % actions || (s + 2 * a) % 5 >= 2)
+    })
+}
+
+/// Random pairs of available actions only (none at a dead end).
+pub fn available_pairs(t: &Transitions, n: usize, seed: u64) -> Vec<Step> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pairs = Vec::with_capacity(n);
+    while pairs.len() < n {
+        let s = rng.random_range(0..t.states());
+        let a = rng.random_range(0..t.actions());
+        if t.available(s, a) {
+            pairs.push(Step {
+                state: s as u32,
+                action: a as u32,
+            });
+        }
+    }
+    pairs
+}
