@@ -267,31 +267,45 @@ fn an_ensemble_killed_while_its_stacked_members_train_resumes_to_the_same_bits()
 }
 
 #[test]
-fn a_dataset_with_an_unavailable_action_reads_but_does_not_train_yet() {
+fn a_dataset_with_an_unavailable_action_trains_and_never_takes_it() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("grid");
     ok(&["generate", "gridworld", "--grid", "4", "--out", s(&data)]);
-    // Leave out every row of state 5's action 2: that action is unavailable there.
+    // Leave out every row of state 5's action 2: that action is unavailable there (issue #34).
     let path = data.join("transitions.csv");
     let text = fs::read_to_string(&path).unwrap();
     let kept: Vec<&str> = text.lines().filter(|l| !l.starts_with("5,2,")).collect();
     assert!(kept.len() < text.lines().count());
     fs::write(&path, kept.join("\n") + "\n").unwrap();
     ok(&["inspect", s(&data)]);
-    let err = fails(&[
+    let run = tmp.path().join("run");
+    ok(&[
         "train",
         "--config",
         "configs/objectworld.toml",
         "--data",
         s(&data),
         "--out",
-        s(&tmp.path().join("run")),
+        s(&run),
         "--quiet",
     ]);
+    // The learned Q is -inf there and only there: no policy of it takes that action.
+    let q = fs::read_to_string(run.join("q.csv")).unwrap();
+    for line in q.lines().skip(1) {
+        let value: f64 = line.rsplit(',').next().unwrap().parse().unwrap();
+        let unavailable = line.starts_with("5,2,");
+        assert_eq!(value == f64::NEG_INFINITY, unavailable, "{line}");
+        assert!(unavailable || value.is_finite(), "{line}");
+    }
+    let reward = fs::read_to_string(run.join("reward.csv")).unwrap();
+    assert_eq!(reward.lines().count(), 17);
     assert!(
-        err.contains("variable action sets") && err.contains("1 (state, action) pairs"),
-        "{err}"
+        !reward.contains("NaN") && !reward.contains("inf"),
+        "{reward}"
     );
+    let json = ok(&["evaluate", s(&run), "--json"]);
+    let eval: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!(eval["nll"].as_f64().unwrap().is_finite(), "{json}");
 }
 
 #[test]

@@ -211,8 +211,8 @@ impl PairBatch {
     /// m's own. A part with fewer padded successors than the largest `k` is padded further as
     /// [`BatchBuilder::build`] pads (probability 0, the part's first successor), which adds
     /// exact zeros to its sums. When any part has a mask of unavailable actions ([`crate::mask`]),
-/// the stacked batch has one, false throughout the rows of the parts without. `None` when the
-/// parts differ in actions, or there are none.
+    /// the stacked batch has one, false throughout the rows of the parts without. `None` when the
+    /// parts differ in actions, or there are none.
     pub fn stacked(parts: &[PairBatchData], device: &Device) -> Option<Self> {
         let first = parts.first()?;
         if parts.iter().any(|p| p.n_actions != first.n_actions) {

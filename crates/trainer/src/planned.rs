@@ -106,7 +106,8 @@ impl<'a> PlannedLikelihood<'a> {
     }
 }
 
-/// log p(action | s) of a Boltzmann motion model on the state's Q row.
+/// log p(action | s) of a Boltzmann motion model on the state's Q row (-inf entries are
+/// unavailable actions: no probability, and no share of the noisy model's uniform term).
 fn log_probability(motion: MotionModel, q: &[f64], action: u32) -> f64 {
     // b Q(s, a) - log sum exp(b Q(s, .)), with log_sum_exp(q, b) = (1/b) log sum exp(b q).
     let boltzmann =
@@ -114,7 +115,8 @@ fn log_probability(motion: MotionModel, q: &[f64], action: u32) -> f64 {
     match motion {
         MotionModel::BoltzmannQ { confidence } => boltzmann(confidence),
         MotionModel::NoisyBoltzmannQ { confidence, noise } => {
-            let p = (1.0 - noise) * boltzmann(confidence).exp() + noise / q.len() as f64;
+            let available = q.iter().filter(|&&v| v != f64::NEG_INFINITY).count();
+            let p = (1.0 - noise) * boltzmann(confidence).exp() + noise / available as f64;
             p.ln()
         }
         // Refused by the config's check (crate::config).

@@ -76,17 +76,6 @@ impl Session {
         mut dataset: Dataset,
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
-        let unavailable = dataset.mdp.transitions.unavailable_pairs();
-        if unavailable > 0 {
-            // fairl_mdp reads and plans over variable action sets; the VR function's tensors do
-            // not mask them yet, and would train as if every missing action had a value.
-            return Err(TrainError::Invalid(format!(
-                "the dataset's transitions leave out {unavailable} (state, action) pairs \
-                 (actions unavailable in their state): training with variable action sets is \
-                 not supported yet (issue #34); give every state, terminal ones included, a row \
-                 for every action"
-            )));
-        }
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
         let mut fallbacks = Vec::new();

@@ -33,9 +33,9 @@ use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use fairl_mdp::operators::log_sum_exp;
-use fairl_mdp::{Backup, Mdp, Step};
+use fairl_mdp::{Backup, Mdp, Step, Transitions};
 
-use super::{solve_values_from, RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
+use super::{boltzmann_logits, solve_values_from, RewardObjective, MAX_SWEEPS, VALUE_TOLERANCE};
 
 /// Relative tolerance of the value and adjoint iterations while training (see
 /// [`Bgi::with_tolerance`]). The gradient then carries a relative error of about
@@ -135,18 +135,20 @@ impl<'a> Bgi<'a> {
     /// The mean NLL of the training pairs and `lambda = dNLL/dQ` `[demo_states, actions]`, for
     /// the arrival values `target` `[states]`.
     fn likelihood(&self, target: &[f64]) -> (f64, Vec<f64>) {
-        let (t, actions, b) = (&self.mdp.transitions, self.mdp.actions(), self.confidence);
+        let (actions, b) = (self.mdp.actions(), self.confidence);
         let mut lambda = vec![0.0; self.demo_counts.len()];
         let mut logits = vec![0.0; actions];
         let mut nll = 0.0;
         for (i, &s) in self.demo_states.iter().enumerate() {
-            for (a, l) in logits.iter_mut().enumerate() {
-                *l = b * t.expect(s as usize, a, target);
-            }
+            boltzmann_logits(&self.mdp, s as usize, b, target, &mut logits);
             let lse = log_sum_exp(&logits, 1.0);
             let counts = &self.demo_counts[i * actions..(i + 1) * actions];
             let n: f64 = counts.iter().sum();
             for a in 0..actions {
+                if logits[a] == f64::NEG_INFINITY {
+                    // An unavailable action: never demonstrated, probability 0, lambda 0.
+                    continue;
+                }
                 nll -= counts[a] * (logits[a] - lse);
                 // d/dQ(s,a) of -sum_pairs log p = -b (count(s,a) - n(s) p(a|s)).
                 lambda[i * actions + a] =
@@ -184,8 +186,10 @@ impl<'a> Bgi<'a> {
         let (mut q, mut w) = (vec![0.0; actions], vec![0.0; actions]);
         let mut row: Vec<(u32, f64)> = Vec::new();
         for s in 0..states {
-            for (a, qa) in q.iter_mut().enumerate() {
-                *qa = t.expect(s, a, target);
+            if !action_values(t, s, target, &mut q) {
+                // A dead end: V = 0 whatever the rewards, so its row of M is empty.
+                out.offsets.push(out.next.len());
+                continue;
             }
             self.backup.apply_with_weights(&q, &mut w);
             row.clear();
@@ -267,9 +271,12 @@ impl<'a> Bgi<'a> {
         for _ in 0..MAX_SWEEPS {
             let mut residual = 0f64;
             for s in 0..states {
-                for a in 0..actions {
-                    q[a] = t.expect(s, a, &target);
-                    dq[a] = t.expect(s, a, &dtarget);
+                if !action_values(t, s, &target, &mut q) {
+                    // A dead end keeps V = dV = 0.
+                    continue;
+                }
+                for (a, d) in dq.iter_mut().enumerate() {
+                    *d = t.expect(s, a, &dtarget);
                 }
                 let vs = self.backup.apply_with_weights(&q, &mut w);
                 let dvs: f64 = w.iter().zip(&dq).map(|(w, d)| w * d).sum();
@@ -298,6 +305,23 @@ impl<'a> Bgi<'a> {
         }
         Ok((nll, derivative))
     }
+}
+
+/// `Q(s, a) = sum_s' P(s'|s,a) target(s')` into `q` `[actions]`, -inf for an action unavailable in
+/// `s` (which [`Backup::apply_with_weights`] gives weight 0); false for a state with no available
+/// action (a dead end: the episode ends, V = 0).
+fn action_values(t: &Transitions, s: usize, target: &[f64], q: &mut [f64]) -> bool {
+    if !t.all_available() && t.action_count(s) == 0 {
+        return false;
+    }
+    for (a, qa) in q.iter_mut().enumerate() {
+        *qa = if t.all_available() || t.available(s, a) {
+            t.expect(s, a, target)
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+    true
 }
 
 impl RewardObjective for Bgi<'_> {

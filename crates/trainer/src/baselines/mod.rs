@@ -117,8 +117,9 @@ pub fn solve_values_from(
     }
 }
 
-/// Mean `-log p(a|s)` over `pairs` of the Boltzmann model `p(a|s) ∝ exp(b Q(s, a))`, with `Q`
-/// from `values` `[states]` under `reward` `[states]`; only the pairs' Q rows are computed.
+/// Mean `-log p(a|s)` over `pairs` of the Boltzmann model `p(a|s) ∝ exp(b Q(s, a))` over the
+/// available actions of s, with `Q` from `values` `[states]` under `reward` `[states]`; only the
+/// pairs' Q rows are computed.
 pub fn boltzmann_nll(
     mdp: &Mdp,
     reward: &[f64],
@@ -137,12 +138,30 @@ pub fn boltzmann_nll(
     let mut logits = vec![0.0; mdp.actions()];
     let mut total = 0.0;
     for p in pairs {
-        for (a, l) in logits.iter_mut().enumerate() {
-            *l = confidence * mdp.transitions.expect(p.state as usize, a, &target);
-        }
+        boltzmann_logits(mdp, p.state as usize, confidence, &target, &mut logits);
         total += log_sum_exp(&logits, 1.0) - logits[p.action as usize];
     }
     total / pairs.len() as f64
+}
+
+/// `b Q(s, a)` for every action of `s` into `logits`, with `Q(s, a) = sum_s' P(s'|s,a)
+/// target(s')`, and -inf for an action unavailable in `s` (no probability, no share of the
+/// normaliser).
+pub(crate) fn boltzmann_logits(
+    mdp: &Mdp,
+    s: usize,
+    confidence: f64,
+    target: &[f64],
+    logits: &mut [f64],
+) {
+    let t = &mdp.transitions;
+    for (a, l) in logits.iter_mut().enumerate() {
+        *l = if t.all_available() || t.available(s, a) {
+            confidence * t.expect(s, a, target)
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
 }
 
 fn host(values: Tensor<1>) -> Vec<f64> {

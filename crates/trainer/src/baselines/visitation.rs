@@ -20,6 +20,11 @@
 //! `sum_t r(s_t) - log Z(s_0)` with `log Z(s_0) = r(s_0) + U_{T-1}(s_0)`: `dU_k(s)/dr(x)` is the
 //! expected number of arrivals in `x` within `k` steps from `s` under `pi`, by induction on `k`.
 //!
+//! - Variable action sets (issue #34): `Q_k(s, a)` is -inf for an action unavailable in `s`,
+//!   so the soft backup and the policy run over the available actions only, and a state with no
+//!   action (a dead end, which ends the episode) has `U_k = 0` and passes its mass nowhere: a
+//!   trajectory of the model stops there, as the recorded ones do.
+//!
 //! Cost: `2 (T - 1)` sweeps of `O(S x A x successors)`; memory `O(T x S)` for the soft values
 //! (the policy is recomputed from them in the forward pass instead of being stored).
 
@@ -107,10 +112,9 @@ impl SoftBackward {
                 *tg = r + u;
             }
             for (s, u) in rest[..states].iter_mut().enumerate() {
-                for (a, qa) in q.iter_mut().enumerate() {
-                    *qa = t.expect(s, a, &target);
+                if soft_q(t, s, &target, &mut q) {
+                    *u = log_sum_exp(&q, 1.0);
                 }
-                *u = log_sum_exp(&q, 1.0);
             }
         }
         Self { states, values }
@@ -125,6 +129,28 @@ impl SoftBackward {
     pub fn value(&self, k: usize) -> &[f64] {
         &self.values[k * self.states..(k + 1) * self.states]
     }
+}
+
+/// `Q(s, a) = sum_s' P(s'|s,a) target(s')` into `q` `[actions]`, -inf for an unavailable action;
+/// false (and `q` untouched) for a state with no available action, whose value is 0.
+fn soft_q(t: &Transitions, s: usize, target: &[f64], q: &mut [f64]) -> bool {
+    if t.all_available() {
+        for (a, qa) in q.iter_mut().enumerate() {
+            *qa = t.expect(s, a, target);
+        }
+        return true;
+    }
+    if t.action_count(s) == 0 {
+        return false;
+    }
+    for (a, qa) in q.iter_mut().enumerate() {
+        *qa = if t.available(s, a) {
+            t.expect(s, a, target)
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+    true
 }
 
 /// The result of [`forward_backward`].
@@ -170,8 +196,9 @@ pub fn forward_backward(t: &Transitions, reward: &[f64], starts: &Starts) -> Vis
             if mass == 0.0 {
                 continue;
             }
-            for (a, qa) in q.iter_mut().enumerate() {
-                *qa = t.expect(s, a, &target);
+            if !soft_q(t, s, &target, &mut q) {
+                // A dead end: the episode ends, the mass goes nowhere.
+                continue;
             }
             for (a, &qa) in q.iter().enumerate() {
                 let m = mass * (qa - u[s]).exp();
