@@ -26,11 +26,19 @@ class Dataset:
         reward: Optional[npt.ArrayLike] = None,
         grid: Optional[Tuple[int, int]] = None,
         terminal: Optional[Sequence[int]] = None,
+        available: Optional[npt.ArrayLike] = None,
     ) -> None:
         """features [S, d]; transitions a dense [S, A, S] array or (state, action, next_state,
         prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory or [N, 4] (trajectory,
         step, state, action); reward [S] (collected on arriving in a state); grid (width,
-        height), state index x + y * width; terminal: states where an episode ends (value 0)."""
+        height), state index x + y * width; terminal: states where an episode ends (value 0).
+
+        Variable action sets: available [S, A] bool marks the actions each state has. An
+        unavailable (state, action) pair has no successors: an all-zero row of the dense array,
+        which is refused unless `available` says False there, or a pair the four arrays leave
+        out (then `available` is optional; given, it must agree and fixes A). A state without
+        any action (a dead end) must be listed in `terminal`; demos never take an unavailable
+        action. Q of an unavailable pair is -inf in every run (`Run.q`)."""
     @staticmethod
     def from_gymnasium(
         env: Any, demos: npt.ArrayLike, features: Optional[npt.ArrayLike] = None, gamma: float = 0.9
@@ -55,6 +63,9 @@ class Dataset:
     def feature_names(self) -> list[str]: ...
     @property
     def reward(self) -> Optional[np.ndarray]: ...
+    @property
+    def available(self) -> np.ndarray:
+        """Which actions each state has: bool [S, A], all True without variable action sets."""
     @property
     def terminal(self) -> np.ndarray:
         """The terminal states, ascending (empty for a continuing MDP)."""
@@ -95,7 +106,8 @@ class Run:
     @property
     def value(self) -> np.ndarray: ...
     @property
-    def q(self) -> np.ndarray: ...
+    def q(self) -> np.ndarray:
+        """Q [S, A] (`q.csv`); -inf where an action is unavailable in a state."""
     @property
     def summary(self) -> dict[str, Any]: ...
     @property

@@ -41,9 +41,58 @@ fn feature_table(obj: &Bound<'_, PyAny>) -> PyResult<Features> {
     Features::new(names, x.as_slice()?.to_vec()).map_err(errors::mdp)
 }
 
+/// `available`: a `[states, actions]` bool array, as `(actions, row-major flags)`.
+fn availability(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<(usize, Vec<bool>)> {
+    let flags = as_array(obj, "bool_")?;
+    let flags: PyReadonlyArray2<bool> = flags
+        .extract()
+        .map_err(|_| bad("available: expected a bool array [states, actions]"))?;
+    let shape = flags.shape().to_vec();
+    if shape[0] != states || shape[1] == 0 {
+        return Err(bad(format!(
+            "available: shape {shape:?}, expected [{states}, actions] for {states} states"
+        )));
+    }
+    Ok((shape[1], flags.as_slice()?.to_vec()))
+}
+
+/// Checks that (state, action) pair `row` (`s * actions + a`) has successors exactly where
+/// `available` says it is available (when given: otherwise an empty row is an error, since an
+/// all-zero row of a dense array may be a mistake), naming the arguments.
+fn check_available(
+    row: usize,
+    actions: usize,
+    has_successors: bool,
+    available: Option<&[bool]>,
+    form: &str,
+) -> PyResult<()> {
+    let (s, a) = (row / actions, row % actions);
+    match (available.map(|f| f[row]), has_successors) {
+        (Some(true), false) => Err(bad(format!(
+            "available[{s}, {a}] is True but {form} gives state {s} action {a} no successor"
+        ))),
+        (Some(false), true) => Err(bad(format!(
+            "available[{s}, {a}] is False but {form} gives state {s} action {a} successors: \
+             leave them out, or make the action available"
+        ))),
+        (None, false) => Err(bad(format!(
+            "{form} gives state {s} action {a} no successor: if the action is unavailable \
+             there, say so with available[{s}, {a}] = False (a bool array [states, actions])"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// The sparse transitions of a dense `[S, A, S]` array or of four 1-D arrays
-/// `(state, action, next_state, prob)`.
-fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
+/// `(state, action, next_state, prob)`, with the availability of each (state, action) pair:
+/// `available` `[S, A]` where given, otherwise every pair of the dense form and the pairs that
+/// the four arrays name (the others are unavailable).
+fn transitions(
+    obj: &Bound<'_, PyAny>,
+    states: usize,
+    available: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Transitions> {
+    let available = available.map(|a| availability(a, states)).transpose()?;
     if let Ok(parts) = obj.cast::<PyTuple>() {
         if parts.len() != 4 {
             return Err(bad(format!(
@@ -75,7 +124,17 @@ fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
                 p.len()
             )));
         }
-        let actions = a.iter().copied().max().unwrap_or(-1) + 1;
+        let named = a.iter().copied().max().unwrap_or(-1) + 1;
+        let actions = match &available {
+            Some((actions, _)) if named > *actions as i64 => {
+                return Err(bad(format!(
+                    "transitions[1] names action {} but available has {actions} columns",
+                    named - 1
+                )))
+            }
+            Some((actions, _)) => *actions as i64,
+            None => named,
+        };
         let mut rows: Vec<Vec<(u32, f32)>> = vec![Vec::new(); states * actions.max(0) as usize];
         for i in 0..s.len() {
             let in_range = |v: i64, n: usize| v >= 0 && (v as usize) < n;
@@ -87,6 +146,12 @@ fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
                 )));
             }
             rows[s[i] as usize * actions as usize + a[i] as usize].push((n[i] as u32, p[i] as f32));
+        }
+        if let Some((_, flags)) = &available {
+            for (row, succ) in rows.iter().enumerate() {
+                let form = "transitions (state, action, next_state, prob)";
+                check_available(row, actions as usize, !succ.is_empty(), Some(flags), form)?;
+            }
         }
         return Transitions::from_fn(states, actions as usize, |s, a, out| {
             out.extend_from_slice(&rows[s * actions as usize + a])
@@ -104,6 +169,29 @@ fn transitions(obj: &Bound<'_, PyAny>, states: usize) -> PyResult<Transitions> {
         )));
     }
     let view = dense.as_array();
+    let actions = shape[1];
+    if let Some((columns, _)) = &available {
+        if *columns != actions {
+            return Err(bad(format!(
+                "available: {columns} columns for the {actions} actions of transitions"
+            )));
+        }
+    }
+    let flags = available.as_ref().map(|(_, f)| f.as_slice());
+    for row in 0..states * actions {
+        let (s, a) = (row / actions, row % actions);
+        let any = view
+            .slice(numpy::ndarray::s![s, a, ..])
+            .iter()
+            .any(|&p| p != 0.0);
+        check_available(
+            row,
+            actions,
+            any,
+            flags,
+            &format!("transitions[{s}, {a}, :]"),
+        )?;
+    }
     Transitions::from_fn(states, shape[1], |s, a, out| {
         for (n, &p) in view.slice(numpy::ndarray::s![s, a, ..]).iter().enumerate() {
             if p != 0.0 {
@@ -164,10 +252,12 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
 
 #[pymethods]
 impl Dataset {
-    /// `Dataset(features, transitions, demos, gamma, reward=None, grid=None, terminal=None)`:
-    /// `terminal` lists the states where an episode ends (their value is 0).
+    /// `Dataset(features, transitions, demos, gamma, reward=None, grid=None, terminal=None,
+    /// available=None)`: `terminal` lists the states where an episode ends (their value is 0);
+    /// `available` `[states, actions]` marks the actions each state has (variable action sets:
+    /// an unavailable pair has no successors, and a state without any must be terminal).
     #[new]
-    #[pyo3(signature = (features, transitions, demos, gamma, reward=None, grid=None, terminal=None))]
+    #[pyo3(signature = (features, transitions, demos, gamma, reward=None, grid=None, terminal=None, available=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         features: &Bound<'_, PyAny>,
@@ -177,11 +267,12 @@ impl Dataset {
         reward: Option<&Bound<'_, PyAny>>,
         grid: Option<(usize, usize)>,
         terminal: Option<Vec<i64>>,
+        available: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let features = feature_table(features)?;
         let states = features.states();
-        let mut mdp =
-            Mdp::new(gamma, self::transitions(transitions, states)?).map_err(errors::mdp)?;
+        let transitions = self::transitions(transitions, states, available)?;
+        let mut mdp = Mdp::new(gamma, transitions).map_err(errors::mdp)?;
         mdp.grid = grid.map(|(w, h)| [w, h]);
         if let Some(terminal) = terminal {
             let states = terminal
@@ -352,6 +443,17 @@ impl Dataset {
     #[getter]
     fn feature_names(&self) -> Vec<String> {
         self.inner.features.names().to_vec()
+    }
+
+    /// Which actions each state has: a bool array `[states, actions]` (all True unless the
+    /// dataset has variable action sets).
+    #[getter]
+    fn available<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<bool>>> {
+        let t = &self.inner.mdp.transitions;
+        let flags = t
+            .availability()
+            .unwrap_or_else(|| vec![true; t.states() * t.actions()]);
+        PyArray1::from_vec(py, flags).reshape([t.states(), t.actions()])
     }
 
     /// The terminal states, ascending (empty for a continuing MDP).
