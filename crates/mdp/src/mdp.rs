@@ -13,26 +13,26 @@
 //! unavailable pair: it is the identity of max and logsumexp (exp(-inf) = 0), never wins an
 //! argmax and gets probability 0 from a softmax, and [`crate::Backup`] skips it in `pnorm`.
 //!
-//! The layers above this crate do not read availability yet (a dataset with missing pairs
-//! reads, but would train as if an unavailable action led nowhere with Q = 0). The plan:
+//! The layers above this crate work over the available actions too (issue #34 part 1):
 //!
-//! - `crates/model`: a batch x A (and S x A) mask built from [`Transitions::availability`]
-//!   beside the padded successors; Q of masked entries filled with a large finite negative
-//!   number rather than -inf before max, logsumexp and gsoft (exp underflows to exactly 0 in
-//!   the forward and the backward pass, where -inf risks 0 x inf = NaN), pnorm's shift and sum
-//!   over the mask, every motion model's softmax and the noisy Boltzmann's uniform term
-//!   (`noise / A` becomes `noise / available count`) masked, and rows without actions (dead
-//!   ends, V = 0 by the terminal mask) given Q = 0 so that nothing is NaN; the likelihood and
-//!   extraction follow from those graphs. Tests: finite differences with masks, a padded
-//!   action that changes no bit, a backup over one action equal to its Q.
-//! - `crates/trainer`: until the model masks, refuse a dataset whose transitions are not
-//!   [`Transitions::all_available`]; then MaxEnt's forward pass and visitation counts, BGI's
-//!   weights ([`crate::Backup::apply_with_weights`] already skips -inf entries) and Deep
-//!   MaxEnt loop over [`Transitions::actions_of`] or use -inf Q rows, and planning and EVD come
-//!   from this crate.
-//! - `crates/python`: the four-array form of `Dataset` may omit pairs already (empty rows); the
-//!   dense `[S, A, S]` form gets an optional `available` `[S, A]` array (an all-zero row is
-//!   otherwise a missing pair by accident); `docs/datasets.md` then documents missing pairs.
+//! - `crates/model` (FAIRL's graphs): a `[rows, actions]` mask of the unavailable pairs, built
+//!   from the empty rows beside the padded successors of every minibatch, of the full-state
+//!   pass and of the consistency penalty (stacked members' batches included), and only where
+//!   some row lacks some action, so that a fully-available MDP runs today's ops. Masked Q is
+//!   filled with a large finite negative number (-1e30, not -inf: exp underflows to exactly 0
+//!   forward and backward, where -inf risks 0 x inf = NaN) before max, logsumexp and gsoft
+//!   (after its scaling) and every motion model's softmax; pnorm's shift and sum skip the mask;
+//!   the noisy Boltzmann's uniform share is `noise / available count`; LmdpValue masks log z;
+//!   a dead end's row is not masked (Q = 0, V = 0 by the terminal mask). The extraction's Q
+//!   holds -inf for an unavailable pair, as [`crate::planning::q_values`] does.
+//! - `crates/trainer`: trains such datasets; MaxEnt and Deep MaxEnt use -inf Q rows (a dead end
+//!   has U = 0 and passes its mass nowhere), BGI's likelihood skips unavailable actions and its
+//!   weights come from [`crate::Backup::apply_with_weights`] (a dead end has an empty row of the
+//!   backup Jacobian), and planning, EVD and the planned likelihood come from this crate.
+//! - `crates/python`: the four-array form of `Dataset` may leave pairs out; the dense
+//!   `[S, A, S]` form takes an optional `available` `[S, A]` bool array (an all-zero row is
+//!   refused without it). `docs/datasets.md` documents missing pairs and dead ends,
+//!   `docs/method.md` ("Variable action sets") the masks.
 
 use crate::error::MdpError;
 
