@@ -155,7 +155,8 @@ fn fitted_scale(log_likelihood: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// log p(action | s) of a Boltzmann motion model on the state's Q row, its confidence times
-/// `scale`.
+/// `scale` (-inf entries are unavailable actions: no probability, and no share of the noisy
+/// model's uniform term).
 fn log_probability(motion: MotionModel, q: &[f64], action: u32, scale: f64) -> f64 {
     // b Q(s, a) - log sum exp(b Q(s, .)), with log_sum_exp(q, b) = (1/b) log sum exp(b q).
     let boltzmann =
@@ -163,7 +164,8 @@ fn log_probability(motion: MotionModel, q: &[f64], action: u32, scale: f64) -> f
     match motion {
         MotionModel::BoltzmannQ { confidence } => boltzmann(confidence * scale),
         MotionModel::NoisyBoltzmannQ { confidence, noise } => {
-            let p = (1.0 - noise) * boltzmann(confidence * scale).exp() + noise / q.len() as f64;
+            let available = q.iter().filter(|&&v| v != f64::NEG_INFINITY).count();
+            let p = (1.0 - noise) * boltzmann(confidence * scale).exp() + noise / available as f64;
             p.ln()
         }
         // Refused by the config's check (crate::config).
