@@ -140,8 +140,13 @@ impl CurveLines {
             .iter()
             .flat_map(|(_, c)| c.iter().map(|c| c.end))
             .fold(0.0, f64::max);
+        // The last point is `end` itself: end * 60 / 60 may round one ulp below it, and there
+        // the slowest cell would show its last epoch rather than the value it reported.
         let times: Vec<f64> = (1..=POINTS)
-            .map(|i| end * i as f64 / POINTS as f64)
+            .map(|i| match i {
+                POINTS => end,
+                _ => end * i as f64 / POINTS as f64,
+            })
             .collect();
         let lines = curves
             .into_iter()
