@@ -27,8 +27,8 @@
 //!   holds -inf for an unavailable pair, as [`crate::planning::q_values`] does.
 //! - `crates/trainer`: trains such datasets; MaxEnt and Deep MaxEnt use -inf Q rows (a dead end
 //!   has U = 0 and passes its mass nowhere), BGI's likelihood skips unavailable actions and its
-//!   weights come from [`crate::Backup::apply_with_weights`] (a dead end has an empty row of the
-//!   backup Jacobian), and planning, EVD and the planned likelihood come from this crate.
+//!   weights come from [`crate::Backup::apply_with_weights`] (a dead end, like every terminal
+//!   state, has an empty row of the backup Jacobian), and planning, EVD and the planned likelihood come from this crate.
 //! - `crates/python`: the four-array form of `Dataset` may leave pairs out; the dense
 //!   `[S, A, S]` form takes an optional `available` `[S, A]` bool array (an all-zero row is
 //!   refused without it). `docs/datasets.md` documents missing pairs and dead ends,

@@ -24,7 +24,9 @@
 //! adjoint iteration, `O(S x A x successors x sweeps)`, whatever the number of parameters (the
 //! forward mode would cost that per parameter). [`Bgi::forward_mode_derivative`] implements the
 //! forward mode for a single direction; the tests check that both agree and match finite
-//! differences. The adjoint contracts exactly like value iteration (the spectral radius of
+//! differences. Where the episode ends ([`Mdp::episode_ends`]: a terminal state, whatever its
+//! actions, or a dead end) value iteration holds `V = 0`, so `dV = 0` and the row of `M` is empty
+//! there. The adjoint contracts exactly like value iteration (the spectral radius of
 //! `gamma M'` is that of `gamma M`), so it converges whenever the values do.
 
 use fairl_mdp::error::{InvalidSetting, SolveFailed};
@@ -58,6 +60,9 @@ pub struct Bgi<'a> {
     pairs: f64,
     /// Relative convergence tolerance of both fixed points.
     tolerance: f64,
+    /// One flag per state where the episode ends ([`Mdp::episode_ends`]: a terminal state or a
+    /// dead end), or `None` where it never does.
+    ends: Option<Vec<bool>>,
     /// V and the adjoint u of the last call: the next call starts from them.
     warm_values: Option<Vec<f64>>,
     warm_adjoint: Option<Vec<f64>>,
@@ -103,6 +108,7 @@ impl<'a> Bgi<'a> {
         }
         let demo_states = map.keys().copied().collect();
         let demo_counts = map.into_values().flatten().collect();
+        let ends = mdp.episode_ends();
         Ok(Self {
             mdp,
             backup,
@@ -111,6 +117,7 @@ impl<'a> Bgi<'a> {
             demo_counts,
             pairs: pairs.len() as f64,
             tolerance: VALUE_TOLERANCE,
+            ends,
             warm_values: None,
             warm_adjoint: None,
         })
@@ -122,6 +129,11 @@ impl<'a> Bgi<'a> {
     pub fn with_tolerance(mut self, tolerance: f64) -> Self {
         self.tolerance = tolerance;
         self
+    }
+
+    /// Whether the episode ends in `s` (a terminal state or a dead end).
+    fn ends_episode(&self, s: usize) -> bool {
+        self.ends.as_ref().is_some_and(|m| m[s])
     }
 
     fn target(&self, reward: &[f64], values: &[f64]) -> Vec<f64> {
@@ -186,8 +198,11 @@ impl<'a> Bgi<'a> {
         let (mut q, mut w) = (vec![0.0; actions], vec![0.0; actions]);
         let mut row: Vec<(u32, f64)> = Vec::new();
         for s in 0..states {
-            if !action_values(t, s, target, &mut q) {
-                // A dead end: V = 0 whatever the rewards, so its row of M is empty.
+            if self.ends_episode(s) || !action_values(t, s, target, &mut q) {
+                // The episode ends here: value iteration holds V = 0 at a terminal state whatever
+                // its actions (and at a dead end, which has none), so V does not depend on the
+                // rewards there and its row of M is empty. Using a terminal state's backup
+                // weights would differentiate a V that the objective never computes.
                 out.offsets.push(out.next.len());
                 continue;
             }
@@ -271,8 +286,9 @@ impl<'a> Bgi<'a> {
         for _ in 0..MAX_SWEEPS {
             let mut residual = 0f64;
             for s in 0..states {
-                if !action_values(t, s, &target, &mut q) {
-                    // A dead end keeps V = dV = 0.
+                if self.ends_episode(s) || !action_values(t, s, &target, &mut q) {
+                    // The episode ends here (a terminal state or a dead end): V = dV = 0, as in
+                    // value iteration.
                     continue;
                 }
                 for (a, d) in dq.iter_mut().enumerate() {
