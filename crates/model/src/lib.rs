@@ -38,6 +38,7 @@ pub mod extract;
 pub mod gather;
 pub mod graph;
 pub mod layer;
+pub mod linalg;
 pub mod motion;
 pub mod params;
 pub mod successors;

@@ -8,7 +8,7 @@
 
 use fairl_mdp::error::InvalidSetting;
 use fairl_mdp::invalid;
-use fairl_model::vr::{Activation, KernelPrior};
+use fairl_model::vr::{Activation, Factorisation, KernelPrior};
 use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize};
 
@@ -68,6 +68,7 @@ impl ModelKind {
                 "beta_prior",
                 "lambda_prior",
                 "whiten",
+                "gp_factorisation",
             ],
         }
     }
@@ -288,6 +289,12 @@ pub struct GpConfig {
     /// Learn f_u in whitened coordinates (same objective, far better conditioned for Adam);
     /// false learns f_u itself, as the paper's algorithm states it.
     pub whiten: bool,
+    /// How the kernel matrix is factorised and back-substituted: `"ops"` (the default), the
+    /// op-by-op recurrences, or `"fused"`, one op each with an analytic backward (the same
+    /// results up to rounding, several times faster on the CPU backends; see
+    /// `fairl_model::linalg`). Left out of the resolved config when `"ops"`.
+    #[serde(skip_serializing_if = "is_ops", deserialize_with = "gp_factorisation")]
+    pub gp_factorisation: Factorisation,
 }
 
 impl Default for GpConfig {
@@ -306,6 +313,7 @@ impl Default for GpConfig {
             beta_prior: KernelPrior::None,
             lambda_prior: KernelPrior::None,
             whiten: true,
+            gp_factorisation: Factorisation::Ops,
         }
     }
 }
@@ -540,6 +548,16 @@ fn foreign_key_hint(message: &str, kind: ModelKind) -> String {
         ),
         None => message.to_string(),
     }
+}
+
+/// `model.gp_factorisation`, its error naming the key (serde's names only the value).
+fn gp_factorisation<'de, D: Deserializer<'de>>(d: D) -> Result<Factorisation, D::Error> {
+    Factorisation::deserialize(d)
+        .map_err(|e| D::Error::custom(format!("model.gp_factorisation: {e}")))
+}
+
+fn is_ops(f: &Factorisation) -> bool {
+    *f == Factorisation::Ops
 }
 
 fn is_zero(x: &f64) -> bool {

@@ -451,6 +451,7 @@ fn gp_config(gp: &GpConfig, d_input: usize) -> GpVrConfig {
         .with_beta_prior(gp.beta_prior)
         .with_lambda_prior(gp.lambda_prior)
         .with_whiten(gp.whiten)
+        .with_factorisation(gp.gp_factorisation)
 }
 
 /// A fresh optimiser of `[train]`, with `train.weight_decay` as it stands (a session's

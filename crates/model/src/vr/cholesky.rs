@@ -12,12 +12,82 @@
 //! substitution `L^-1 B'`, for free (the GP uses it for `z = L^-1 f_u`);
 //! [`solve_lower_transposed`] is the back substitution `L^-T z`. No inverse is ever formed.
 //!
+//! [`Factorisation::Fused`] computes the same two things as one op each with an analytic backward
+//! pass ([`crate::linalg`]); the functions here are the reference it is tested against, and the
+//! default.
+//!
 //! Cost: the loops only ever touch `[m + r, m]` and `[m, r]` tensors, and the GP keeps r = 1, so a
 //! step of the GP costs three loops of m tiny ops (factor and back substitution for f, factor for
 //! the prior) whatever the batch: about 10 ms per FAIRL iteration at m = 64 on two CPU cores, where
 //! op overhead, not arithmetic, dominates.
 
 use burn::tensor::Tensor;
+use serde::{Deserialize, Serialize};
+
+use crate::linalg;
+
+/// How the factorisation and the back substitution are computed (`model.gp_factorisation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Factorisation {
+    /// The op-by-op recurrences of this module: m small tensor ops each, differentiated by
+    /// autodiff (every backend).
+    #[default]
+    Ops,
+    /// One op each with an analytic backward ([`crate::linalg`]): the same factor and gradients up
+    /// to rounding, at a fraction of the cost, on flex and ndarray; other devices take the
+    /// recurrences.
+    Fused,
+}
+
+impl Factorisation {
+    /// The config spelling: `ops` or `fused`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Factorisation::Ops => "ops",
+            Factorisation::Fused => "fused",
+        }
+    }
+
+    /// Whether the fused ops run for a tensor on `device`.
+    fn fused_on(&self, device: &burn::tensor::Device) -> bool {
+        *self == Factorisation::Fused && linalg::fused_supported(device)
+    }
+}
+
+/// [`cholesky_augmented`] computed as `how` says (the fused op where the device has it).
+pub fn cholesky_augmented_by(a: Tensor<2>, floor: f64, how: Factorisation) -> AugmentedFactor {
+    if !how.fused_on(&a.device()) {
+        return cholesky_augmented(a, floor);
+    }
+    let [rows, m] = a.dims();
+    assert!(
+        rows >= m && m > 0,
+        "cholesky_augmented: {rows} rows for a {m} x {m} block"
+    );
+    let full = linalg::cholesky_fused(a, floor);
+    let lower = full.clone().slice([0..m, 0..m]);
+    let eye = Tensor::<2>::eye(m, &lower.device()).cast(lower.dtype());
+    AugmentedFactor {
+        diag: (lower.clone() * eye).sum_dim(1).reshape([m]),
+        lower,
+        extra: (rows > m).then(|| full.slice([m..rows, 0..m])),
+    }
+}
+
+/// [`solve_lower_transposed`] computed as `how` says (the fused op where the device has it).
+pub fn solve_lower_transposed_by(
+    lower: &Tensor<2>,
+    rhs: Tensor<2>,
+    how: Factorisation,
+) -> Tensor<2> {
+    if !how.fused_on(&rhs.device()) {
+        return solve_lower_transposed(lower, rhs);
+    }
+    let [m, _] = rhs.dims();
+    assert_eq!(lower.dims(), [m, m], "solve_lower_transposed: shapes");
+    linalg::solve_lower_transposed_fused(lower.clone(), rhs)
+}
 
 /// The Cholesky factor of the top `[m, m]` block of an augmented matrix, with the forward
 /// substitution of its extra rows.

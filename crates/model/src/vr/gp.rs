@@ -49,7 +49,9 @@ use fairl_mdp::error::InvalidSetting;
 use fairl_mdp::invalid;
 use serde::{Deserialize, Serialize};
 
-use super::cholesky::{cholesky_augmented, log_det, solve_lower_transposed, AugmentedFactor};
+use super::cholesky::{
+    cholesky_augmented_by, log_det, solve_lower_transposed_by, AugmentedFactor, Factorisation,
+};
 
 /// Prior on a kernel parameter theta (beta, or each lambda_i), added to the log prior.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -164,6 +166,11 @@ pub struct GpVrConfig {
     /// Learn f_u in whitened coordinates (see the module documentation).
     #[config(default = true)]
     pub whiten: bool,
+    /// How the kernel matrix is factorised and back-substituted: the op-by-op recurrences
+    /// (`Ops`, the default) or one fused op each with an analytic backward (`Fused`; see
+    /// [`Factorisation`]).
+    #[config(default = "Factorisation::Ops")]
+    pub factorisation: Factorisation,
 }
 
 /// The sparse GP VR function; see the module documentation.
@@ -190,6 +197,8 @@ pub struct GpVr {
     f64_algebra: bool,
     #[module(skip)]
     whiten: bool,
+    #[module(skip)]
+    factorisation: Factorisation,
 }
 
 impl GpVrConfig {
@@ -236,6 +245,7 @@ impl GpVrConfig {
             lambda_prior: self.lambda_prior,
             f64_algebra: self.f64_algebra,
             whiten: self.whiten,
+            factorisation: self.factorisation,
         }
     }
 }
@@ -254,12 +264,12 @@ impl GpVr {
         let alpha = if self.whiten {
             let lower = p.factor(self.jitter, Vec::new()).lower;
             let v = p.values().reshape([m, 1]);
-            solve_lower_transposed(&lower, v)
+            solve_lower_transposed_by(&lower, v, self.factorisation)
                 * p.log_beta.clone().mul_scalar(0.5).exp().reshape([1, 1])
         } else {
             let factor = p.factor(self.jitter, vec![p.values().reshape([1, m])]);
             let z = factor.extra.expect("the f_u row").transpose();
-            solve_lower_transposed(&factor.lower, z)
+            solve_lower_transposed_by(&factor.lower, z, self.factorisation)
         };
         cross.matmul(alpha).reshape([n]).cast(out)
     }
@@ -304,6 +314,11 @@ impl GpVr {
             .iter::<f64>()
             .filter(|&a| a > 0.5)
             .count()
+    }
+
+    /// How the kernel matrix is factorised (see [`Factorisation`]).
+    pub fn factorisation(&self) -> Factorisation {
+        self.factorisation
     }
 
     /// Whether the learned vector is whitened (see the module documentation).
@@ -358,6 +373,7 @@ impl GpVr {
             inducing: self.inducing.val().cast(dtype),
             active: self.active.val().cast(dtype),
             dtype,
+            factorisation: self.factorisation,
         }
     }
 }
@@ -371,6 +387,7 @@ struct Work {
     inducing: Tensor<2>,
     active: Tensor<1>,
     dtype: DType,
+    factorisation: Factorisation,
 }
 
 impl Work {
@@ -424,7 +441,7 @@ impl Work {
     fn factor(&self, jitter: f64, rows: Vec<Tensor<2>>) -> AugmentedFactor {
         let mut blocks = vec![self.unit_kernel_uu(jitter)];
         blocks.extend(rows);
-        cholesky_augmented(Tensor::cat(blocks, 0), jitter)
+        cholesky_augmented_by(Tensor::cat(blocks, 0), jitter, self.factorisation)
     }
 }
 

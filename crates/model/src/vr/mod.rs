@@ -10,6 +10,7 @@ mod mlp;
 mod split;
 mod stacked;
 
+pub use cholesky::Factorisation;
 pub use ensemble::EnsembleVr;
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
