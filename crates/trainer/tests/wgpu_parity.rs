@@ -179,3 +179,62 @@ fn the_dense_layer_fallback_on_wgpu_matches_flex_forward_and_backward() {
         }
     }
 }
+
+/// `Factorisation::Fused` on wgpu takes the op recurrence (the fused ops are the CPU backends'),
+/// and its factor, extra row, back substitution and their gradient at the matrix match flex's
+/// fused op in f32.
+#[test]
+fn the_fused_factorisation_falls_back_on_wgpu_and_matches_flex() {
+    use fairl_trainer::fairl_model::burn::tensor::{DType, Device, DeviceKind, Tensor, TensorData};
+    use fairl_trainer::fairl_model::vr::cholesky::{
+        cholesky_augmented_by, solve_lower_transposed_by, Factorisation,
+    };
+    let m = 6;
+    // [A; b'] with A = G G' / m + 0.5 I.
+    let g: Vec<f32> = (0..m * m)
+        .map(|i| ((i * 37 % 23) as f32 - 11.0) / 11.0)
+        .collect();
+    let mut a = vec![0.0f32; (m + 1) * m];
+    for i in 0..m {
+        for j in 0..m {
+            let dot: f32 = (0..m).map(|k| g[i * m + k] * g[j * m + k]).sum();
+            a[i * m + j] = dot / m as f32 + if i == j { 0.5 } else { 0.0 };
+        }
+        a[m * m + i] = (i as f32 - 2.5) / 3.0;
+    }
+    let run = |device: Device| {
+        let device = device.autodiff();
+        let x = Tensor::<2>::from_data(
+            TensorData::new(a.clone(), [m + 1, m]),
+            (&device, DType::F32),
+        )
+        .require_grad();
+        let f = cholesky_augmented_by(x.clone(), 1e-6, Factorisation::Fused);
+        let extra = f.extra.expect("the extra row");
+        let z =
+            solve_lower_transposed_by(&f.lower, extra.clone().transpose(), Factorisation::Fused);
+        let loss = f.lower.clone().sum()
+            + extra.clone().square().sum()
+            + z.clone().sum()
+            + f.diag.clone().log().sum();
+        let grads = loss.backward();
+        let host = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap();
+        [
+            host(f.lower),
+            host(extra),
+            host(z),
+            host(x.grad(&grads).expect("a gradient at the matrix")),
+        ]
+    };
+    let flex = run(Device::flex());
+    let wgpu = run(Device::wgpu(DeviceKind::DefaultDevice));
+    for (what, (f, g)) in ["L", "extra", "z", "da"].iter().zip(flex.iter().zip(&wgpu)) {
+        assert_eq!(f.len(), g.len());
+        for (a, b) in f.iter().zip(g) {
+            assert!(
+                (a - b).abs() <= 1e-4 * (1.0 + a.abs()),
+                "{what}: flex {a}, wgpu {b}"
+            );
+        }
+    }
+}

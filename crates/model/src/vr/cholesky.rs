@@ -17,9 +17,10 @@
 //! default.
 //!
 //! Cost: the loops only ever touch `[m + r, m]` and `[m, r]` tensors, and the GP keeps r = 1, so a
-//! step of the GP costs three loops of m tiny ops (factor and back substitution for f, factor for
-//! the prior) whatever the batch: about 10 ms per FAIRL iteration at m = 64 on two CPU cores, where
-//! op overhead, not arithmetic, dominates.
+//! FAIRL step of the split GP costs five loops of m tiny ops (three factorisations, two back
+//! substitutions) whatever the batch, where op overhead, not arithmetic, dominates: 12-19 ms per
+//! step at m = 32 on two shared CPU cores, against 1.6-1.8 ms with [`Factorisation::Fused`]
+//! (docs/method.md, "Cost and stability").
 
 use burn::tensor::Tensor;
 use serde::{Deserialize, Serialize};

@@ -12,7 +12,8 @@
 //! with the wrong sign; this is the formula of the paper.) beta and lambda are learned in log space.
 //!
 //! Everything goes through one Cholesky factor L of `exp(-D_uu) + jitter I` (see
-//! [`super::cholesky`]), never an inverse: W = K~(s, S_u) L^-T (K~ = K / beta) comes out of the
+//! [`super::cholesky`]; [`GpVrConfig::factorisation`] picks the op recurrence or the fused op of
+//! [`crate::linalg`]), never an inverse: W = K~(s, S_u) L^-T (K~ = K / beta) comes out of the
 //! same recurrence as L, and log|K_uu| = m log beta + 2 sum log diag L. The jitter is relative to
 //! beta.
 //!
