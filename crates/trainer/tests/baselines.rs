@@ -1,8 +1,11 @@
 //! The baselines' host-side mathematics: visitation frequencies against brute force, and every
 //! gradient against finite differences.
 
+mod common;
+
 use std::borrow::Cow;
 
+use common::{assert_close, finite_differences};
 use fairl_mdp::env::gridworld::{grid_transitions, GridworldConfig};
 use fairl_mdp::{Backup, Mdp, Step, Trajectory, Transitions};
 use fairl_trainer::baselines::visitation::{forward_backward, Starts};
@@ -58,14 +61,6 @@ fn small_grid() -> fairl_mdp::Dataset {
     }
     .generate()
     .unwrap()
-}
-
-fn assert_close(a: f64, b: f64, abs: f64, rel: f64, what: &str) {
-    assert!(
-        (a - b).abs() <= abs + rel * a.abs().max(b.abs()),
-        "{what}: {a} vs {b} (difference {:e})",
-        (a - b).abs()
-    );
 }
 
 #[test]
@@ -180,21 +175,6 @@ fn expected_visitation_matches_path_enumeration_on_a_stochastic_mdp() {
         .map(|&(s, h)| soft_value(&mdp, &reward, h - 1, s as usize))
         .sum();
     assert_close(v.start_value, start_value, 1e-12, 1e-12, "start values");
-}
-
-/// Central differences of `f` at `x` along every coordinate.
-fn finite_differences(x: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64> {
-    let mut y = x.to_vec();
-    (0..x.len())
-        .map(|i| {
-            y[i] = x[i] + h;
-            let up = f(&y);
-            y[i] = x[i] - h;
-            let down = f(&y);
-            y[i] = x[i];
-            (up - down) / (2.0 * h)
-        })
-        .collect()
 }
 
 #[test]

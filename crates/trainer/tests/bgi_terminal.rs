@@ -5,8 +5,11 @@
 //! agrees with the adjoint; MaxEnt (and so Deep MaxEnt, the same objective through another
 //! module) is checked on the same data.
 
+mod common;
+
 use std::borrow::Cow;
 
+use common::{assert_close, finite_differences};
 use fairl_mdp::demos::Demonstrations;
 use fairl_mdp::env::grid_transitions;
 use fairl_mdp::planning::{greedy_policy_from_values, value_iteration};
@@ -43,28 +46,6 @@ fn random_reward(seed: u64) -> Vec<f64> {
     (0..N * N)
         .map(|s| ((s as f64 + 0.5) * (seed as f64 + 1.7)).sin())
         .collect()
-}
-
-fn finite_differences(x: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64> {
-    let mut y = x.to_vec();
-    (0..x.len())
-        .map(|i| {
-            y[i] = x[i] + h;
-            let up = f(&y);
-            y[i] = x[i] - h;
-            let down = f(&y);
-            y[i] = x[i];
-            (up - down) / (2.0 * h)
-        })
-        .collect()
-}
-
-fn assert_close(a: f64, b: f64, abs: f64, rel: f64, what: &str) {
-    assert!(
-        (a - b).abs() <= abs + rel * b.abs(),
-        "{what}: {a} vs {b} (|diff| {})",
-        (a - b).abs()
-    );
 }
 
 #[test]

@@ -19,7 +19,7 @@ use fairl_trainer::baselines::{Bgi, MaxEnt, RewardObjective};
 use fairl_trainer::registry;
 use fairl_trainer::session::Session;
 
-use common::{read, train, write_config};
+use common::{assert_close, finite_differences, read, train, write_config};
 
 const N: usize = 5;
 
@@ -237,28 +237,6 @@ fn fairl_gives_an_unavailable_action_no_probability() {
             "action {a}: {nll}"
         );
     }
-}
-
-fn finite_differences(x: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64> {
-    let mut y = x.to_vec();
-    (0..x.len())
-        .map(|i| {
-            y[i] = x[i] + h;
-            let up = f(&y);
-            y[i] = x[i] - h;
-            let down = f(&y);
-            y[i] = x[i];
-            (up - down) / (2.0 * h)
-        })
-        .collect()
-}
-
-fn assert_close(a: f64, b: f64, abs: f64, rel: f64, what: &str) {
-    assert!(
-        (a - b).abs() <= abs + rel * b.abs(),
-        "{what}: {a} vs {b} (|diff| {})",
-        (a - b).abs()
-    );
 }
 
 fn random_reward(seed: u64) -> Vec<f64> {

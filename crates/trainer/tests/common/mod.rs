@@ -154,3 +154,27 @@ pub fn without_seconds(metrics: &str) -> Vec<String> {
         })
         .collect()
 }
+
+/// Central differences of `f` at `x` along every coordinate.
+pub fn finite_differences(x: &[f64], h: f64, mut f: impl FnMut(&[f64]) -> f64) -> Vec<f64> {
+    let mut y = x.to_vec();
+    (0..x.len())
+        .map(|i| {
+            y[i] = x[i] + h;
+            let up = f(&y);
+            y[i] = x[i] - h;
+            let down = f(&y);
+            y[i] = x[i];
+            (up - down) / (2.0 * h)
+        })
+        .collect()
+}
+
+/// `a` and `b` agree within `abs + rel * max(|a|, |b|)`; `what` names the comparison.
+pub fn assert_close(a: f64, b: f64, abs: f64, rel: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= abs + rel * a.abs().max(b.abs()),
+        "{what}: {a} vs {b} (difference {:e})",
+        (a - b).abs()
+    );
+}
