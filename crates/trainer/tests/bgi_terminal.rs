@@ -9,13 +9,13 @@ mod common;
 
 use std::borrow::Cow;
 
-use common::{assert_close, finite_differences};
+use common::{assert_close, check_bgi_gradients, finite_differences};
 use fairl_mdp::demos::Demonstrations;
 use fairl_mdp::env::grid_transitions;
 use fairl_mdp::planning::{greedy_policy_from_values, value_iteration};
 use fairl_mdp::sampling::{sample_trajectories, SamplerConfig};
 use fairl_mdp::{Backup, Mdp, Step};
-use fairl_trainer::baselines::{Bgi, MaxEnt, RewardObjective};
+use fairl_trainer::baselines::{MaxEnt, RewardObjective};
 
 const N: usize = 4;
 const GOAL: usize = N * N - 1;
@@ -57,31 +57,11 @@ fn bgi_gradient_matches_finite_differences_with_a_terminal_state_that_has_action
         .iter()
         .any(|p| [GOAL - 1, GOAL - N].contains(&(p.state as usize))));
     let reward = random_reward(1);
-    for backup in [Backup::GSoft { k: 5.0 }, Backup::PNorm { k: 50.0 }] {
-        let mut bgi = Bgi::new(Cow::Borrowed(&mdp), backup, 1.5, &pairs).unwrap();
-        let (nll, grad) = bgi.value_and_gradient(&reward).unwrap();
-        assert!(nll.is_finite() && nll > 0.0, "{backup}: {nll}");
-        let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
-        assert!(scale > 1e-3, "{backup}: a vanishing gradient tests nothing");
-        let fd = finite_differences(&reward, 1e-4, |r| bgi.value_and_gradient(r).unwrap().0);
-        for (s, (g, f)) in grad.iter().zip(&fd).enumerate() {
-            let what = format!("{backup}: dNLL/dr({s})");
-            assert_close(*g, *f, 1e-6 * scale, 1e-4, &what);
-        }
-        // The forward mode solves the same values (V = 0 at the goal) and agrees with the
-        // adjoint.
-        let direction = random_reward(7);
-        let (forward_nll, derivative) = bgi.forward_mode_derivative(&reward, &direction).unwrap();
-        assert_close(
-            forward_nll,
-            nll,
-            1e-9,
-            1e-7,
-            &format!("{backup}: forward NLL"),
-        );
-        let adjoint: f64 = grad.iter().zip(&direction).map(|(g, d)| g * d).sum();
-        let what = format!("{backup}: forward mode");
-        assert_close(derivative, adjoint, 1e-9, 1e-6, &what);
+    let direction = random_reward(7);
+    // The forward mode solves the same values (V = 0 at the goal) as the adjoint.
+    for (backup, nll, forward_nll) in check_bgi_gradients(&mdp, &pairs, &reward, &direction) {
+        let what = format!("{backup}: forward NLL");
+        assert_close(forward_nll, nll, 1e-9, 1e-7, &what);
     }
 }
 

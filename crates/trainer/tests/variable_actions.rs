@@ -15,11 +15,11 @@ use fairl_mdp::env::{grid_transitions, MOVES};
 use fairl_mdp::planning::{greedy_policy_from_values, value_iteration};
 use fairl_mdp::sampling::{sample_trajectories, SamplerConfig};
 use fairl_mdp::{Backup, Dataset, Features, Mdp, Step, Transitions};
-use fairl_trainer::baselines::{Bgi, MaxEnt, RewardObjective};
+use fairl_trainer::baselines::{MaxEnt, RewardObjective};
 use fairl_trainer::registry;
 use fairl_trainer::session::Session;
 
-use common::{assert_close, finite_differences, read, train, write_config};
+use common::{assert_close, check_bgi_gradients, finite_differences, read, train, write_config};
 
 const N: usize = 5;
 
@@ -258,29 +258,7 @@ fn baseline_gradients_match_finite_differences_with_variable_action_sets() {
     }
     assert_eq!(maxent.value(&reward).unwrap(), nll);
     let pairs: Vec<Step> = data.demos.pairs().collect();
-    for backup in [Backup::GSoft { k: 5.0 }, Backup::PNorm { k: 50.0 }] {
-        let mut bgi = Bgi::new(Cow::Borrowed(&data.mdp), backup, 1.5, &pairs).unwrap();
-        let (nll, grad) = bgi.value_and_gradient(&reward).unwrap();
-        assert!(nll.is_finite() && nll > 0.0, "{backup}: {nll}");
-        let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
-        assert!(scale > 1e-3, "{backup}: a vanishing gradient tests nothing");
-        let fd = finite_differences(&reward, 1e-4, |r| bgi.value_and_gradient(r).unwrap().0);
-        for (s, (g, f)) in grad.iter().zip(&fd).enumerate() {
-            let what = format!("{backup}: dNLL/dr({s})");
-            assert_close(*g, *f, 1e-6 * scale, 1e-4, &what);
-        }
-        // The forward mode agrees with the adjoint.
-        let direction = random_reward(7);
-        let (_, derivative) = bgi.forward_mode_derivative(&reward, &direction).unwrap();
-        let adjoint: f64 = grad.iter().zip(&direction).map(|(g, d)| g * d).sum();
-        assert_close(
-            derivative,
-            adjoint,
-            1e-9,
-            1e-6,
-            &format!("{backup}: forward mode"),
-        );
-    }
+    check_bgi_gradients(&data.mdp, &pairs, &reward, &random_reward(7));
 }
 
 /// The masked path of every method computes what the unmasked one does: a dataset and its copy

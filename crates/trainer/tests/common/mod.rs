@@ -2,9 +2,12 @@
 //! and emulated crashes of a run directory.
 #![allow(dead_code)]
 
+use std::borrow::Cow;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fairl_mdp::{Backup, Mdp, Step};
+use fairl_trainer::baselines::{Bgi, RewardObjective};
 use fairl_trainer::output::Summary;
 use fairl_trainer::run;
 use fairl_trainer::session::Session;
@@ -177,4 +180,35 @@ pub fn assert_close(a: f64, b: f64, abs: f64, rel: f64, what: &str) {
         "{what}: {a} vs {b} (difference {:e})",
         (a - b).abs()
     );
+}
+
+/// BGI's gradient on (`mdp`, `pairs`) at `reward`, for gsoft (k = 5) and pnorm (k = 50): it is
+/// finite and not vanishing, matches finite differences of its NLL, and the forward mode's
+/// derivative along `direction` equals the adjoint's. Returns per backup the NLL and the forward
+/// mode's NLL, for the caller's own checks.
+pub fn check_bgi_gradients(
+    mdp: &Mdp,
+    pairs: &[Step],
+    reward: &[f64],
+    direction: &[f64],
+) -> Vec<(Backup, f64, f64)> {
+    let mut checked = Vec::new();
+    for backup in [Backup::GSoft { k: 5.0 }, Backup::PNorm { k: 50.0 }] {
+        let mut bgi = Bgi::new(Cow::Borrowed(mdp), backup, 1.5, pairs).unwrap();
+        let (nll, grad) = bgi.value_and_gradient(reward).unwrap();
+        assert!(nll.is_finite() && nll > 0.0, "{backup}: {nll}");
+        let scale = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        assert!(scale > 1e-3, "{backup}: a vanishing gradient tests nothing");
+        let fd = finite_differences(reward, 1e-4, |r| bgi.value_and_gradient(r).unwrap().0);
+        for (s, (g, f)) in grad.iter().zip(&fd).enumerate() {
+            let what = format!("{backup}: dNLL/dr({s})");
+            assert_close(*g, *f, 1e-6 * scale, 1e-4, &what);
+        }
+        let (forward_nll, derivative) = bgi.forward_mode_derivative(reward, direction).unwrap();
+        let adjoint: f64 = grad.iter().zip(direction).map(|(g, d)| g * d).sum();
+        let what = format!("{backup}: forward mode");
+        assert_close(derivative, adjoint, 1e-9, 1e-6, &what);
+        checked.push((backup, nll, forward_nll));
+    }
+    checked
 }
