@@ -264,6 +264,7 @@ pub fn segments(rec: &Recording, moves: &[Move], pose: &PoseMdp) -> Vec<Segment>
             a.trajectories.push(Trajectory {
                 id,
                 steps: Vec::new(),
+                goal: None,
             });
         }
         a.trajectories.last_mut().expect("pushed").steps.push(step);

@@ -20,6 +20,11 @@ pub struct Trajectory {
     pub id: u64,
     /// The (state, action) pairs in the order they were observed (`step` 0, 1, ...).
     pub steps: Vec<Step>,
+    /// The trajectory's destination (the `goal` column of `demos.csv`), a state index: the
+    /// trajectory ends when it enters it, and it is absorbing for this trajectory alone (its
+    /// value is 0), while the reward of every state is shared by all trajectories. `None` in a
+    /// dataset without destinations; either every trajectory of a dataset has one or none.
+    pub goal: Option<u32>,
 }
 
 /// A set of trajectories.
@@ -45,6 +50,17 @@ impl Demonstrations {
     /// Whether there are no trajectories.
     pub fn is_empty(&self) -> bool {
         self.trajectories.is_empty()
+    }
+    /// Whether the trajectories carry destinations ([`Trajectory::goal`]).
+    pub fn has_goals(&self) -> bool {
+        self.trajectories.iter().any(|t| t.goal.is_some())
+    }
+    /// The distinct destinations, ascending (empty without destinations).
+    pub fn goals(&self) -> Vec<u32> {
+        let mut goals: Vec<u32> = self.trajectories.iter().filter_map(|t| t.goal).collect();
+        goals.sort_unstable();
+        goals.dedup();
+        goals
     }
     /// All pairs, trajectory after trajectory.
     pub fn pairs(&self) -> impl Iterator<Item = Step> + '_ {
@@ -119,10 +135,13 @@ impl Demonstrations {
         let (lo, hi) = (start(fold), start(fold + 1));
         let pairs: Vec<Step> = self.pairs().collect();
         let id = self.trajectories.first().map_or(0, |t| t.id);
+        // Time blocks serve one trajectory (or loose pairs), so one destination at most.
+        let goal = self.trajectories.first().and_then(|t| t.goal);
         let part = |steps: &[Step]| {
             (!steps.is_empty()).then(|| Trajectory {
                 id,
                 steps: steps.to_vec(),
+                goal,
             })
         };
         let train = [part(&pairs[..lo]), part(&pairs[hi..])]

@@ -162,6 +162,7 @@ fn sample_with<R: Rng>(
             Trajectory {
                 id: id as u64,
                 steps,
+                goal: None,
             }
         })
         .collect();

@@ -136,6 +136,7 @@ fn validate_catches_unwritable_datasets() {
     let mut data = small();
     data.demos.trajectories.push(Trajectory {
         id: 0,
+        goal: None,
         steps: vec![Step {
             state: 0,
             action: 0,

@@ -26,7 +26,11 @@ fn road(steps: &[(u32, u32)], terminal: bool) -> Result<Dataset, MdpError> {
         .iter()
         .map(|&(state, action)| Step { state, action })
         .collect();
-    let demos = Demonstrations::new(vec![Trajectory { id: 0, steps }]);
+    let demos = Demonstrations::new(vec![Trajectory {
+        id: 0,
+        steps,
+        goal: None,
+    }]);
     Dataset::new(mdp, features, demos, Some(vec![0.0, 1.0, 0.2, 5.0]), None)
 }
 

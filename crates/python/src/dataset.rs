@@ -244,6 +244,7 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
         out.push(Trajectory {
             id: id as u64,
             steps: steps.into_iter().map(|(_, s)| s).collect(),
+            goal: None,
         });
     }
     out.sort_by_key(|t| t.id);

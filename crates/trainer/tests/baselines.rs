@@ -39,6 +39,7 @@ fn random_mdp(states: usize, actions: usize, succ: usize, seed: u64) -> Mdp {
 fn trajectory(states: &[u32], actions: usize) -> Trajectory {
     Trajectory {
         id: 0,
+        goal: None,
         steps: states
             .iter()
             .enumerate()

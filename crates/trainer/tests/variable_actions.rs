@@ -108,6 +108,7 @@ fn padded(data: &Dataset, at: usize) -> Dataset {
         .iter()
         .map(|t| Trajectory {
             id: t.id,
+            goal: t.goal,
             steps: t
                 .steps
                 .iter()

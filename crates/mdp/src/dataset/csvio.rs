@@ -92,10 +92,22 @@ impl CsvInput {
     /// Maps the expected column names to their positions in the header (any order); missing,
     /// duplicate or unexpected columns are errors on line 1.
     pub fn columns<const K: usize>(&mut self, expected: [&str; K]) -> Result<[usize; K], MdpError> {
-        let list = expected.join(",");
+        Ok(self.columns_and_optional(expected, None)?.0)
+    }
+
+    /// [`CsvInput::columns`] with one more column that may be absent: its position, or `None`.
+    pub fn columns_and_optional<const K: usize>(
+        &mut self,
+        expected: [&str; K],
+        optional: Option<&str>,
+    ) -> Result<([usize; K], Option<usize>), MdpError> {
+        let mut list = expected.join(",");
+        if let Some(o) = optional {
+            list = format!("{list}[,{o}]");
+        }
         let names = self.header(&list)?;
         for (i, name) in names.iter().enumerate() {
-            if !expected.contains(&name.as_str()) {
+            if !expected.contains(&name.as_str()) && optional != Some(name.as_str()) {
                 return Err(self.err(format!("unexpected column `{name}` (expected {list})")));
             }
             if names[..i].contains(name) {
@@ -109,7 +121,8 @@ impl CsvInput {
                 .position(|n| n == want)
                 .ok_or_else(|| self.err(format!("missing column `{want}` (expected {list})")))?;
         }
-        Ok(idx)
+        let extra = optional.and_then(|o| names.iter().position(|n| n == o));
+        Ok((idx, extra))
     }
 
     /// Reads the next record; `false` at the end. A record must have as many fields as the

@@ -6,9 +6,11 @@
 //! features.csv     header of feature names; row i is state i (no state column)
 //! transitions.csv  state,action,next_state,prob  (each group sums to 1; a missing (s,a) is
 //!                  unavailable, a state with none must be terminal)
-//! demos.csv        trajectory,step,state,action
+//! demos.csv        trajectory,step,state,action[,goal]  (goal: the trajectory's destination,
+//!                  a state index, the same on every row of a trajectory)
 //! reward.csv       state,reward   (optional ground truth)
 //! objects.csv      x,y,inner,outer (optional, objectworld only)
+//! heldout.csv      as demos.csv: trips kept out of training (optional, Dataset::read_heldout)
 //! ```
 //!
 //! [`Dataset::read`] validates everything and reports each problem as
@@ -25,6 +27,7 @@
 //! do not mask unavailable actions so far.)
 
 mod csvio;
+mod heldout;
 mod read;
 mod summary;
 mod transitions;
@@ -54,6 +57,9 @@ pub const DEMOS_FILE: &str = "demos.csv";
 pub const REWARD_FILE: &str = "reward.csv";
 /// See [`MDP_FILE`] (optional file).
 pub const OBJECTS_FILE: &str = "objects.csv";
+/// Trips kept out of training ([`Dataset::read_heldout`]; optional file, not part of
+/// [`Dataset`]).
+pub const HELDOUT_FILE: &str = "heldout.csv";
 
 /// Tolerance on each (state, action) probability sum, computed in f64.
 pub const ROW_SUM_TOLERANCE: f64 = 1e-6;
@@ -179,9 +185,33 @@ impl Dataset {
             return bad("no demonstration steps".into());
         }
         let mut ids = HashSet::new();
+        let goals = self.demos.has_goals();
         for traj in &self.demos.trajectories {
             if traj.steps.is_empty() {
                 return bad(format!("trajectory {} has no steps", traj.id));
+            }
+            match traj.goal {
+                None if goals => {
+                    return bad(format!(
+                        "trajectory {} has no goal while others have one: either every \
+                         trajectory has a destination or none",
+                        traj.id
+                    ))
+                }
+                Some(g) if g as usize >= states => {
+                    return bad(format!(
+                        "trajectory {}: goal {g} out of range ({states} states)",
+                        traj.id
+                    ))
+                }
+                Some(g) if traj.steps.iter().any(|s| s.state == g) => {
+                    return bad(format!(
+                        "trajectory {}: a step is in its goal {g}, where it ends (the \
+                         destination is absorbing)",
+                        traj.id
+                    ))
+                }
+                _ => {}
             }
             if !ids.insert(traj.id) {
                 return bad(format!("trajectory id {} appears twice", traj.id));

@@ -185,10 +185,14 @@ fn read_features(path: &Path, states: usize) -> Result<Features, MdpError> {
     Features::new(names, data).map_err(|e| csv.err_file(e.to_string()))
 }
 
-fn read_demos(path: &Path, transitions: &Transitions) -> Result<Demonstrations, MdpError> {
+pub(super) fn read_demos(
+    path: &Path,
+    transitions: &Transitions,
+) -> Result<Demonstrations, MdpError> {
     let (states, actions) = (transitions.states(), transitions.actions());
     let mut csv = CsvInput::open_required(path)?;
-    let [ct, cs, cst, ca] = csv.columns(["trajectory", "step", "state", "action"])?;
+    let ([ct, cs, cst, ca], cg) =
+        csv.columns_and_optional(["trajectory", "step", "state", "action"], Some("goal"))?;
     let mut trajectories: Vec<Trajectory> = Vec::new();
     let mut ids = HashSet::new();
     while csv.next()? {
@@ -196,10 +200,28 @@ fn read_demos(path: &Path, transitions: &Transitions) -> Result<Demonstrations, 
         let step = csv.index(cs, "step")?;
         let state = csv.index_below(cst, "state", states, "states")? as u32;
         let action = csv.index_below(ca, "action", actions, "actions")? as u32;
+        let goal = match cg {
+            Some(c) => Some(csv.index_below(c, "goal", states, "states")? as u32),
+            None => None,
+        };
         if !transitions.available(state as usize, action as usize) {
             return Err(csv.err(unavailable_step(transitions, id, step, state, action)));
         }
+        if goal == Some(state) {
+            return Err(csv.err(format!(
+                "trajectory {id} step {step}: state {state} is the trajectory's goal, where it \
+                 ends (the destination is absorbing: the last step leads into it)"
+            )));
+        }
         match trajectories.last_mut() {
+            Some(t) if t.id == id && t.goal != goal => {
+                return Err(csv.err(format!(
+                    "trajectory {id} step {step}: goal {} differs from the goal {} of its \
+                     earlier steps (a trajectory has one destination)",
+                    goal.unwrap_or_default(),
+                    t.goal.unwrap_or_default()
+                )));
+            }
             Some(t) if t.id == id => {
                 let expected = t.steps.len() as u64;
                 if step != expected {
@@ -224,6 +246,7 @@ fn read_demos(path: &Path, transitions: &Transitions) -> Result<Demonstrations, 
                 trajectories.push(Trajectory {
                     id,
                     steps: vec![Step { state, action }],
+                    goal,
                 });
             }
         }

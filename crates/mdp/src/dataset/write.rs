@@ -9,6 +9,7 @@ use super::{
     Dataset, MdpHeader, DEMOS_FILE, FEATURES_FILE, MDP_FILE, OBJECTS_FILE, REWARD_FILE,
     TRANSITIONS_FILE,
 };
+use crate::demos::Demonstrations;
 use crate::error::MdpError;
 use crate::io::write_atomic_with;
 
@@ -108,14 +109,28 @@ impl Dataset {
     }
 
     fn write_demos(&self, w: &mut impl Write) -> io::Result<()> {
-        w.write_all(b"trajectory,step,state,action\n")?;
-        for traj in &self.demos.trajectories {
-            for (i, step) in traj.steps.iter().enumerate() {
-                writeln!(w, "{},{i},{},{}", traj.id, step.state, step.action)?;
+        write_demos_to(w, &self.demos)
+    }
+}
+
+/// `demos.csv`'s format: the `goal` column only when the trajectories have destinations.
+pub(super) fn write_demos_to(w: &mut impl Write, demos: &Demonstrations) -> io::Result<()> {
+    let goals = demos.has_goals();
+    w.write_all(if goals {
+        b"trajectory,step,state,action,goal\n".as_slice()
+    } else {
+        b"trajectory,step,state,action\n".as_slice()
+    })?;
+    for traj in &demos.trajectories {
+        for (i, step) in traj.steps.iter().enumerate() {
+            write!(w, "{},{i},{},{}", traj.id, step.state, step.action)?;
+            match traj.goal {
+                Some(g) if goals => writeln!(w, ",{g}")?,
+                _ => writeln!(w)?,
             }
         }
-        Ok(())
     }
+    Ok(())
 }
 
 fn remove_stale(dir: &Path, name: &str) -> Result<(), MdpError> {
