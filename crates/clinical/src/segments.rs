@@ -252,6 +252,7 @@ pub fn segments(rec: &Recording, moves: &[Move], pose: &PoseMdp) -> Vec<Segment>
         let step = Step {
             state,
             action: next.dir as u32,
+            goal: None,
         };
         let a = acc.entry(label).or_insert_with(|| Acc {
             trajectories: Vec::new(),
@@ -264,7 +265,6 @@ pub fn segments(rec: &Recording, moves: &[Move], pose: &PoseMdp) -> Vec<Segment>
             a.trajectories.push(Trajectory {
                 id,
                 steps: Vec::new(),
-                goal: None,
             });
         }
         a.trajectories.last_mut().expect("pushed").steps.push(step);

@@ -94,10 +94,10 @@ fn extract(c: &mut Criterion) {
     let pose = PoseMdp::new(100).unwrap();
     let demos = Demonstrations::new(vec![Trajectory {
         id: 0,
-        goal: None,
         steps: vec![Step {
             state: 0,
             action: 1,
+            goal: None,
         }],
     }]);
     let mut config = base();

@@ -11,6 +11,23 @@ pub struct Step {
     pub state: u32,
     /// The action taken in `state`, below the MDP's number of actions.
     pub action: u32,
+    /// The destination of the step's trajectory (the `goal` column of `demos.csv`), a state
+    /// index: the trajectory ends when it enters it, and it is absorbing for this trajectory
+    /// alone (its value is 0 there), while the reward of every state is shared by all
+    /// trajectories. `None` in a dataset without destinations. The same on every step of a
+    /// trajectory ([`Trajectory::goal`]); either every trajectory of a dataset has one or none.
+    pub goal: Option<u32>,
+}
+
+impl Step {
+    /// A step without a destination.
+    pub fn new(state: u32, action: u32) -> Self {
+        Self {
+            state,
+            action,
+            goal: None,
+        }
+    }
 }
 
 /// A trajectory: its id (as in `demos.csv`) and its steps in order.
@@ -18,13 +35,16 @@ pub struct Step {
 pub struct Trajectory {
     /// The trajectory's id (the `trajectory` column of `demos.csv`), unique within a dataset.
     pub id: u64,
-    /// The (state, action) pairs in the order they were observed (`step` 0, 1, ...).
+    /// The (state, action) pairs in the order they were observed (`step` 0, 1, ...), each with
+    /// the trajectory's destination ([`Step::goal`]).
     pub steps: Vec<Step>,
-    /// The trajectory's destination (the `goal` column of `demos.csv`), a state index: the
-    /// trajectory ends when it enters it, and it is absorbing for this trajectory alone (its
-    /// value is 0), while the reward of every state is shared by all trajectories. `None` in a
-    /// dataset without destinations; either every trajectory of a dataset has one or none.
-    pub goal: Option<u32>,
+}
+
+impl Trajectory {
+    /// The trajectory's destination: its first step's [`Step::goal`] (every step has the same).
+    pub fn goal(&self) -> Option<u32> {
+        self.steps.first().and_then(|s| s.goal)
+    }
 }
 
 /// A set of trajectories.
@@ -53,11 +73,15 @@ impl Demonstrations {
     }
     /// Whether the trajectories carry destinations ([`Trajectory::goal`]).
     pub fn has_goals(&self) -> bool {
-        self.trajectories.iter().any(|t| t.goal.is_some())
+        self.trajectories.iter().any(|t| t.goal().is_some())
     }
     /// The distinct destinations, ascending (empty without destinations).
     pub fn goals(&self) -> Vec<u32> {
-        let mut goals: Vec<u32> = self.trajectories.iter().filter_map(|t| t.goal).collect();
+        let mut goals: Vec<u32> = self
+            .trajectories
+            .iter()
+            .filter_map(Trajectory::goal)
+            .collect();
         goals.sort_unstable();
         goals.dedup();
         goals
@@ -135,13 +159,10 @@ impl Demonstrations {
         let (lo, hi) = (start(fold), start(fold + 1));
         let pairs: Vec<Step> = self.pairs().collect();
         let id = self.trajectories.first().map_or(0, |t| t.id);
-        // Time blocks serve one trajectory (or loose pairs), so one destination at most.
-        let goal = self.trajectories.first().and_then(|t| t.goal);
         let part = |steps: &[Step]| {
             (!steps.is_empty()).then(|| Trajectory {
                 id,
                 steps: steps.to_vec(),
-                goal,
             })
         };
         let train = [part(&pairs[..lo]), part(&pairs[hi..])]

@@ -140,6 +140,7 @@ fn sample_with<R: Rng>(
                 steps.push(Step {
                     state: s as u32,
                     action: a as u32,
+                    goal: None,
                 });
                 let (next, probs) = t.successors(s, a);
                 assert!(
@@ -162,7 +163,6 @@ fn sample_with<R: Rng>(
             Trajectory {
                 id: id as u64,
                 steps,
-                goal: None,
             }
         })
         .collect();

@@ -136,10 +136,10 @@ fn validate_catches_unwritable_datasets() {
     let mut data = small();
     data.demos.trajectories.push(Trajectory {
         id: 0,
-        goal: None,
         steps: vec![Step {
             state: 0,
             action: 0,
+            goal: None,
         }],
     });
     assert!(data.validate().unwrap_err().to_string().contains("twice"));

@@ -24,13 +24,13 @@ fn road(steps: &[(u32, u32)], terminal: bool) -> Result<Dataset, MdpError> {
     let features = Features::new(vec!["x".into()], vec![0.0, 1.0, 2.0, 3.0])?;
     let steps = steps
         .iter()
-        .map(|&(state, action)| Step { state, action })
+        .map(|&(state, action)| Step {
+            state,
+            action,
+            goal: None,
+        })
         .collect();
-    let demos = Demonstrations::new(vec![Trajectory {
-        id: 0,
-        steps,
-        goal: None,
-    }]);
+    let demos = Demonstrations::new(vec![Trajectory { id: 0, steps }]);
     Dataset::new(mdp, features, demos, Some(vec![0.0, 1.0, 0.2, 5.0]), None)
 }
 

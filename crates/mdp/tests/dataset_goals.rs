@@ -48,8 +48,14 @@ fn line() -> Dataset {
     let features = Features::new(vec!["x".into()], vec![0.0, 1.0, 2.0, 3.0]).unwrap();
     let trip = |id, states: &[u32], action, goal| Trajectory {
         id,
-        steps: states.iter().map(|&state| Step { state, action }).collect(),
-        goal: Some(goal),
+        steps: states
+            .iter()
+            .map(|&state| Step {
+                state,
+                action,
+                goal: Some(goal),
+            })
+            .collect(),
     };
     let demos = Demonstrations::new(vec![trip(0, &[0, 1, 2], 1, 3), trip(1, &[2, 1], 0, 0)]);
     Dataset::new(mdp, features, demos, None, None).unwrap()
@@ -70,8 +76,13 @@ fn goals_round_trip_and_list() {
 #[test]
 fn a_dataset_without_goals_keeps_its_format() {
     let mut data = line();
-    for t in &mut data.demos.trajectories {
-        t.goal = None;
+    for step in data
+        .demos
+        .trajectories
+        .iter_mut()
+        .flat_map(|t| &mut t.steps)
+    {
+        step.goal = None;
     }
     assert!(!data.demos.has_goals());
     assert!(data.demos.goals().is_empty());
@@ -114,23 +125,20 @@ fn bad_goals_name_file_and_line() {
 
 #[test]
 fn validate_refuses_what_read_refuses() {
+    let with_goals = |t: usize, goal: Option<u32>| {
+        let mut data = line();
+        for step in &mut data.demos.trajectories[t].steps {
+            step.goal = goal;
+        }
+        data.validate().unwrap_err().to_string()
+    };
+    assert!(with_goals(1, None).contains("every"));
+    assert!(with_goals(0, Some(2)).contains("absorbing"));
+    assert!(with_goals(0, Some(7)).contains("out of range"));
     let mut data = line();
-    data.demos.trajectories[1].goal = None;
-    assert!(data.validate().unwrap_err().to_string().contains("every"));
-    let mut data = line();
-    data.demos.trajectories[0].goal = Some(2);
-    assert!(data
-        .validate()
-        .unwrap_err()
-        .to_string()
-        .contains("absorbing"));
-    let mut data = line();
-    data.demos.trajectories[0].goal = Some(7);
-    assert!(data
-        .validate()
-        .unwrap_err()
-        .to_string()
-        .contains("out of range"));
+    data.demos.trajectories[0].steps[1].goal = Some(0);
+    let message = data.validate().unwrap_err().to_string();
+    assert!(message.contains("different goals"), "{message}");
 }
 
 #[test]

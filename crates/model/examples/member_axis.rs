@@ -102,7 +102,11 @@ fn main() {
         })
         .collect();
     let every: Vec<Step> = (0..states as u32)
-        .map(|state| Step { state, action: 0 })
+        .map(|state| Step {
+            state,
+            action: 0,
+            goal: None,
+        })
         .collect();
     let all_data = (states <= 256).then(|| BatchBuilder::new(states).build(transitions, &every));
     let config = VrFunctionConfig::Split(

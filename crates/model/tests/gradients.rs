@@ -42,10 +42,7 @@ fn check_masked(config: VrFunctionConfig, label: &str) {
     assert!((0..STATES).any(|s| transitions.action_count(s) == 1));
     let mut pairs = available_pairs(&transitions, 12, 3);
     // The dead end's row is unmasked (Q = 0 throughout): finite, with finite gradients.
-    pairs.push(fairl_mdp::Step {
-        state: STATES as u32 - 1,
-        action: 0,
-    });
+    pairs.push(fairl_mdp::Step::new(STATES as u32 - 1, 0));
     check_on(&transitions, &pairs, config, label);
 }
 

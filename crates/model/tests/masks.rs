@@ -32,6 +32,7 @@ fn every_pair(t: &Transitions) -> Vec<Step> {
             (0..t.actions()).map(move |a| Step {
                 state: s as u32,
                 action: a as u32,
+                goal: None,
             })
         })
         .collect()

@@ -41,7 +41,11 @@ fn one_hot() -> Features {
 fn pairs() -> Vec<Step> {
     [(0, 1), (1, 0), (2, 1), (0, 0)]
         .into_iter()
-        .map(|(state, action)| Step { state, action })
+        .map(|(state, action)| Step {
+            state,
+            action,
+            goal: None,
+        })
         .collect()
 }
 
@@ -213,7 +217,13 @@ fn split_heads_join_as_r_plus_gamma_v_and_report_r() {
         assert!((ex.f[s] as f64 - f[s]).abs() < 1e-5, "state {s}: f");
     }
     // The penalty, by hand: mean over the states of (V_head - logsumexp_a Q)^2.
-    let all: Vec<Step> = (0..3).map(|state| Step { state, action: 0 }).collect();
+    let all: Vec<Step> = (0..3)
+        .map(|state| Step {
+            state,
+            action: 0,
+            goal: None,
+        })
+        .collect();
     let batch = PairBatch::new(&BatchBuilder::new(3).build(&transitions(), &all), &dev);
     let penalty = graph::consistency_penalty(&model, &table, &batch, Backup::LogSumExp, None)
         .unwrap()

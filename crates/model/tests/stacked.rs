@@ -218,6 +218,7 @@ fn members_with_and_without_masks_keep_their_bits() {
         .map(|&s| Step {
             state: s,
             action: 1,
+            goal: None,
         })
         .collect();
     assert!(BatchBuilder::new(STATES)

@@ -220,6 +220,7 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
         Ok(Step {
             state: s as u32,
             action: a as u32,
+            goal: None,
         })
     };
     let mut trajectories: Vec<(i64, Vec<(i64, Step)>)> = Vec::new();
@@ -244,7 +245,6 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
         out.push(Trajectory {
             id: id as u64,
             steps: steps.into_iter().map(|(_, s)| s).collect(),
-            goal: None,
         });
     }
     out.sort_by_key(|t| t.id);

@@ -140,6 +140,7 @@ impl<'a> Fairl<'a> {
         let one_pair = |state: usize| Step {
             state: state as u32,
             action: 0,
+            goal: None,
         };
         let pairs: Vec<Step> = if n <= c.states {
             (0..n).map(one_pair).collect()

@@ -281,6 +281,7 @@ mod tests {
             .map(|&s| Step {
                 state: s,
                 action: 0,
+                goal: None,
             })
             .collect();
         let got = select(InducingMethod::Demonstrated, 64, &[], &f, &demos, 0).unwrap();

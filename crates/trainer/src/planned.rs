@@ -206,10 +206,12 @@ mod tests {
             Step {
                 state: 1,
                 action: 0,
+                goal: None,
             },
             Step {
                 state: 0,
                 action: 1,
+                goal: None,
             },
         ];
         let good = planned.nll(&[0.0, 1.0], &pairs, &[]);
@@ -249,7 +251,11 @@ mod tests {
                 false,
             )
         };
-        let step = |state, action| Step { state, action };
+        let step = |state, action| Step {
+            state,
+            action,
+            goal: None,
+        };
         // Mostly the behaviour of a reward on state 1, with one contrary pair to fit.
         let fit = [step(1, 0), step(0, 1), step(1, 0), step(0, 1), step(1, 1)];
         let held_out = [step(1, 0), step(0, 1)];

@@ -76,6 +76,15 @@ impl Session {
         mut dataset: Dataset,
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
+        if dataset.demos.has_goals() {
+            // Destinations (issue #34) need a value head per destination and MaxEnt per
+            // destination; until the methods have them, refuse rather than ignore the goals.
+            return Err(TrainError::Invalid(
+                "demos.csv has a `goal` column (trips with destinations), which training does \
+                 not support yet: remove the column to learn from the pairs alone"
+                    .into(),
+            ));
+        }
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
         let mut fallbacks = Vec::new();

@@ -39,13 +39,13 @@ fn random_mdp(states: usize, actions: usize, succ: usize, seed: u64) -> Mdp {
 fn trajectory(states: &[u32], actions: usize) -> Trajectory {
     Trajectory {
         id: 0,
-        goal: None,
         steps: states
             .iter()
             .enumerate()
             .map(|(i, &s)| Step {
                 state: s,
                 action: (i % actions) as u32,
+                goal: None,
             })
             .collect(),
     }

@@ -108,7 +108,6 @@ fn padded(data: &Dataset, at: usize) -> Dataset {
         .iter()
         .map(|t| Trajectory {
             id: t.id,
-            goal: t.goal,
             steps: t
                 .steps
                 .iter()
@@ -225,7 +224,11 @@ fn fairl_gives_an_unavailable_action_no_probability() {
     let mut method = registry::build(&s).unwrap();
     let model = s.vr_config.init(&s.device);
     // Cell 0 (x = 0, y = 0) cannot move left (action 2) or up (action 3).
-    let pair = |action: u32| Step { state: 0, action };
+    let pair = |action: u32| Step {
+        state: 0,
+        action,
+        goal: None,
+    };
     for a in [0, 1, 4] {
         let nll = method.nll(&model, &[pair(a)]);
         assert!(nll.is_finite() && nll > 0.0, "action {a}: {nll}");

@@ -190,7 +190,14 @@ impl Dataset {
             if traj.steps.is_empty() {
                 return bad(format!("trajectory {} has no steps", traj.id));
             }
-            match traj.goal {
+            if traj.steps.iter().any(|s| s.goal != traj.goal()) {
+                return bad(format!(
+                    "trajectory {}: its steps have different goals (a trajectory has one \
+                     destination)",
+                    traj.id
+                ));
+            }
+            match traj.goal() {
                 None if goals => {
                     return bad(format!(
                         "trajectory {} has no goal while others have one: either every \

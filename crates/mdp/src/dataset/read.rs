@@ -214,12 +214,12 @@ pub(super) fn read_demos(
             )));
         }
         match trajectories.last_mut() {
-            Some(t) if t.id == id && t.goal != goal => {
+            Some(t) if t.id == id && t.goal() != goal => {
                 return Err(csv.err(format!(
                     "trajectory {id} step {step}: goal {} differs from the goal {} of its \
                      earlier steps (a trajectory has one destination)",
                     goal.unwrap_or_default(),
-                    t.goal.unwrap_or_default()
+                    t.goal().unwrap_or_default()
                 )));
             }
             Some(t) if t.id == id => {
@@ -230,7 +230,11 @@ pub(super) fn read_demos(
                         expected - 1
                     )));
                 }
-                t.steps.push(Step { state, action });
+                t.steps.push(Step {
+                    state,
+                    action,
+                    goal,
+                });
             }
             _ => {
                 if !ids.insert(id) {
@@ -245,8 +249,11 @@ pub(super) fn read_demos(
                 }
                 trajectories.push(Trajectory {
                     id,
-                    steps: vec![Step { state, action }],
-                    goal,
+                    steps: vec![Step {
+                        state,
+                        action,
+                        goal,
+                    }],
                 });
             }
         }

@@ -124,7 +124,7 @@ pub(super) fn write_demos_to(w: &mut impl Write, demos: &Demonstrations) -> io::
     for traj in &demos.trajectories {
         for (i, step) in traj.steps.iter().enumerate() {
             write!(w, "{},{i},{},{}", traj.id, step.state, step.action)?;
-            match traj.goal {
+            match step.goal {
                 Some(g) if goals => writeln!(w, ",{g}")?,
                 _ => writeln!(w)?,
             }

@@ -50,6 +50,7 @@ pub fn random_pairs(states: usize, actions: usize, n: usize, seed: u64) -> Vec<S
         .map(|_| Step {
             state: rng.random_range(0..states) as u32,
             action: rng.random_range(0..actions) as u32,
+            goal: None,
         })
         .collect()
 }
@@ -125,6 +126,7 @@ pub fn available_pairs(t: &Transitions, n: usize, seed: u64) -> Vec<Step> {
             pairs.push(Step {
                 state: s as u32,
                 action: a as u32,
+                goal: None,
             });
         }
     }
