@@ -57,6 +57,14 @@ pub trait Method: Send {
         self.extract(model).r
     }
 
+    /// The learned policy toward destination `goal` (issue #34): log pi(a | s, goal) at every
+    /// state and action, row-major `[states * actions]`, `-inf` at unavailable pairs, with
+    /// `goal` absorbing (its row is irrelevant). Route metrics follow it from a held-out trip's
+    /// origin. `None` for a method without destinations.
+    fn goal_log_policy(&mut self, _model: &VrFunction, _goal: u32) -> Option<Vec<f64>> {
+        None
+    }
+
     /// State the next epoch starts from besides the parameters (BGI's warm-started fixed points),
     /// saved with each checkpoint so that a resumed run takes the steps of an uninterrupted one;
     /// empty for methods without any.

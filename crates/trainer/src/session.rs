@@ -13,7 +13,9 @@ use fairl_mdp::{Backup, Dataset, Demonstrations, MotionModel, Step};
 use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig, SplitVrConfig};
 use fairl_model::VrFunctionConfig;
 
-use crate::config::{ExperimentConfig, GpConfig, ModelConfig, OptimizerKind, TrainConfig, VrHeads};
+use crate::config::{
+    ExperimentConfig, GpConfig, MethodName, ModelConfig, OptimizerKind, TrainConfig, VrHeads,
+};
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 use crate::fallback::Fallback;
@@ -76,14 +78,12 @@ impl Session {
         mut dataset: Dataset,
         scaling: Option<FeatureScaling>,
     ) -> Result<Self, TrainError> {
-        if dataset.demos.has_goals() {
-            // Destinations (issue #34) need a value head per destination and MaxEnt per
-            // destination; until the methods have them, refuse rather than ignore the goals.
-            return Err(TrainError::Invalid(
-                "demos.csv has a `goal` column (trips with destinations), which training does \
-                 not support yet: remove the column to learn from the pairs alone"
-                    .into(),
-            ));
+        if dataset.demos.has_goals() && !goals_supported(config.method.name) {
+            return Err(TrainError::Invalid(format!(
+                "demos.csv has a `goal` column (trips with destinations), which method.name = \
+                 \"{}\" does not support: remove the column to learn from the pairs alone",
+                config.method.name.as_str()
+            )));
         }
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
@@ -471,5 +471,13 @@ fn optimizer_with_decay(t: &TrainConfig, weight_decay: f64) -> ModuleOptimizer {
             .with_weight_decay(decay)
             .with_gradient_clipping(clip)
             .init(),
+    }
+}
+
+/// Whether `method` learns from trips with destinations (a `goal` column, issue #34): it must
+/// make each trip's goal absorbing for that trip alone, or it would learn from them wrongly.
+fn goals_supported(method: MethodName) -> bool {
+    match method {
+        MethodName::Fairl | MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => false,
     }
 }
