@@ -9,6 +9,7 @@
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Step, Transitions};
 
+use crate::goals::{build_goal_batch, GoalRows, GoalRowsData};
 use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::padded_successors;
 
@@ -44,6 +45,9 @@ pub struct PairBatchData {
     /// Where an action is unavailable in a row's state (that has some action): `[rows *
     /// actions]`, row-major; `None` when no entry is (see [`crate::mask`]).
     pub unavailable: Option<Vec<bool>>,
+    /// The goals of the rows and successors when the pairs have destinations
+    /// ([`crate::goals`]); `None` without.
+    pub goals: Option<GoalRowsData>,
 }
 
 impl PairBatchData {
@@ -70,8 +74,12 @@ impl BatchBuilder {
         }
     }
 
-    /// Describes the batch `pairs` under `transitions`.
+    /// Describes the batch `pairs` under `transitions`. Pairs with destinations ([`Step::goal`],
+    /// all or none of them) give rows of distinct (state, goal) ([`crate::goals`]).
     pub fn build(&mut self, transitions: &Transitions, pairs: &[Step]) -> PairBatchData {
+        if pairs.first().is_some_and(|p| p.goal.is_some()) {
+            return build_goal_batch(transitions, pairs);
+        }
         let n_actions = transitions.actions();
         let mut states = Vec::new();
         let pair_rows: Vec<i32> = pairs
@@ -123,6 +131,7 @@ impl BatchBuilder {
             n_actions,
             k,
             unavailable,
+            goals: None,
         }
     }
 }
@@ -156,6 +165,9 @@ pub struct PairBatch {
     /// The members' blocks of a batch of stacked members ([`PairBatch::stacked`]); `None` for
     /// one model's batch.
     pub members: Option<MemberBlocks>,
+    /// The goals of the rows and successors of a batch of pairs with destinations
+    /// ([`crate::goals`]); `None` without.
+    pub goals: Option<GoalRows>,
 }
 
 /// How many successors, states and pairs each member of a stacked batch has, in member order:
@@ -202,6 +214,27 @@ impl PairBatch {
                 .as_ref()
                 .map(|flags| ActionMask::new(flags, a, device)),
             members: None,
+            goals: data.goals.as_ref().map(|g| GoalRows::new(g, device)),
+        }
+    }
+
+    /// The model inputs of the batch's distinct successors: their rows of `table` `[states, d]`
+    /// -> `[u, d]`, and with goals each beside its goal's row -> `[u, 2 d]`.
+    pub fn successor_inputs(&self, table: &Tensor<2>) -> Tensor<2> {
+        let x = table.clone().select(0, self.successors.clone());
+        match &self.goals {
+            None => x,
+            Some(g) => Tensor::cat(vec![x, table.clone().select(0, g.successors.clone())], 1),
+        }
+    }
+
+    /// The model inputs of the batch's distinct states (rows), as
+    /// [`PairBatch::successor_inputs`]: `[rows, d]`, or `[rows, 2 d]` with goals.
+    pub fn state_inputs(&self, table: &Tensor<2>) -> Tensor<2> {
+        let x = table.clone().select(0, self.states.clone());
+        match &self.goals {
+            None => x,
+            Some(g) => Tensor::cat(vec![x, table.clone().select(0, g.states.clone())], 1),
         }
     }
 
@@ -230,7 +263,18 @@ impl PairBatch {
             n_actions: first.n_actions,
             k,
             unavailable: None,
+            goals: first.goals.as_ref().map(|_| GoalRowsData {
+                states: Vec::new(),
+                successors: Vec::new(),
+                continuing: Vec::new(),
+            }),
         };
+        if parts
+            .iter()
+            .any(|p| p.goals.is_some() != first.goals.is_some())
+        {
+            return None;
+        }
         let masked = parts.iter().any(|p| p.unavailable.is_some());
         let mut blocks = MemberBlocks {
             successors: Vec::new(),
@@ -250,6 +294,11 @@ impl PairBatch {
                 data.probs.extend(std::iter::repeat_n(0.0, k - p.k));
             }
             data.actions.extend_from_slice(&p.actions);
+            if let (Some(all), Some(own)) = (data.goals.as_mut(), p.goals.as_ref()) {
+                all.states.extend_from_slice(&own.states);
+                all.successors.extend_from_slice(&own.successors);
+                all.continuing.extend_from_slice(&own.continuing);
+            }
             if masked {
                 let flags = data.unavailable.get_or_insert_with(Vec::new);
                 match &p.unavailable {

@@ -119,9 +119,53 @@ pub fn extract(
     device: &Device,
     chunk: usize,
 ) -> Extraction {
-    let (n, n_actions) = (transitions.states(), transitions.actions());
     let f_all = vr_values(model, features, device, chunk);
     let r_head = reward_head_values(model, features, device, chunk);
+    extract_from(f_all, r_head, transitions, gamma, op, device, chunk)
+}
+
+#[allow(clippy::too_many_arguments)] // extract's seven, and the goal.
+/// [`extract`] toward destination `goal` ([`crate::goals`]): `features` `[states, 2 d]` holds
+/// each state's row beside the goal's, and the goal is absorbing, so f(goal | goal) is the reward
+/// head's r(goal) (V = 0 there). The model must have split heads (`None` otherwise).
+pub fn extract_toward(
+    model: &VrFunction,
+    features: &Features,
+    transitions: &Transitions,
+    goal: u32,
+    gamma: f64,
+    op: Backup,
+    device: &Device,
+    chunk: usize,
+) -> Option<Extraction> {
+    let r_head = reward_head_values(model, features, device, chunk)?;
+    let mut f: Vec<f32> = to_vec(vr_values(model, features, device, chunk));
+    let r_goal: Vec<f32> = to_vec(r_head.clone().narrow(0, goal as usize, 1));
+    f[goal as usize] = r_goal[0];
+    let n = f.len();
+    let f_all = Tensor::<1>::from_data(TensorData::new(f, [n]), device);
+    Some(extract_from(
+        f_all,
+        Some(r_head),
+        transitions,
+        gamma,
+        op,
+        device,
+        chunk,
+    ))
+}
+
+/// Q, V and R from f on every state (and the reward head's r, for split heads).
+fn extract_from(
+    f_all: Tensor<1>,
+    r_head: Option<Tensor<1>>,
+    transitions: &Transitions,
+    gamma: f64,
+    op: Backup,
+    device: &Device,
+    chunk: usize,
+) -> Extraction {
+    let (n, n_actions) = (transitions.states(), transitions.actions());
     let k = transitions.max_successors().max(1);
     let chunk = (Q_CHUNK_ENTRIES / (n_actions * k)).max(1).min(chunk);
     let mut out = Extraction {

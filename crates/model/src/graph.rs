@@ -17,14 +17,26 @@ use crate::vr::Heads;
 
 /// f on the successors of every distinct state of the batch, evaluated once per distinct
 /// successor: `features` `[states, d]` (the whole feature table, on the batch's device) ->
-/// `[rows, actions, k]`.
+/// `[rows, actions, k]`. With destinations ([`crate::goals`]) f(s' | g) = r(s') + gamma
+/// V(s', g), 0 in place of V at each row's own goal; the model must have split heads.
 pub fn successor_values(
     model: &(impl Heads + ?Sized),
     features: &Tensor<2>,
     batch: &PairBatch,
 ) -> Tensor<3> {
-    let x = features.clone().select(0, batch.successors.clone());
-    let f_distinct = model.f_rows(x, batch.member_successors());
+    let x = batch.successor_inputs(features);
+    let blocks = batch.member_successors();
+    let f_distinct = match &batch.goals {
+        None => model.f_rows(x, blocks),
+        Some(goals) => {
+            // f(s' | g) = r(s') + gamma V(s', g), with V(g, g) = 0: the goal is absorbing.
+            let missing = "destinations need split heads (a reward head and a value head)";
+            let gamma = model.value_weight().expect(missing);
+            let r = model.reward_rows(x.clone(), blocks).expect(missing);
+            let v = model.value_rows(x, blocks).expect(missing);
+            r + (v * goals.continuing.clone()).mul_scalar(gamma)
+        }
+    };
     gather(f_distinct, batch.slots.clone()).reshape([batch.rows, batch.n_actions, batch.k])
 }
 
@@ -120,7 +132,7 @@ pub fn rewards(
     op: Backup,
     gamma: f64,
 ) -> Tensor<1> {
-    let x = features.clone().select(0, batch.states.clone());
+    let x = batch.state_inputs(features);
     let f = model.f_rows(x, batch.member_states());
     let v = masked_backup(q_values(model, features, batch), op, batch.mask.as_ref());
     f - v.mul_scalar(gamma)
@@ -143,7 +155,7 @@ pub fn consistency_penalty(
     op: Backup,
     continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
-    let x = features.clone().select(0, batch.states.clone());
+    let x = batch.state_inputs(features);
     let v_head = model.value_rows(x, batch.member_states())?;
     let q = q_values(model, features, batch);
     Some(mean_square_gap(v_head, q, batch, op, continuing))
@@ -161,7 +173,7 @@ pub fn consistency_penalty_of(
     op: Backup,
     continuing: Option<&Tensor<1>>,
 ) -> Option<Tensor<1>> {
-    let x = features.clone().select(0, batch.states.clone());
+    let x = batch.state_inputs(features);
     let v_head = model.value_rows(x, batch.member_states())?;
     let q = expected_successor_values(f, batch.probs.clone());
     Some(mean_square_gap(v_head, q, batch, op, continuing))
@@ -193,7 +205,7 @@ pub fn reward_square(
     features: &Tensor<2>,
     batch: &PairBatch,
 ) -> Option<Tensor<1>> {
-    let x = features.clone().select(0, batch.states.clone());
+    let x = batch.state_inputs(features);
     let r = model.reward_rows(x, batch.member_states())?;
     Some(batch.member_means(r.clone() * r, Blocks::States))
 }

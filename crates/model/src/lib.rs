@@ -27,7 +27,8 @@
 //!
 //! Modules: [`vr`] (the function families), [`batch`] (minibatches with distinct successors),
 //! [`graph`] (Q and the likelihood), [`backup`] and [`motion`] (the operators), [`mod@extract`] (the
-//! full-state pass), [`mask`] (variable action sets: which entries of Q are unavailable actions).
+//! full-state pass), [`mask`] (variable action sets: which entries of Q are unavailable actions), [`goals`]
+//! (destinations: rows of (state, goal) and a value head that reads the goal).
 
 #![warn(missing_docs)]
 
@@ -36,6 +37,7 @@ pub mod backup;
 pub mod batch;
 pub mod extract;
 pub mod gather;
+pub mod goals;
 pub mod graph;
 pub mod layer;
 pub mod linalg;

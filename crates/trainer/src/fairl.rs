@@ -69,6 +69,9 @@ pub struct Fairl<'a> {
     /// The planned policy's held-out NLL, with `train.early_stopping.objective =
     /// "planned-likelihood"`.
     planned: Option<PlannedLikelihood<'a>>,
+    /// The distinct destinations of the training trips (empty without destinations): the
+    /// penalties' goals ([`crate::goals`]).
+    goals: Vec<u32>,
 }
 
 impl<'a> Fairl<'a> {
@@ -112,8 +115,15 @@ impl<'a> Fairl<'a> {
                     session.fold_phase,
                 )
             }),
+            goals: session.train_demos.goals(),
             session,
         }
+    }
+
+    /// The number of rows the penalties could run over: the states, or with destinations every
+    /// (state, goal).
+    fn penalty_space(&self) -> usize {
+        self.session.states() * self.goals.len().max(1)
     }
 
     /// Where the penalties of a step run: over every state or drawn ones ([`ConsistencyAt::Drawn`],
@@ -122,7 +132,7 @@ impl<'a> Fairl<'a> {
     pub(crate) fn penalty_at(&self) -> ConsistencyAt {
         self.consistency
             .as_ref()
-            .filter(|c| self.session.states() > c.states)
+            .filter(|c| self.penalty_space() > c.states)
             .map_or(ConsistencyAt::Drawn, |c| c.at)
     }
 
@@ -137,6 +147,11 @@ impl<'a> Fairl<'a> {
         }
         let s = self.session;
         let n = s.states();
+        if !self.goals.is_empty() {
+            let mut rng = ChaCha8Rng::seed_from_u64(penalty_stream(self.seed, epoch, step));
+            let pairs = crate::goals::penalty_pairs(n, &self.goals, c.states, &mut rng);
+            return Some(self.builder.build(&s.dataset.mdp.transitions, &pairs));
+        }
         let one_pair = |state: usize| Step {
             state: state as u32,
             action: 0,
@@ -145,10 +160,7 @@ impl<'a> Fairl<'a> {
         let pairs: Vec<Step> = if n <= c.states {
             (0..n).map(one_pair).collect()
         } else {
-            let stream = self.seed.wrapping_mul(0xA076_1D64_78BD_642F)
-                ^ (epoch as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
-                ^ (step as u64).wrapping_mul(0x8EBC_6AF0_9C88_C6E3);
-            let mut rng = ChaCha8Rng::seed_from_u64(stream);
+            let mut rng = ChaCha8Rng::seed_from_u64(penalty_stream(self.seed, epoch, step));
             rand::seq::index::sample(&mut rng, n, c.states)
                 .into_iter()
                 .map(one_pair)
@@ -162,7 +174,7 @@ impl<'a> Fairl<'a> {
         let every = self
             .consistency
             .as_ref()
-            .is_some_and(|c| self.session.states() <= c.states);
+            .is_some_and(|c| self.penalty_space() <= c.states);
         if every {
             if let Some(all) = self.consistency.as_ref().and_then(|c| c.all.as_ref()) {
                 // A clone of tensor handles, not of their data.
@@ -301,6 +313,14 @@ impl<'a> Fairl<'a> {
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         Ok((optim.step(self.learning_rate, model, grads), nll))
     }
+}
+
+/// The seed of the penalty states of gradient step `step` of `epoch`: a function of (seed,
+/// epoch, step) alone, so a resumed run draws what an uninterrupted one does.
+fn penalty_stream(seed: u64, epoch: usize, step: usize) -> u64 {
+    seed.wrapping_mul(0xA076_1D64_78BD_642F)
+        ^ (epoch as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB)
+        ^ (step as u64).wrapping_mul(0x8EBC_6AF0_9C88_C6E3)
 }
 
 /// The weighted consistency penalty and reward prior of split heads over the distinct states of
@@ -481,6 +501,9 @@ impl Method for Fairl<'_> {
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {
         let s = self.session;
+        if let Some(goal) = crate::goals::reference_goal(&s.train_pairs) {
+            return self.extract_toward(model, goal);
+        }
         let mut ex = fairl_model::extract(
             model,
             &s.dataset.features,
@@ -490,6 +513,37 @@ impl Method for Fairl<'_> {
             &s.device,
             fairl_model::extract::DEFAULT_CHUNK,
         );
+        fairl_model::extract::end_episodes(&mut ex, s.dataset.mdp.terminal(), s.gamma, s.backup);
+        ex
+    }
+
+    fn goal_log_policy(&mut self, model: &VrFunction, goal: u32) -> Option<Vec<f64>> {
+        if self.goals.is_empty() {
+            return None;
+        }
+        let ex = self.extract_toward(model, goal);
+        let s = self.session;
+        crate::goals::log_policy(&ex.q, s.dataset.mdp.actions(), s.motion)
+    }
+}
+
+impl Fairl<'_> {
+    /// f, Q, V and R toward destination `goal` ([`crate::goals`]), the goal absorbing and the
+    /// MDP's terminal states ended as [`Method::extract`] ends them.
+    fn extract_toward(&self, model: &VrFunction, goal: u32) -> Extraction {
+        let s = self.session;
+        let table = crate::goals::goal_table(&s.dataset.features, goal);
+        let mut ex = fairl_model::extract::extract_toward(
+            model,
+            &table,
+            &s.dataset.mdp.transitions,
+            goal,
+            s.gamma,
+            s.backup,
+            &s.device,
+            fairl_model::extract::DEFAULT_CHUNK,
+        )
+        .expect("goal datasets train split heads (crate::goals::check_config)");
         fairl_model::extract::end_episodes(&mut ex, s.dataset.mdp.terminal(), s.gamma, s.backup);
         ex
     }

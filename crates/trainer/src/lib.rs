@@ -31,6 +31,7 @@ pub mod export;
 pub mod fairl;
 pub mod fallback;
 pub mod folds;
+pub mod goals;
 pub mod inducing;
 pub mod lock;
 pub mod member_stack;

@@ -85,6 +85,10 @@ impl Session {
                 config.method.name.as_str()
             )));
         }
+        let goals = dataset.demos.has_goals();
+        if goals && config.method.name == MethodName::Fairl {
+            crate::goals::check_config(config)?;
+        }
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
         let mut fallbacks = Vec::new();
@@ -150,6 +154,11 @@ impl Session {
             // shapes; on the run's own data the choice succeeded when the run was created.
             Err(_) if scaling_given => vr_config(&config.model, dataset.features.dim(), gamma),
             Err(e) => return Err(e.into()),
+        };
+        let vr_config = if goals && config.method.name == MethodName::Fairl {
+            crate::goals::with_goal_inputs(vr_config, dataset.features.dim())?
+        } else {
+            vr_config
         };
         Ok(Self {
             config: config.clone(),
@@ -478,6 +487,7 @@ fn optimizer_with_decay(t: &TrainConfig, weight_decay: f64) -> ModuleOptimizer {
 /// make each trip's goal absorbing for that trip alone, or it would learn from them wrongly.
 fn goals_supported(method: MethodName) -> bool {
     match method {
-        MethodName::Fairl | MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => false,
+        MethodName::Fairl => true,
+        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => false,
     }
 }

@@ -128,6 +128,16 @@ impl VrFunction {
         }
     }
 
+    /// The discount joining the heads of a split VR function (of every member, for an
+    /// ensemble of them); `None` for the families that learn f alone.
+    pub fn split_gamma(&self) -> Option<f64> {
+        match self {
+            VrFunction::Split(m) => Some(m.gamma()),
+            VrFunction::Ensemble(m) => m.members().first().and_then(VrFunction::split_gamma),
+            _ => None,
+        }
+    }
+
     /// The log-prior of the parameters added to the log-likelihood (the GP prior term for the
     /// Gaussian-process family and for split heads with a GP reward head): `[1]`; `None` for
     /// families without one and for an ensemble (which is never trained as a whole).
@@ -153,6 +163,9 @@ pub trait Heads {
     /// The log-prior of the parameters ([`VrFunction::log_prior`]), one per member: `[1]` or
     /// `[M]`; `None` without one.
     fn prior(&self) -> Option<Tensor<1>>;
+    /// The discount that joins split heads (f = r + gamma V); `None` for a family without a
+    /// value head.
+    fn value_weight(&self) -> Option<f64>;
 }
 
 impl Heads for VrFunction {
@@ -171,6 +184,9 @@ impl Heads for VrFunction {
     fn prior(&self) -> Option<Tensor<1>> {
         self.log_prior()
     }
+    fn value_weight(&self) -> Option<f64> {
+        self.split_gamma()
+    }
 }
 
 impl Heads for StackedVr {
@@ -186,5 +202,8 @@ impl Heads for StackedVr {
     /// The stacked families (MLP heads) have no prior.
     fn prior(&self) -> Option<Tensor<1>> {
         None
+    }
+    fn value_weight(&self) -> Option<f64> {
+        self.split_gamma()
     }
 }

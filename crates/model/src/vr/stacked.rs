@@ -216,6 +216,11 @@ impl StackedVr {
         Some(head.forward(features, blocks))
     }
 
+    /// The discount joining split heads; `None` for one network.
+    pub fn split_gamma(&self) -> Option<f64> {
+        self.reward.as_ref().map(|_| self.gamma)
+    }
+
     /// The value heads of split heads (`None` for one network): `[n, d_input]` -> `[n]`.
     pub fn value(&self, features: Tensor<2>, blocks: &[usize]) -> Option<Tensor<1>> {
         self.reward.as_ref()?;
