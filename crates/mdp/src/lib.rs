@@ -26,6 +26,8 @@ pub mod metrics;
 pub mod objects;
 pub mod operators;
 pub mod planning;
+pub mod planning_goals;
+pub mod routes;
 pub mod sampling;
 
 /// The discount of every generated environment, of the pose MDP and of a Gymnasium dataset when
