@@ -87,6 +87,12 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
         line.push_str(&format!("  evd {e:.4}"));
     }
     line.push_str(&format!("  valid nll {:.4}", s.valid_nll));
+    if let Some(r) = &s.routes {
+        line.push_str(&format!(
+            "  routes of {} held-out trips: jaccard {:.3}, match {:.3}",
+            r.trips, r.route_jaccard, r.route_match
+        ));
+    }
     if let Some(b) = s.bellman_residual {
         line.push_str(&format!(
             "  bellman residual {:.2e} mean, {:.2e} max",
@@ -182,6 +188,12 @@ pub fn evaluate(args: EvaluateArgs) -> anyhow::Result<ExitCode> {
             println!("evd        {d:.6}");
         }
         _ => println!("pearson    - (the dataset has no reward.csv)"),
+    }
+    if let Some(r) = &e.routes {
+        println!("held-out trips {} ({} unreached)", r.trips, r.unreached);
+        println!("route jaccard  {:.6}", r.route_jaccard);
+        println!("route match    {:.6}", r.route_match);
+        println!("held-out nll   {:.6}", r.heldout_nll);
     }
     Ok(ExitCode::SUCCESS)
 }

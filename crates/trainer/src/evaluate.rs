@@ -35,6 +35,10 @@ pub struct Evaluation {
     /// `train.evd = false`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub evd: Option<f64>,
+    /// Route metrics of the dataset's held-out trips (`heldout.csv`, [`crate::routes`]); absent
+    /// without them.
+    #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
+    pub routes: Option<crate::routes::RouteMetrics>,
 }
 
 /// A finished run opened for inference: its config and scaling, a session on its data (or on
@@ -87,6 +91,9 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
         .reward
         .as_deref()
         .map(|t| ground_truth(&session.dataset.mdp, t, &ex.r, opened.config.train.evd));
+    let dir = data_dir.or(opened.config.data.dir.as_deref());
+    let routes = crate::routes::heldout_trips(&session.dataset, dir)?
+        .and_then(|h| crate::routes::route_metrics(&mut *method, &model, &session.dataset, &h));
     Ok(Evaluation {
         data: data_dir
             .map(|d| d.display().to_string())
@@ -98,6 +105,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
             .then(|| method.nll(&model, &session.valid_pairs)),
         pearson: gt.map(|g| g.pearson),
         evd: gt.and_then(|g| g.evd),
+        routes,
     })
 }
 

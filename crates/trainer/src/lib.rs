@@ -46,6 +46,7 @@ pub mod overrides;
 pub mod planned;
 pub mod progress;
 pub mod registry;
+pub mod routes;
 pub mod run;
 pub mod session;
 pub mod stacked;

@@ -203,6 +203,11 @@ pub struct Summary {
     /// (a resumed run: of the last attempt only). Absent in summaries of older runs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_seconds: Option<f64>,
+    /// Route metrics of the dataset's held-out trips with destinations (`heldout.csv`,
+    /// [`crate::routes`]): `route_jaccard`, `route_match`, `heldout_nll` and the counts, as
+    /// keys of the summary itself. Absent without held-out trips.
+    #[serde(default, flatten, skip_serializing_if = "Option::is_none")]
+    pub routes: Option<crate::routes::RouteMetrics>,
 }
 
 impl Summary {

@@ -247,6 +247,11 @@ fn finish(
         .as_deref()
         .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r, config.train.evd));
     let epochs = state.epoch;
+    let heldout =
+        crate::routes::heldout_trips(&session.dataset, session.config.data.dir.as_deref())?;
+    let routes = heldout
+        .as_ref()
+        .and_then(|h| crate::routes::route_metrics(method, &valid_model, &session.dataset, h));
     let summary = Summary {
         method: config.method.name.as_str().into(),
         pearson: gt.map(|g| g.pearson),
@@ -291,6 +296,7 @@ fn finish(
             .then(|| BellmanResidual::of(&ex.bellman_residuals(session.gamma)))
             .flatten(),
         wall_seconds: Some(started.elapsed().as_secs_f64()),
+        routes,
     };
     summary.write(&run_dir.join("summary.json"))?;
     Ok(summary)

@@ -244,9 +244,26 @@ fn the_training_graph_and_the_extraction_agree_toward_a_goal() {
 fn trained_policies_head_for_each_trips_own_destination() {
     let tmp = tempfile::tempdir().unwrap();
     let config = written(tmp.path(), &road_grid(120, 2));
+    let heldout = road_grid(20, 9).demos;
+    Dataset::write_heldout(&tmp.path().join("data"), &heldout).unwrap();
     let summary = train(&config, &tmp.path().join("run"), &[]);
-    eprintln!("pearson {:?}", summary.pearson);
+    eprintln!("pearson {:?}, routes {:?}", summary.pearson, summary.routes);
     assert!(summary.pearson.unwrap() > 0.5, "{:?}", summary.pearson);
+    // The held-out trips' routes: the noisy demonstrator strays from the best route now and
+    // then, so overlap, not identity, is what a good policy shows.
+    let routes = summary
+        .routes
+        .clone()
+        .expect("heldout.csv gives route metrics");
+    assert_eq!((routes.trips, routes.unreached), (20, 0));
+    assert!(routes.route_jaccard > 0.7, "{routes:?}");
+    assert!(routes.heldout_nll.is_finite());
+    let json = common::read(&tmp.path().join("run/summary.json"));
+    for key in ["\"route_jaccard\"", "\"route_match\"", "\"heldout_nll\""] {
+        assert!(json.contains(key), "summary.json lacks {key}");
+    }
+    let evaluation = fairl_trainer::evaluate::evaluate(&tmp.path().join("run"), None).unwrap();
+    assert_eq!(evaluation.routes, Some(routes));
     // Toward each destination, the most likely action from every state is a move on a best
     // route (the true V* toward that goal rises along it) in at least 90% of the states.
     let session = session_of(tmp.path(), CONFIG).unwrap();
