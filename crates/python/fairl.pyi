@@ -29,8 +29,10 @@ class Dataset:
         available: Optional[npt.ArrayLike] = None,
     ) -> None:
         """features [S, d]; transitions a dense [S, A, S] array or (state, action, next_state,
-        prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory or [N, 4] (trajectory,
-        step, state, action); reward [S] (collected on arriving in a state); grid (width,
+        prob) 1-D arrays; demos [N, 2] (state, action) of one trajectory, [N, 4] (trajectory,
+        step, state, action) or [N, 5] (trajectory, step, state, action, goal: the trip's
+        destination, absorbing for that trip alone); reward [S] (collected on arriving in a
+        state); grid (width,
         height), state index x + y * width; terminal: states where an episode ends (value 0).
 
         Variable action sets: available [S, A] bool marks the actions each state has. An

@@ -202,35 +202,44 @@ fn transitions(
     .map_err(errors::mdp)
 }
 
-/// Demonstrations from `[N, 2]` (state, action) rows, one trajectory, or `[N, 4]`
-/// (trajectory, step, state, action) rows.
+/// Demonstrations from `[N, 2]` (state, action) rows, one trajectory, `[N, 4]`
+/// (trajectory, step, state, action) rows, or `[N, 5]` rows that add each trip's destination
+/// (`goal`, the same on every row of a trajectory).
 fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
     let rows = as_array(obj, "int64")?;
     let rows: PyReadonlyArray2<i64> = rows
         .extract()
-        .map_err(|_| bad("demos: expected an integer array [N, 2] or [N, 4]"))?;
+        .map_err(|_| bad("demos: expected an integer array [N, 2], [N, 4] or [N, 5]"))?;
     let view = rows.as_array();
     let cols = view.ncols();
-    let step = |s: i64, a: i64, i: usize| -> PyResult<Step> {
-        if s < 0 || a < 0 || s > u32::MAX as i64 || a > u32::MAX as i64 {
-            return Err(bad(format!(
+    let index = |v: i64| (0..=u32::MAX as i64).contains(&v).then_some(v as u32);
+    let step = |s: i64, a: i64, g: Option<i64>, i: usize| -> PyResult<Step> {
+        let goal = match g {
+            None => None,
+            Some(g) => Some(
+                index(g).ok_or_else(|| bad(format!("demos row {i}: goal {g} out of range")))?,
+            ),
+        };
+        match (index(s), index(a)) {
+            (Some(state), Some(action)) => Ok(Step {
+                state,
+                action,
+                goal,
+            }),
+            _ => Err(bad(format!(
                 "demos row {i}: state {s}, action {a} out of range"
-            )));
+            ))),
         }
-        Ok(Step {
-            state: s as u32,
-            action: a as u32,
-            goal: None,
-        })
     };
     let mut trajectories: Vec<(i64, Vec<(i64, Step)>)> = Vec::new();
     for (i, row) in view.outer_iter().enumerate() {
-        let (id, order, s, a) = match cols {
-            2 => (0, i as i64, row[0], row[1]),
-            4 => (row[0], row[1], row[2], row[3]),
-            _ => return Err(bad(format!("demos: {cols} columns, expected 2 or 4"))),
+        let (id, order, s, a, g) = match cols {
+            2 => (0, i as i64, row[0], row[1], None),
+            4 => (row[0], row[1], row[2], row[3], None),
+            5 => (row[0], row[1], row[2], row[3], Some(row[4])),
+            _ => return Err(bad(format!("demos: {cols} columns, expected 2, 4 or 5"))),
         };
-        let st = step(s, a, i)?;
+        let st = step(s, a, g, i)?;
         match trajectories.iter_mut().find(|(t, _)| *t == id) {
             Some((_, steps)) => steps.push((order, st)),
             None => trajectories.push((id, vec![(order, st)])),

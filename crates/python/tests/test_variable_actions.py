@@ -115,3 +115,23 @@ def test_a_run_gives_an_unavailable_action_no_probability(tmp_path):
     policy = np.exp(rows - rows.max(axis=1, keepdims=True))
     policy /= policy.sum(axis=1, keepdims=True)
     assert (policy[~available[:GOAL]] == 0.0).all()
+
+
+def test_demos_with_a_goal_column_train_and_a_step_in_the_goal_is_refused(tmp_path):
+    # Destinations (issue #34): [N, 5] rows add each trip's goal. Trips on the corridor toward
+    # cell 3 and toward cell 0 (the goal is absorbing for its own trip only).
+    P, available = corridor()
+    rows = [[0, 0, 0, 0, 3], [0, 1, 1, 0, 3], [0, 2, 2, 0, 3], [1, 0, 3, 1, 0], [1, 1, 2, 1, 0],
+            [1, 2, 1, 1, 0], [2, 0, 1, 0, 3], [2, 1, 2, 0, 3], [3, 0, 2, 1, 0], [3, 1, 1, 1, 0]]
+    ds = fairl.Dataset(features(), P, np.array(rows), 0.9, terminal=[GOAL], available=available)
+    ds.save(tmp_path / "data")
+    assert (tmp_path / "data" / "demos.csv").read_text().startswith("trajectory,step,state,action,goal\n")
+    short = {"train.epochs": 5, "train.early_stopping.folds": 2, "train.early_stopping.min_fold_pairs": 0}
+    run = fairl.train(data=ds, config=str(CONFIG), set=short, out=tmp_path / "run")
+    assert np.isfinite(run.reward).all()
+    # A step taken in the trip's own goal, and a goal that changes within a trip.
+    with pytest.raises(fairl.FairlError, match="goal"):
+        fairl.Dataset(features(), P, np.array([[0, 0, 3, 1, 3]]), 0.9, terminal=[GOAL], available=available)
+    with pytest.raises(fairl.FairlError, match="different goals"):
+        fairl.Dataset(features(), P, np.array([[0, 0, 0, 0, 3], [0, 1, 1, 0, 2]]), 0.9,
+                      terminal=[GOAL], available=available)
