@@ -29,6 +29,7 @@ pub mod planning;
 pub mod planning_goals;
 pub mod routes;
 pub mod sampling;
+pub mod trip_metrics;
 
 /// The discount of every generated environment, of the pose MDP and of a Gymnasium dataset when
 /// none is given: the one default of fairl (the paper's experiments use 0.9).

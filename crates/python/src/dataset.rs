@@ -216,9 +216,9 @@ fn demonstrations(obj: &Bound<'_, PyAny>) -> PyResult<Demonstrations> {
     let step = |s: i64, a: i64, g: Option<i64>, i: usize| -> PyResult<Step> {
         let goal = match g {
             None => None,
-            Some(g) => Some(
-                index(g).ok_or_else(|| bad(format!("demos row {i}: goal {g} out of range")))?,
-            ),
+            Some(g) => {
+                Some(index(g).ok_or_else(|| bad(format!("demos row {i}: goal {g} out of range")))?)
+            }
         };
         match (index(s), index(a)) {
             (Some(state), Some(action)) => Ok(Step {

@@ -86,11 +86,16 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
     let mut method = crate::registry::build(&session)?;
     let all: Vec<_> = session.dataset.demos.pairs().collect();
     let ex = session.in_pool(|| method.extract(&model));
-    let gt = session
-        .dataset
-        .reward
-        .as_deref()
-        .map(|t| ground_truth(&session.dataset.mdp, t, &ex.r, opened.config.train.evd));
+    let gt = session.dataset.reward.as_deref().map(|t| {
+        let goals = crate::metrics::trip_goals(&session.dataset.demos);
+        ground_truth(
+            &session.dataset.mdp,
+            t,
+            &ex.r,
+            opened.config.train.evd,
+            &goals,
+        )
+    });
     let dir = data_dir.or(opened.config.data.dir.as_deref());
     let routes = crate::routes::heldout_trips(&session.dataset, dir)?
         .and_then(|h| crate::routes::route_metrics(&mut *method, &model, &session.dataset, &h));

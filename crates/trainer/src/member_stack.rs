@@ -217,7 +217,8 @@ pub(crate) fn train_stack(
                     .map(|(method, model)| {
                         let reward = method.reward(&model.valid());
                         let mdp = &session.dataset.mdp;
-                        let gt = ground_truth(mdp, truth, &reward, with_evd);
+                        let goals = crate::metrics::trip_goals(&session.dataset.demos);
+                        let gt = ground_truth(mdp, truth, &reward, with_evd, &goals);
                         Some((gt.pearson, gt.evd))
                     })
                     .collect()

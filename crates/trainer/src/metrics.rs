@@ -3,7 +3,8 @@
 use std::io::Write;
 use std::path::Path;
 
-use fairl_mdp::{metrics, Mdp};
+use fairl_mdp::trip_metrics::trip_value_difference;
+use fairl_mdp::{metrics, Demonstrations, Mdp};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
@@ -45,13 +46,40 @@ pub struct GroundTruth {
 }
 
 /// Pearson correlation and (when `with_evd`) expected value difference of `learned` against
-/// `truth` on `mdp`. The EVD solves two MDPs; the correlation is a single pass.
-pub fn ground_truth(mdp: &Mdp, truth: &[f64], learned: &[f32], with_evd: bool) -> GroundTruth {
+/// `truth` on `mdp`. The EVD solves two MDPs; the correlation is a single pass. With `goals`
+/// (the trips' destinations and their counts, [`trip_goals`]) the EVD is the trips' own,
+/// toward each destination ([`fairl_mdp::trip_metrics`]), two solves and an evaluation per
+/// destination.
+pub fn ground_truth(
+    mdp: &Mdp,
+    truth: &[f64],
+    learned: &[f32],
+    with_evd: bool,
+    goals: &[(u32, usize)],
+) -> GroundTruth {
     let learned: Vec<f64> = learned.iter().map(|&r| r as f64).collect();
+    let evd = || {
+        if goals.is_empty() {
+            metrics::expected_value_difference(mdp, truth, &learned)
+        } else {
+            trip_value_difference(mdp, truth, &learned, goals).unwrap_or(f64::NAN)
+        }
+    };
     GroundTruth {
         pearson: metrics::pearson(truth, &learned),
-        evd: with_evd.then(|| metrics::expected_value_difference(mdp, truth, &learned)),
+        evd: with_evd.then(evd),
     }
+}
+
+/// The destinations of `demos`' trips and how many trips go to each, ascending; empty without
+/// destinations.
+pub fn trip_goals(demos: &Demonstrations) -> Vec<(u32, usize)> {
+    let mut goals: Vec<u32> = demos.trajectories.iter().filter_map(|t| t.goal()).collect();
+    goals.sort_unstable();
+    goals
+        .chunk_by(|a, b| a == b)
+        .map(|run| (run[0], run.len()))
+        .collect()
 }
 
 /// The header of `metrics.csv`.

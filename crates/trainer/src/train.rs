@@ -171,6 +171,7 @@ fn train_model(
                     truth,
                     &method.reward(&valid_model),
                     with_evd,
+                    &crate::metrics::trip_goals(&session.dataset.demos),
                 );
                 record.pearson = Some(gt.pearson);
                 record.evd = gt.evd;
@@ -241,11 +242,10 @@ fn finish(
         config.train.write_q,
     )?;
     model_dir::write_model(run_dir, &valid_model)?;
-    let gt = session
-        .dataset
-        .reward
-        .as_deref()
-        .map(|truth| ground_truth(&session.dataset.mdp, truth, &ex.r, config.train.evd));
+    let gt = session.dataset.reward.as_deref().map(|truth| {
+        let goals = crate::metrics::trip_goals(&session.dataset.demos);
+        ground_truth(&session.dataset.mdp, truth, &ex.r, config.train.evd, &goals)
+    });
     let epochs = state.epoch;
     let heldout =
         crate::routes::heldout_trips(&session.dataset, session.config.data.dir.as_deref())?;

@@ -249,6 +249,9 @@ fn trained_policies_head_for_each_trips_own_destination() {
     let summary = train(&config, &tmp.path().join("run"), &[]);
     eprintln!("pearson {:?}, routes {:?}", summary.pearson, summary.routes);
     assert!(summary.pearson.unwrap() > 0.5, "{:?}", summary.pearson);
+    // The trips' own EVD, toward each destination: finite, and not below 0 past the tolerance.
+    let evd = summary.evd.expect("train.evd is on by default");
+    assert!(evd.is_finite() && evd > -1e-6, "{evd}");
     // The held-out trips' routes: the noisy demonstrator strays from the best route now and
     // then, so overlap, not identity, is what a good policy shows.
     let routes = summary
