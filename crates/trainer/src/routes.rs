@@ -32,12 +32,13 @@ pub struct RouteMetrics {
     pub unreached: usize,
     /// Mean NLL of the held-out trips' (state, action) pairs.
     pub heldout_nll: f64,
-    /// The first few trips' (demonstrated, predicted) routes, for the map (`reward.svg`).
-    #[serde(skip)]
-    pub examples: Vec<(Vec<u32>, Vec<u32>)>,
+    /// The first few held-out trips' (demonstrated, predicted) routes as state lists, for the
+    /// map of `reward.svg` (the predicted one empty when the goal is unreached).
+    #[serde(default)]
+    pub route_examples: Vec<(Vec<u32>, Vec<u32>)>,
 }
 
-/// How many trips' routes [`RouteMetrics::examples`] keeps.
+/// How many trips' routes [`RouteMetrics::route_examples`] keeps.
 pub const EXAMPLE_ROUTES: usize = 4;
 
 /// The held-out trips of the dataset in `dir` (its `heldout.csv`, read against `dataset`); `None`
@@ -99,7 +100,7 @@ pub fn route_metrics(
         route_match: scored.iter().filter(|s| s.1).count() as f64 / count,
         unreached: scored.iter().filter(|s| s.3.is_empty()).count(),
         heldout_nll: method.nll(model, &pairs),
-        examples: scored
+        route_examples: scored
             .into_iter()
             .take(EXAMPLE_ROUTES)
             .map(|(_, _, shown, predicted)| (shown, predicted))
