@@ -16,6 +16,9 @@ pub const METRICS: &[&str] = &[
     "seconds_per_epoch",
     "train_seconds",
     "wall_seconds",
+    "route_jaccard",
+    "route_match",
+    "heldout_nll",
 ];
 
 /// The x of a curve plot: cumulative training seconds, from each cell's `metrics.csv`.

@@ -24,6 +24,9 @@ pub fn metric(s: &Summary, name: &str) -> Option<f64> {
         "states" => Some(s.states as f64),
         "pairs" => Some((s.train_pairs + s.valid_pairs) as f64),
         "train_pairs" => Some(s.train_pairs as f64),
+        "route_jaccard" => s.routes.as_ref().map(|r| r.route_jaccard),
+        "route_match" => s.routes.as_ref().map(|r| r.route_match),
+        "heldout_nll" => s.routes.as_ref().map(|r| r.heldout_nll),
         _ => None,
     }
 }

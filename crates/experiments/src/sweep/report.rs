@@ -133,8 +133,21 @@ fn opt(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
+/// The route metrics' columns, in results.csv and results.md only when some cell has them
+/// (held-out trips with destinations), so that the tables of every other sweep stay as they were.
+const ROUTE_COLUMNS: [(&str, &str); 3] = [
+    ("route_jaccard", "route jaccard"),
+    ("route_match", "route match"),
+    ("heldout_nll", "held-out nll"),
+];
+
+fn with_routes(results: &[CellResult]) -> bool {
+    results.iter().any(|r| r.summary.routes.is_some())
+}
+
 /// `results.csv`: one row per finished cell: its folder, one column per grid field, the metrics.
 pub fn results_csv(sweep: &Sweep, results: &[CellResult]) -> String {
+    let routes = with_routes(results);
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut header = vec!["cell".to_string()];
     header.extend(sweep.fields().iter().map(|(f, _)| f.to_string()));
@@ -156,6 +169,9 @@ pub fn results_csv(sweep: &Sweep, results: &[CellResult]) -> String {
         ]
         .map(String::from),
     );
+    if routes {
+        header.extend(ROUTE_COLUMNS.iter().map(|c| c.0.to_string()));
+    }
     w.write_record(&header).expect("writes to memory");
     for r in results {
         let s = &r.summary;
@@ -176,6 +192,9 @@ pub fn results_csv(sweep: &Sweep, results: &[CellResult]) -> String {
             s.valid_pairs.to_string(),
             opt(s.wall_seconds),
         ]);
+        if routes {
+            row.extend(ROUTE_COLUMNS.iter().map(|c| opt(metric(s, c.0))));
+        }
         w.write_record(&row).expect("writes to memory");
     }
     String::from_utf8(w.into_inner().expect("flushes")).expect("utf-8")
@@ -267,7 +286,7 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
                 .join(", ")
         ));
     }
-    let columns = [
+    let mut columns = vec![
         ("pearson", "pearson"),
         ("evd", "evd"),
         ("valid_nll", "valid nll"),
@@ -275,6 +294,9 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
         ("seconds_per_epoch", "s/epoch"),
         ("wall_seconds", "wall"),
     ];
+    if with_routes(results) {
+        columns.extend(ROUTE_COLUMNS);
+    }
     let mut header: Vec<String> = keep.iter().map(|&i| fields[i].0.to_string()).collect();
     header.push("n".into());
     header.extend(columns.iter().map(|c| c.1.to_string()));
@@ -283,7 +305,7 @@ pub fn results_markdown(sweep: &Sweep, results: &[CellResult]) -> String {
     for (key, group) in group_by(results, &keep) {
         let mut row = key;
         row.push(group.len().to_string());
-        for (name, _) in columns {
+        for &(name, _) in &columns {
             row.push(stat(&values(&group, name), format_metric(name)));
         }
         md.push_str(&table_row(row));
