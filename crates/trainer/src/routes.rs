@@ -38,6 +38,9 @@ pub struct RouteMetrics {
     pub route_examples: Vec<(Vec<u32>, Vec<u32>)>,
 }
 
+/// One trip's score: Jaccard overlap, exact match, the demonstrated and the predicted route.
+type TripScore = (f64, bool, Vec<u32>, Vec<u32>);
+
 /// How many trips' routes [`RouteMetrics::route_examples`] keeps.
 pub const EXAMPLE_ROUTES: usize = 4;
 
@@ -70,7 +73,7 @@ pub fn route_metrics(
         }
     }
     let n = heldout.trajectories.len();
-    let mut scored: Vec<Option<(f64, bool, Vec<u32>, Vec<u32>)>> = vec![None; n];
+    let mut scored: Vec<Option<TripScore>> = vec![None; n];
     for (&goal, trips) in &by_goal {
         let log_pi = method.goal_log_policy(model, goal)?;
         for &i in trips {

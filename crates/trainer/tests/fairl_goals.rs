@@ -283,10 +283,10 @@ fn trained_policies_head_for_each_trips_own_destination() {
             let q = |a: usize| step(s, a).map_or(f64::NEG_INFINITY, |n| reward(n) + v[n]);
             let top = (0..4).map(q).fold(f64::NEG_INFINITY, f64::max);
             good += (q(best) >= top - 1e-9) as usize;
-            for a in 0..4 {
+            for (a, &logp) in row.iter().enumerate() {
                 if step(s, a).is_none() {
                     assert_eq!(
-                        row[a],
+                        logp,
                         f64::NEG_INFINITY,
                         "an unavailable move has probability"
                     );
