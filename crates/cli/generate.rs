@@ -8,6 +8,7 @@ use clap::{Args, Subcommand};
 use fairl_mdp::env;
 use fairl_mdp::env::gridworld::{GridFeatures, GridworldConfig};
 use fairl_mdp::env::objectworld::{FeatureKind, ObjectworldConfig};
+use fairl_mdp::env::road::{CityConfig, RoadConfig, RoadDataset};
 use fairl_mdp::env::terrain::TerrainConfig;
 
 #[derive(Subcommand, Debug)]
@@ -20,6 +21,75 @@ pub enum GenerateCommand {
     /// A windy grid whose features are smooth random fields in [0, 1] and whose reward is a
     /// nonlinear rule of four of them (default grid 32).
     Terrain(TerrainArgs),
+    /// A road network from an OpenStreetMap extract: states are directed road segments,
+    /// actions the 8 turn classes, trips with destinations (demos.csv with a goal column,
+    /// heldout.csv, geometry.csv).
+    Road(RoadArgs),
+    /// A synthetic city: an N x N grid of junctions with arterials, one-way streets and missing
+    /// links, as a road network (see `road`).
+    City(CityArgs),
+}
+
+/// The trip and output flags of the road environments (`road`, `city`).
+#[derive(Args, Debug)]
+pub struct TripArgs {
+    /// Training trips (demos.csv).
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_TRIPS)]
+    pub trips: usize,
+    /// Held-out trips (heldout.csv), to the same destinations.
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_HELDOUT)]
+    pub heldout: usize,
+    /// Number of distinct destinations, drawn uniformly among the segments.
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_DESTINATIONS)]
+    pub destinations: usize,
+    /// The driver's Boltzmann temperature in reward units (0: optimal routes).
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_NOISE)]
+    pub noise: f64,
+    /// Discount factor in [0, 1).
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_GAMMA)]
+    pub gamma: f64,
+    /// Seed of the map (city), the destinations, the origins and the drives.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Dataset directory to write (created; an existing non-empty one needs --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace the files of an existing dataset directory.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct RoadArgs {
+    /// The OpenStreetMap .osm.pbf extract (fairl ships crates/mdp/data/osm/helsinki.osm.pbf).
+    #[arg(long)]
+    pub osm: PathBuf,
+    #[command(flatten)]
+    pub trips: TripArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct CityArgs {
+    /// Junctions per side: an N x N grid (500: about a million directed segments).
+    #[arg(long, default_value_t = CityConfig::default().blocks)]
+    pub blocks: usize,
+    /// Distance between neighbouring junctions, metres.
+    #[arg(long, default_value_t = CityConfig::default().block_size)]
+    pub block_size: f64,
+    /// Largest random shift of a junction along each axis, metres.
+    #[arg(long, default_value_t = CityConfig::default().jitter)]
+    pub jitter: f64,
+    /// Every k-th row and column is an arterial (primary, 50 or 60 km/h, 2 lanes; 0: none).
+    #[arg(long, default_value_t = CityConfig::default().arterial_every)]
+    pub arterial_every: usize,
+    /// Probability that a residential street is one-way (random direction).
+    #[arg(long, default_value_t = CityConfig::default().oneway_fraction)]
+    pub oneway_fraction: f64,
+    /// Probability that a residential link is removed.
+    #[arg(long, default_value_t = CityConfig::default().removed_fraction)]
+    pub removed_fraction: f64,
+    #[command(flatten)]
+    pub trips: TripArgs,
 }
 
 /// Flags shared by every environment.
@@ -120,6 +190,41 @@ fn parse_grid_features(s: &str) -> Result<GridFeatures, String> {
 
 pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
     let (dataset, common) = match cmd {
+        GenerateCommand::Road(a) => {
+            let t = &a.trips;
+            let config = RoadConfig {
+                osm: a.osm.clone(),
+                gamma: t.gamma,
+                trips: t.trips,
+                heldout: t.heldout,
+                destinations: t.destinations,
+                noise: t.noise,
+                seed: t.seed,
+            };
+            config.validate().map_err(anyhow::Error::msg)?;
+            check_out(&t.out, t.force)?;
+            return write_road(&config.build()?, &t.out);
+        }
+        GenerateCommand::City(a) => {
+            let t = &a.trips;
+            let config = CityConfig {
+                blocks: a.blocks,
+                block_size: a.block_size,
+                jitter: a.jitter,
+                arterial_every: a.arterial_every,
+                oneway_fraction: a.oneway_fraction,
+                removed_fraction: a.removed_fraction,
+                gamma: t.gamma,
+                trips: t.trips,
+                heldout: t.heldout,
+                destinations: t.destinations,
+                noise: t.noise,
+                seed: t.seed,
+            };
+            config.validate().map_err(anyhow::Error::msg)?;
+            check_out(&t.out, t.force)?;
+            return write_road(&config.build()?, &t.out);
+        }
         GenerateCommand::Objectworld(a) => {
             let c = &a.common;
             let config = ObjectworldConfig {
@@ -169,18 +274,7 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
         }
     };
     let out = &common.out;
-    if out.exists()
-        && std::fs::read_dir(out)
-            .with_context(|| out.display().to_string())?
-            .next()
-            .is_some()
-        && !common.force
-    {
-        bail!(
-            "{} already exists and is not empty; choose another --out or pass --force",
-            out.display()
-        );
-    }
+    check_out(out, common.force)?;
     dataset.write(out)?;
     let s = dataset.summary();
     println!(
@@ -191,5 +285,29 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
         s.trajectories,
         s.steps
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Refuses an existing non-empty `out` unless `force`.
+fn check_out(out: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    if out.exists()
+        && std::fs::read_dir(out)
+            .with_context(|| out.display().to_string())?
+            .next()
+            .is_some()
+        && !force
+    {
+        bail!(
+            "{} already exists and is not empty; choose another --out or pass --force",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Writes a road dataset (with heldout.csv and geometry.csv) and prints its summary line.
+fn write_road(data: &RoadDataset, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    data.write(out)?;
+    println!("wrote {}: {}", out.display(), data.summary_line());
     Ok(ExitCode::SUCCESS)
 }

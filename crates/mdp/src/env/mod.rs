@@ -1,7 +1,8 @@
-//! Synthetic environments of docs/environments.md: the windy gridworld, Levine's objectworld and the
-//! terrain world (smooth random fields as features, a nonlinear reward of them).
+//! Synthetic environments of docs/environments.md: the windy gridworld, Levine's objectworld, the
+//! terrain world (smooth random fields as features, a nonlinear reward of them) and road
+//! networks ([`road`]: OpenStreetMap extracts and synthetic cities, states are road segments).
 //!
-//! All three live on an N x N grid with state index `x + y * N` and the five actions of
+//! The first three live on an N x N grid with state index `x + y * N` and the five actions of
 //! [`MOVES`]. Each environment has a serde config (embeddable in TOML experiment files) whose
 //! `generate()` builds a complete [`crate::Dataset`]: MDP, features, ground-truth reward and
 //! demonstrations of a noisy optimal demonstrator.
@@ -9,6 +10,7 @@
 pub mod gridworld;
 pub mod objectworld;
 pub mod pose;
+pub mod road;
 pub mod terrain;
 
 pub use gridworld::{grid_transitions, GridFeatures, GridworldConfig};
@@ -39,6 +41,12 @@ pub enum GenerateConfig {
     Gridworld(GridworldConfig),
     /// `env = "terrain"`: a terrain dataset ([`TerrainConfig`]).
     Terrain(TerrainConfig),
+    /// `env = "road"`: a road network from an OpenStreetMap extract (`osm = "path"`,
+    /// [`road::RoadConfig`]). Inline generation gives the training trips only; `fairl generate
+    /// road` also writes `heldout.csv` and `geometry.csv`.
+    Road(road::RoadConfig),
+    /// `env = "city"`: a synthetic city grid ([`road::CityConfig`]), as `Road`.
+    City(road::CityConfig),
 }
 
 impl GenerateConfig {
@@ -48,6 +56,8 @@ impl GenerateConfig {
             Self::Objectworld(c) => c.validate(),
             Self::Gridworld(c) => c.validate(),
             Self::Terrain(c) => c.validate(),
+            Self::Road(c) => c.validate(),
+            Self::City(c) => c.validate(),
         }
     }
 
@@ -57,6 +67,8 @@ impl GenerateConfig {
             Self::Objectworld(c) => c.generate(),
             Self::Gridworld(c) => c.generate(),
             Self::Terrain(c) => c.generate(),
+            Self::Road(c) => c.generate(),
+            Self::City(c) => c.generate(),
         }
     }
 }
