@@ -86,13 +86,13 @@ fn segments_directions_components_and_turns_of_a_small_graph() {
     ];
     assert_eq!(net.next, expected);
     let data = fairl_mdp::env::road::road_transitions(&net).unwrap();
-    for s in 0..8 {
-        for a in 0..ACTIONS {
+    for (s, row) in expected.iter().enumerate() {
+        for (a, &to) in row.iter().enumerate() {
             let (next, probs) = data.successors(s, a);
-            if expected[s][a] == NO_EXIT {
+            if to == NO_EXIT {
                 assert!(next.is_empty());
             } else {
-                assert_eq!((next, probs), (&[expected[s][a]][..], &[1.0f32][..]));
+                assert_eq!((next, probs), (&[to][..], &[1.0f32][..]));
             }
         }
     }

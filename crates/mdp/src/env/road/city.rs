@@ -149,7 +149,7 @@ impl CityConfig {
         let streets: Vec<(bool, Direction, f64)> = (0..2 * n)
             .map(|k| {
                 let index = k % n;
-                if self.arterial_every > 0 && index % self.arterial_every == 0 {
+                if self.arterial_every > 0 && index.is_multiple_of(self.arterial_every) {
                     let speed = if rng.random_bool(0.5) { 60.0 } else { 50.0 };
                     (true, Direction::Both, speed)
                 } else {

@@ -96,7 +96,7 @@ pub fn road_features(net: &RoadNetwork) -> Features {
     };
     let ((x0, sx), (y0, sy)) = (range(0), range(1));
     let mut data = Vec::with_capacity(net.states() * dim);
-    for s in 0..net.states() {
+    for (s, &t) in time.iter().enumerate() {
         data.extend(
             RoadClass::ALL
                 .iter()
@@ -108,7 +108,7 @@ pub fn road_features(net: &RoadNetwork) -> Features {
                 net.maxspeed[s] / 100.0,
                 net.lanes[s],
                 net.length[s] / 1000.0,
-                time[s] / 60.0,
+                t / 60.0,
                 net.exits(s).count() as f64,
                 ((mid[0] - x0) * sx).clamp(0.0, 1.0),
                 ((mid[1] - y0) * sy).clamp(0.0, 1.0),
@@ -227,12 +227,14 @@ impl RoadDataset {
         let s = &self.stats;
         format!(
             "{} segments ({} directed segments, {} dropped outside the largest strongly \
-             connected component, {} dead ends), {} actions, {} trips ({} steps), {} heldout, \
-             {} destinations, {} drives resampled",
+             connected component, {} dead ends, {} exits moved to a free turn class, {} lost), \
+             {} actions, {} trips ({} steps), {} heldout, {} destinations, {} drives resampled",
             self.dataset.mdp.states(),
             s.directed,
             s.dropped,
             s.dead_ends,
+            s.shifted,
+            s.discarded,
             self.dataset.mdp.actions(),
             self.dataset.demos.len(),
             self.dataset.demos.steps(),

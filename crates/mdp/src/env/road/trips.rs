@@ -185,6 +185,9 @@ fn reverse_graph(next: &[[u32; ACTIONS]]) -> Predecessors {
     Predecessors { offsets, preds }
 }
 
+/// A driven trip: its index, the trajectory and the drives that missed.
+type Driven = (usize, Trajectory, usize);
+
 /// Draws the trips of `settings` on the network `next` (every state reaches every other: the
 /// largest strongly connected component) with the true `reward` (negative everywhere).
 pub fn sample_trips(
@@ -229,7 +232,7 @@ pub fn sample_trips(
     }
     let graph = reverse_graph(next);
     let cost: Vec<f64> = reward.iter().map(|r| -r).collect();
-    let driven: Vec<Result<Vec<(usize, Trajectory, usize)>, MdpError>> = by_goal
+    let driven: Vec<Result<Vec<Driven>, MdpError>> = by_goal
         .par_iter()
         .enumerate()
         .filter(|(_, trips)| !trips.is_empty())
