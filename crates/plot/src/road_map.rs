@@ -5,7 +5,8 @@
 //! tens of thousands of segments, and one `<path>` per colour (64 shades of viridis) keeps a
 //! 20,000-segment map near half a megabyte per panel where one element per segment would be
 //! several times that. Each directed segment is drawn shifted slightly to the right of its
-//! direction of travel, so that the two directions of a two-way road show side by side.
+//! direction of travel, so that the two directions of a two-way road show side by side. Colours
+//! span the 1st to 99th percentile of each panel's values (the colour bar's ends).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -102,17 +103,18 @@ impl Frame {
     }
 }
 
-/// The smallest and largest finite value, widened around a constant.
-fn finite_range(values: &[f64]) -> (f64, f64) {
-    let (lo, hi) = values
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        (0.0, 1.0)
-    } else if hi > lo {
+/// The colour scale of `values`: from the 1st to the 99th percentile of the finite values, so
+/// that a few extreme segments (a long service road) do not wash out the rest of the map;
+/// values beyond take the end colours. A constant is widened to a unit span.
+fn colour_range(values: &[f64]) -> (f64, f64) {
+    let mut finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    if finite.is_empty() {
+        return (0.0, 1.0);
+    }
+    finite.sort_unstable_by(f64::total_cmp);
+    let k = finite.len() / 100;
+    let (lo, hi) = (finite[k], finite[finite.len() - 1 - k]);
+    if hi > lo {
         (lo, hi)
     } else {
         (lo - 0.5, hi + 0.5)
@@ -186,7 +188,7 @@ fn render(
             left + MARGIN + MAP / 2.0
         )
         .unwrap();
-        let (lo, hi) = finite_range(values);
+        let (lo, hi) = colour_range(values);
         let mut paths = vec![String::new(); SHADES];
         for (g, &v) in geometry.iter().zip(values.iter()) {
             let t = if v.is_finite() {
@@ -339,5 +341,15 @@ mod tests {
         assert!(well_formed(
             &render(&geometry, &learned, None, &[]).unwrap()
         ));
+    }
+
+    #[test]
+    fn colour_ranges_skip_outliers_and_widen_constants() {
+        let mut values: Vec<f64> = (0..200).map(f64::from).collect();
+        values[0] = -1e6;
+        values.push(f64::NAN);
+        assert_eq!(colour_range(&values), (2.0, 197.0));
+        assert_eq!(colour_range(&[2.0, 2.0]), (1.5, 2.5));
+        assert_eq!(colour_range(&[f64::NAN]), (0.0, 1.0));
     }
 }
