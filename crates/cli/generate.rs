@@ -70,7 +70,7 @@ pub struct RoadArgs {
 
 #[derive(Args, Debug)]
 pub struct CityArgs {
-    /// Junctions per side: an N x N grid (500: about a million directed segments).
+    /// Junctions per side: an N x N grid (500: about 875,000 directed segments with the default fractions).
     #[arg(long, default_value_t = CityConfig::default().blocks)]
     pub blocks: usize,
     /// Distance between neighbouring junctions, metres.

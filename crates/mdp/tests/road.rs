@@ -390,3 +390,27 @@ fn a_file_that_is_not_pbf_is_refused_with_its_name() {
         .to_string();
     assert!(err.contains("missing.osm.pbf"), "{err}");
 }
+
+#[test]
+fn experiment_configs_generate_roads_and_cities_inline() {
+    use fairl_mdp::env::GenerateConfig;
+    let city: GenerateConfig =
+        toml::from_str("env = \"city\"\nblocks = 5\ntrips = 7\ndestinations = 2\nseed = 4")
+            .unwrap();
+    city.validate().unwrap();
+    let data = city.generate().unwrap();
+    assert_eq!(
+        (data.demos.len(), data.mdp.name.as_deref()),
+        (7, Some("city"))
+    );
+    let road = format!(
+        "env = \"road\"\nosm = \"{}\"\ntrips = 5\nheldout = 0\ndestinations = 2",
+        helsinki().display()
+    );
+    let road: GenerateConfig = toml::from_str(&road).unwrap();
+    assert_eq!(road.generate().unwrap().demos.len(), 5);
+    let missing: GenerateConfig = toml::from_str("env = \"road\"").unwrap();
+    assert!(missing.validate().unwrap_err().contains("osm"));
+    let typo = toml::from_str::<GenerateConfig>("env = \"city\"\nblock = 5");
+    assert!(typo.is_err());
+}
