@@ -388,7 +388,12 @@ fn a_file_that_is_not_pbf_is_refused_with_its_name() {
     let err = read_osm(&tmp.path().join("missing.osm.pbf"))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("missing.osm.pbf"), "{err}");
+    assert!(
+        err.contains("missing.osm.pbf") && err.contains("does not exist"),
+        "{err}"
+    );
+    let err = read_osm(tmp.path()).unwrap_err().to_string();
+    assert!(err.contains("is not a file"), "{err}");
 }
 
 #[test]

@@ -39,6 +39,14 @@ fn hint() -> String {
 /// cannot be opened or decoded, or it has no drivable way.
 pub fn read_osm(path: &Path) -> Result<RoadGraph, MdpError> {
     let fail = |what: String| MdpError::dataset(path, None, format!("{what}; {}", hint()));
+    if !path.is_file() {
+        let what = if path.exists() {
+            "is not a file"
+        } else {
+            "does not exist"
+        };
+        return Err(fail(what.into()));
+    }
     let open = || {
         ElementReader::from_path(path)
             .map_err(|e| fail(format!("cannot open it as an OpenStreetMap PBF file: {e}")))
