@@ -2,8 +2,9 @@
 //!
 //! Everything of fairl that needs no neural network: finite MDPs with sparse (CSR) transitions,
 //! state features and demonstrations, planning with every Bellman backup operator, trajectory
-//! sampling, the gridworld, objectworld, terrain and road-network environments, metrics (Pearson correlation,
-//! expected value difference) and the dataset directory format (docs/datasets.md).
+//! sampling, the gridworld, objectworld, terrain and road-network environments, metrics
+//! (Pearson correlation, expected value difference) and the dataset directory format
+//! (docs/datasets.md).
 //!
 //! ```no_run
 //! use fairl_mdp::env::objectworld::ObjectworldConfig;
