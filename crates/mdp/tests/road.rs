@@ -86,13 +86,13 @@ fn segments_directions_components_and_turns_of_a_small_graph() {
     ];
     assert_eq!(net.next, expected);
     let data = fairl_mdp::env::road::road_transitions(&net).unwrap();
-    for s in 0..8 {
-        for a in 0..ACTIONS {
+    for (s, row) in expected.iter().enumerate() {
+        for (a, &to) in row.iter().enumerate() {
             let (next, probs) = data.successors(s, a);
-            if expected[s][a] == NO_EXIT {
+            if to == NO_EXIT {
                 assert!(next.is_empty());
             } else {
-                assert_eq!((next, probs), (&[expected[s][a]][..], &[1.0f32][..]));
+                assert_eq!((next, probs), (&[to][..], &[1.0f32][..]));
             }
         }
     }
@@ -388,5 +388,34 @@ fn a_file_that_is_not_pbf_is_refused_with_its_name() {
     let err = read_osm(&tmp.path().join("missing.osm.pbf"))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("missing.osm.pbf"), "{err}");
+    assert!(
+        err.contains("missing.osm.pbf") && err.contains("does not exist"),
+        "{err}"
+    );
+    let err = read_osm(tmp.path()).unwrap_err().to_string();
+    assert!(err.contains("is not a file"), "{err}");
+}
+
+#[test]
+fn experiment_configs_generate_roads_and_cities_inline() {
+    use fairl_mdp::env::GenerateConfig;
+    let city: GenerateConfig =
+        toml::from_str("env = \"city\"\nblocks = 5\ntrips = 7\ndestinations = 2\nseed = 4")
+            .unwrap();
+    city.validate().unwrap();
+    let data = city.generate().unwrap();
+    assert_eq!(
+        (data.demos.len(), data.mdp.name.as_deref()),
+        (7, Some("city"))
+    );
+    let road = format!(
+        "env = \"road\"\nosm = \"{}\"\ntrips = 5\nheldout = 0\ndestinations = 2",
+        helsinki().display()
+    );
+    let road: GenerateConfig = toml::from_str(&road).unwrap();
+    assert_eq!(road.generate().unwrap().demos.len(), 5);
+    let missing: GenerateConfig = toml::from_str("env = \"road\"").unwrap();
+    assert!(missing.validate().unwrap_err().contains("osm"));
+    let typo = toml::from_str::<GenerateConfig>("env = \"city\"\nblock = 5");
+    assert!(typo.is_err());
 }
