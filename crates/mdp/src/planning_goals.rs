@@ -14,7 +14,7 @@
 use crate::error::MdpError;
 use crate::mdp::Mdp;
 use crate::operators::{log_sum_exp, Backup};
-use crate::planning::{q_values, ValueIteration};
+use crate::planning::ValueIteration;
 
 /// The flags of the states where a trip toward `goal` ends: the MDP's episode ends and `goal`.
 /// An error when `goal` is out of range.
@@ -129,12 +129,143 @@ fn solve(
     result
 }
 
-/// The soft policy toward `goal` of `values` (from [`goal_value_iteration`] with
-/// `Backup::LogSumExp`): `log pi(a|s) = Q(s, a) - log sum_a' exp Q(s, a')`, row-major
-/// `[states * actions]`, with `Q` of [`q_values`]. `-inf` where `a` is unavailable, and on
-/// every row where the trip ends (the goal, the MDP's terminal states and dead ends): no action
-/// is taken there, so a route never leaves them. An error for a goal out of range or tables of
-/// the wrong length.
+/// Soft value iteration *conditioned on reaching* `goal` (Ziebart et al. 2008's per-destination
+/// model, discounted): `V(s)` is the log of the discounted partition of the paths from `s` that
+/// enter `goal`, so that its policy ([`goal_log_policy`]) gives every action the probability of
+/// the paths toward the goal that start with it, and none to an action from which the goal cannot
+/// be reached:
+///
+/// ```text
+/// V(goal) = 0, V(s) = -inf where another episode ends (a terminal state or dead end)
+/// Q(s, a) = log sum_s' P(s'|s,a) exp(r(s') + gamma V(s'))   (V(goal) = 0: r(goal) on entering)
+/// V(s)    = log sum_a exp Q(s, a)                           (the available actions)
+/// ```
+///
+/// iterated from `V = -inf` (nothing reaches the goal yet) with the sweeps of
+/// [`goal_value_iteration`] until no finite value changes by more than `tolerance` and no state
+/// became able to reach the goal in the last sweep. `V(s) = -inf` where the goal cannot be
+/// reached at all. The backup is 1-Lipschitz in the successors' values, so for `gamma < 1` this
+/// is a contraction on the states that reach the goal. On deterministic transitions
+/// `Q = r(s') + gamma V(s')`, the soft Bellman backup of [`goal_value_iteration`] with every
+/// path that misses the goal left out.
+///
+/// An error for a goal out of range or a reward of the wrong length.
+pub fn goal_soft_values(
+    mdp: &Mdp,
+    reward: &[f64],
+    goal: u32,
+    tolerance: f64,
+    max_iterations: usize,
+) -> Result<ValueIteration, MdpError> {
+    let states = mdp.states();
+    if reward.len() != states {
+        return Err(MdpError::invalid(format!(
+            "the reward has {} values for {states} states",
+            reward.len()
+        )));
+    }
+    let ends = goal_episode_ends(mdp, goal)?;
+    let t = &mdp.transitions;
+    let (actions, gamma, g) = (t.actions(), mdp.gamma, goal as usize);
+    let mut values = vec![f64::NEG_INFINITY; states];
+    values[g] = 0.0;
+    // What arriving in s is worth: r(s) + gamma V(s); -inf until s reaches the goal.
+    let mut target = vec![f64::NEG_INFINITY; states];
+    target[g] = reward[g];
+    let mut q = vec![0.0; actions];
+    let mut result = ValueIteration {
+        values: Vec::new(),
+        iterations: 0,
+        residual: f64::INFINITY,
+        converged: false,
+    };
+    for iteration in 1..=max_iterations {
+        let mut residual = 0f64;
+        for i in 0..states {
+            let s = if iteration % 2 == 1 {
+                i
+            } else {
+                states - 1 - i
+            };
+            if ends[s] {
+                continue;
+            }
+            reaching_q(t, s, &target, &mut q);
+            let v = log_sum_exp(&q, 1.0);
+            let old = values[s];
+            let change = if v == old {
+                0.0
+            } else if v.is_finite() && old.is_finite() {
+                (v - old).abs()
+            } else {
+                // Newly reaching the goal (or a non-finite reward): not converged.
+                f64::INFINITY
+            };
+            if change > residual || v.is_nan() {
+                residual = if v.is_nan() { f64::NAN } else { change };
+            }
+            values[s] = v;
+            target[s] = reward[s] + gamma * v;
+        }
+        result.iterations = iteration;
+        result.residual = residual;
+        if residual <= tolerance {
+            result.converged = true;
+            break;
+        }
+        if residual.is_nan() {
+            break;
+        }
+    }
+    result.values = values;
+    Ok(result)
+}
+
+/// `Q(s, a) = log sum_s' P(s'|s,a) exp(target(s'))` into `q`, -inf for an unavailable action.
+fn reaching_q(t: &crate::mdp::Transitions, s: usize, target: &[f64], q: &mut [f64]) {
+    for (a, qa) in q.iter_mut().enumerate() {
+        *qa = if t.all_available() || t.available(s, a) {
+            log_expect_exp(t.successors(s, a), target)
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+}
+
+/// `log sum_s' P(s') exp(target(s'))` over one row's successors and probabilities (as
+/// [`crate::Transitions::successors`] gives them), computed stably; `target(s')` itself for one
+/// sure successor (a road network's every row), which needs no exp or log. -inf when no
+/// successor of non-zero probability has a finite target.
+#[inline]
+pub fn log_expect_exp((next, probs): (&[u32], &[f32]), target: &[f64]) -> f64 {
+    if let ([n], [p]) = (next, probs) {
+        if *p == 1.0 {
+            return target[*n as usize];
+        }
+    }
+    let m = next
+        .iter()
+        .zip(probs)
+        .filter(|(_, &p)| p > 0.0)
+        .map(|(&n, _)| target[n as usize])
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    let sum: f64 = next
+        .iter()
+        .zip(probs)
+        .map(|(&n, &p)| p as f64 * (target[n as usize] - m).exp())
+        .sum();
+    m + sum.ln()
+}
+
+/// The soft policy toward `goal` of the values of [`goal_soft_values`]:
+/// `log pi(a|s) = Q(s, a) - log sum_a' exp Q(s, a')` with its `Q`, row-major
+/// `[states * actions]`. `-inf` where `a` is unavailable or cannot lead to the goal, on every
+/// row where the goal cannot be reached, and on every row where the trip ends (the goal, the
+/// MDP's terminal states and dead ends): no action is taken there, so a route never leaves
+/// them. An error for a goal out of range or tables of the wrong length.
 pub fn goal_log_policy(
     mdp: &Mdp,
     reward: &[f64],
@@ -150,24 +281,32 @@ pub fn goal_log_policy(
         )));
     }
     let ends = goal_episode_ends(mdp, goal)?;
-    // V = 0 where the trip ends, whatever `values` holds there, so that Q sees the goal as
-    // absorbing even for values planned without it.
-    let absorbing: Vec<f64> = values
-        .iter()
-        .zip(&ends)
-        .map(|(&v, &e)| if e { 0.0 } else { v })
+    let (t, gamma, g) = (&mdp.transitions, mdp.gamma, goal as usize);
+    let target: Vec<f64> = (0..states)
+        .map(|s| match (s == g, ends[s]) {
+            (true, _) => reward[s],
+            (false, true) => f64::NEG_INFINITY,
+            (false, false) => reward[s] + gamma * values[s],
+        })
         .collect();
-    let mut q = q_values(mdp, reward, &absorbing);
     let actions = mdp.actions();
-    for (row, &end) in q.chunks_exact_mut(actions.max(1)).zip(&ends) {
-        if end {
-            row.iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
+    let mut out = vec![f64::NEG_INFINITY; states * actions];
+    if actions == 0 {
+        return Ok(out);
+    }
+    for (s, row) in out.chunks_exact_mut(actions).enumerate() {
+        if ends[s] {
             continue;
         }
+        reaching_q(t, s, &target, row);
         let z = log_sum_exp(row, 1.0);
-        row.iter_mut().for_each(|x| *x -= z);
+        if z.is_finite() {
+            row.iter_mut().for_each(|x| *x -= z);
+        } else {
+            row.iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
+        }
     }
-    Ok(q)
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -208,7 +347,8 @@ mod tests {
     fn the_policy_is_normalised_and_absorbed_at_the_goal() {
         let mdp = chain();
         let reward = [-1.0, -1.0, -1.0, 0.0];
-        let vi = goal_value_iteration(&mdp, &reward, 3, Backup::LogSumExp, 1e-12, 10_000).unwrap();
+        let vi = goal_soft_values(&mdp, &reward, 3, 1e-12, 10_000).unwrap();
+        assert!(vi.converged);
         let lp = goal_log_policy(&mdp, &reward, &vi.values, 3).unwrap();
         for s in 0..3 {
             let total: f64 = lp[2 * s..2 * s + 2].iter().map(|l| l.exp()).sum();
@@ -219,10 +359,42 @@ mod tests {
     }
 
     #[test]
+    fn reaching_values_on_a_deterministic_chain() {
+        // 0 -> 1 -> 2 (goal) and back; state 3 is only reachable from itself.
+        let t = Transitions::from_fn(4, 2, |s, a, row| match (s, a) {
+            (3, _) => row.push((3, 1.0)),
+            (_, 0) => row.push((s.saturating_sub(1) as u32, 1.0)),
+            (_, _) => row.push(((s + 1).min(2) as u32, 1.0)),
+        })
+        .unwrap();
+        let mdp = Mdp::new(0.5, t).unwrap();
+        let reward = [-1.0, -1.0, 2.0, 0.0];
+        let vi = goal_soft_values(&mdp, &reward, 2, 1e-13, 10_000).unwrap();
+        assert!(vi.converged);
+        assert_eq!(vi.values[3], f64::NEG_INFINITY);
+        // V(1) = log(e^{r(2)} + e^{r(0) + gamma V(0)}), V(0) = log(e^{r(0) + gamma V(0)} +
+        // e^{r(1) + gamma V(1)}): check the fixed point.
+        let (v0, v1) = (vi.values[0], vi.values[1]);
+        let lse = |a: f64, b: f64| a.max(b) + (-(a - b).abs()).exp().ln_1p();
+        assert!((v1 - lse(2.0, -1.0 + 0.5 * v0)).abs() < 1e-10);
+        assert!((v0 - lse(-1.0 + 0.5 * v0, -1.0 + 0.5 * v1)).abs() < 1e-10);
+        let lp = goal_log_policy(&mdp, &reward, &vi.values, 2).unwrap();
+        assert!(
+            lp[6..].iter().all(|&l| l == f64::NEG_INFINITY),
+            "no route from 3"
+        );
+        assert!(
+            lp[4..6].iter().all(|&l| l == f64::NEG_INFINITY),
+            "the goal's row"
+        );
+    }
+
+    #[test]
     fn bad_input_is_an_error() {
         let mdp = chain();
         assert!(goal_value_iteration(&mdp, &[0.0; 4], 4, Backup::Max, 1e-9, 10).is_err());
         assert!(goal_value_iteration(&mdp, &[0.0; 3], 0, Backup::Max, 1e-9, 10).is_err());
+        assert!(goal_soft_values(&mdp, &[0.0; 4], 4, 1e-9, 10).is_err());
         assert!(goal_log_policy(&mdp, &[0.0; 4], &[0.0; 2], 0).is_err());
     }
 }

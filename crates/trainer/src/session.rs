@@ -478,6 +478,9 @@ fn optimizer_with_decay(t: &TrainConfig, weight_decay: f64) -> ModuleOptimizer {
 /// make each trip's goal absorbing for that trip alone, or it would learn from them wrongly.
 fn goals_supported(method: MethodName) -> bool {
     match method {
-        MethodName::Fairl | MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => false,
+        // Ziebart's per-destination model (baselines::destinations).
+        MethodName::Maxent | MethodName::DeepMaxent => true,
+        // BGI's likelihood of loose pairs has no trip to end at a goal.
+        MethodName::Fairl | MethodName::Bgi => false,
     }
 }

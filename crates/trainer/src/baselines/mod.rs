@@ -17,6 +17,8 @@
 //! `O(S x A x successors)` memory (MaxEnt adds `O(T x S)` for its horizon of `T` steps).
 
 pub mod bgi;
+pub mod destinations;
+pub mod goal_policy;
 pub mod maxent;
 pub mod visitation;
 
@@ -28,9 +30,13 @@ use burn::optim::{GradientsParams, ModuleOptimizer};
 use burn::tensor::{Gradients, Tensor, TensorData};
 use fairl_mdp::operators::log_sum_exp;
 use fairl_mdp::planning::{q_values, value_iteration, value_iteration_from};
+use fairl_mdp::planning_goals::goal_log_policy;
 use fairl_mdp::{Backup, Mdp, MotionModel, Step};
 use fairl_model::extract::{vr_values, DEFAULT_CHUNK};
 use fairl_model::{Extraction, VrFunction};
+use goal_policy::{goal_nll_sum, solve_goal_values, GoalCache};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
 
 use crate::config::{BackupName, ExperimentConfig, ModelKind, MotionName, VrHeads};
 use crate::error::TrainError;
@@ -130,6 +136,17 @@ pub fn boltzmann_nll(
     if pairs.is_empty() {
         return f64::NAN;
     }
+    boltzmann_nll_sum(mdp, reward, values, confidence, pairs) / pairs.len() as f64
+}
+
+/// The sum of [`boltzmann_nll`]'s terms (0 for no pairs).
+fn boltzmann_nll_sum(
+    mdp: &Mdp,
+    reward: &[f64],
+    values: &[f64],
+    confidence: f64,
+    pairs: &[Step],
+) -> f64 {
     let target: Vec<f64> = reward
         .iter()
         .zip(values)
@@ -141,7 +158,7 @@ pub fn boltzmann_nll(
         boltzmann_logits(mdp, p.state as usize, confidence, &target, &mut logits);
         total += log_sum_exp(&logits, 1.0) - logits[p.action as usize];
     }
-    total / pairs.len() as f64
+    total
 }
 
 /// `b Q(s, a)` for every action of `s` into `logits`, with `Q(s, a) = sum_s' P(s'|s,a)
@@ -185,6 +202,9 @@ pub struct Baseline<'a> {
     /// MaxEnt's objective on the validation trajectories (`selection_nll`); `None` for BGI, or
     /// without validation trajectories.
     held_out: Option<MaxEnt<'a>>,
+    /// The values toward each destination planned for the last rewards (`nll` of pairs with
+    /// goals and `goal_log_policy`).
+    goal_cache: GoalCache,
 }
 
 impl<'a> Baseline<'a> {
@@ -231,6 +251,7 @@ impl<'a> Baseline<'a> {
             session,
             cache: None,
             held_out,
+            goal_cache: GoalCache::default(),
         })
     }
 
@@ -258,13 +279,7 @@ impl<'a> Baseline<'a> {
     /// Rewards `[states]` of the inference module `model` and their values under the method's
     /// backup (cached for the last rewards seen).
     fn planned(&mut self, model: &VrFunction) -> Result<(Vec<f64>, Vec<f64>), SolveFailed> {
-        let s = self.session;
-        let reward = host(vr_values(
-            model,
-            &s.dataset.features,
-            &s.device,
-            DEFAULT_CHUNK,
-        ));
+        let reward = self.inference_reward(model);
         if let Some((r, v)) = &self.cache {
             if *r == reward {
                 return Ok((reward, v.clone()));
@@ -273,6 +288,68 @@ impl<'a> Baseline<'a> {
         let values = solve_values(self.objective.mdp(), &reward, self.objective.backup())?;
         self.cache = Some((reward.clone(), values.clone()));
         Ok((reward, values))
+    }
+
+    /// The rewards `[states]` of the inference module `model`, in f64.
+    fn inference_reward(&self, model: &VrFunction) -> Vec<f64> {
+        let s = self.session;
+        host(vr_values(
+            model,
+            &s.dataset.features,
+            &s.device,
+            DEFAULT_CHUNK,
+        ))
+    }
+
+    /// The values toward each of `goals` under `reward` (planned in parallel where the cache
+    /// lacks them; the cache holds the last rewards only).
+    fn goal_values(&mut self, reward: &[f64], goals: &[u32]) -> Result<(), SolveFailed> {
+        if self.goal_cache.reward != reward {
+            self.goal_cache = GoalCache::new(reward);
+        }
+        let missing: Vec<u32> = goals
+            .iter()
+            .copied()
+            .filter(|g| !self.goal_cache.values.contains_key(g))
+            .collect();
+        let mdp = self.objective.mdp();
+        let planned: Vec<(u32, Vec<f64>)> = missing
+            .par_iter()
+            .map(|&g| Ok((g, solve_goal_values(mdp, reward, g)?)))
+            .collect::<Result<_, SolveFailed>>()?;
+        self.goal_cache.values.extend(planned);
+        Ok(())
+    }
+
+    /// Mean `-log pi(a | s, goal)` over `pairs` under the soft policy toward each pair's own goal
+    /// ([`Method::goal_log_policy`]); pairs without one use the goal-free values. The pairs are
+    /// grouped by goal and the groups' sums added in the order of their goals, so the bits do not
+    /// depend on the number of threads.
+    fn goal_nll(&mut self, model: &VrFunction, pairs: &[Step]) -> Result<f64, SolveFailed> {
+        let mut by_goal: BTreeMap<Option<u32>, Vec<Step>> = BTreeMap::new();
+        for p in pairs {
+            by_goal.entry(p.goal).or_default().push(*p);
+        }
+        let mut total = 0.0;
+        if let Some(free) = by_goal.remove(&None) {
+            let (reward, values) = self.planned(model)?;
+            total += boltzmann_nll_sum(self.objective.mdp(), &reward, &values, 1.0, &free);
+        }
+        let reward = self.inference_reward(model);
+        let goals: Vec<u32> = by_goal.keys().filter_map(|&g| g).collect();
+        if let Some(&bad) = goals.iter().find(|&&g| g as usize >= reward.len()) {
+            return Err(solve_failed!("goal state {bad} is out of range"));
+        }
+        self.goal_values(&reward, &goals)?;
+        let (mdp, values) = (self.objective.mdp(), &self.goal_cache.values);
+        let sums: Vec<f64> = goals
+            .par_iter()
+            .map(|g| goal_nll_sum(mdp, &reward, &values[g], *g, &by_goal[&Some(*g)]))
+            .collect();
+        for s in sums {
+            total += s;
+        }
+        Ok(total / pairs.len() as f64)
     }
 }
 
@@ -302,6 +379,9 @@ impl Method for Baseline<'_> {
         if pairs.is_empty() {
             return f64::NAN;
         }
+        if pairs.iter().any(|p| p.goal.is_some()) {
+            return self.goal_nll(model, pairs).unwrap_or(f64::NAN);
+        }
         match self.planned(model) {
             Ok((reward, values)) => boltzmann_nll(
                 self.objective.mdp(),
@@ -312,6 +392,23 @@ impl Method for Baseline<'_> {
             ),
             Err(_) => f64::NAN,
         }
+    }
+
+    /// The soft policy toward `goal` of [`fairl_mdp::planning_goals::goal_soft_values`] with the
+    /// session's discount (MaxEnt and Deep MaxEnt; `None` for BGI, for a goal out of range and
+    /// where the values do not converge).
+    fn goal_log_policy(&mut self, model: &VrFunction, goal: u32) -> Option<Vec<f64>> {
+        if !matches!(
+            self.session.config.method.name,
+            MethodName::Maxent | MethodName::DeepMaxent
+        ) || goal as usize >= self.session.states()
+        {
+            return None;
+        }
+        let reward = self.inference_reward(model);
+        self.goal_values(&reward, &[goal]).ok()?;
+        let values = &self.goal_cache.values[&goal];
+        goal_log_policy(self.objective.mdp(), &reward, values, goal).ok()
     }
 
     fn warm_start(&self) -> Vec<f64> {
