@@ -420,3 +420,52 @@ fn goal_bits_do_not_depend_on_the_number_of_threads() {
     assert_eq!(a.to_bits(), b.to_bits());
     assert_eq!(ga, gb);
 }
+
+/// The cost of one MaxEnt epoch on a 141 x 141 grid (19,881 states) with 50 destinations of 4
+/// trips each: `cargo test --release --test maxent_goals -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn cost_per_epoch_on_a_20k_state_grid() {
+    let side = 141;
+    let t = grid(side);
+    let states = side * side;
+    let cost = random_vec(states, 0.2, 2.0, 5);
+    let mut cheapest = vec![f64::NEG_INFINITY; states * 4];
+    for s in 0..states {
+        for a in t.actions_of(s) {
+            cheapest[s * 4 + a] = -cost[t.successors(s, a).0[0] as usize];
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let mut trips = Vec::new();
+    for _ in 0..50 {
+        let goal = rng.random_range(0..states) as u32;
+        for _ in 0..4 {
+            let origin = rng.random_range(0..states) as u32;
+            if origin != goal {
+                let route = most_likely_route(&t, &cheapest, origin, goal, 10_000).unwrap();
+                trips.push(trip(&t, trips.len() as u64, &route));
+            }
+        }
+    }
+    let pairs: usize = trips.iter().map(|t| t.steps.len()).sum();
+    let reward: Vec<f64> = cost.iter().map(|c| -c * 0.5).collect();
+    for gamma in [0.9, 0.99] {
+        let mdp = Mdp::new(gamma, t.clone()).unwrap();
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut maxent = MaxEnt::new(Cow::Borrowed(&mdp), &trips);
+            let start = std::time::Instant::now();
+            let (nll, _) = pool.install(|| maxent.value_and_gradient(&reward).unwrap());
+            println!(
+                "gamma {gamma}, {threads} threads: {:.2?} per epoch ({} trips, {pairs} pairs, \
+                 nll {nll:.4})",
+                start.elapsed(),
+                trips.len()
+            );
+        }
+    }
+}
