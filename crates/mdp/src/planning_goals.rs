@@ -1,15 +1,22 @@
 //! Planning toward a destination (issue #34): value iteration with one extra absorbing state,
-//! the trip's `goal`, and the policy of its values.
+//! the trip's `goal`, and the policy toward it.
 //!
 //! A trip ends on *entering* its goal: it collects `r(goal)` on arrival, as every arrival does,
-//! and nothing after (V(goal) = 0). That is exactly how [`crate::planning::value_iteration`]
-//! treats a terminal state, so the goal is passed as an override of the MDP's own episode ends
-//! ([`Mdp::episode_ends`]: terminal states and dead ends, which stay absorbing too) instead of a
-//! copy of the MDP with one more terminal state: planning toward 50 destinations costs 50 value
-//! iterations and no clone of the transitions. On the MDP with `goal` marked terminal, the
-//! values have the same bits ([`goal_value_iteration`]'s test), because the sweeps below are
-//! those of `value_iteration` (Gauss-Seidel, alternating direction, the available actions'
-//! Q in action order).
+//! and nothing after (V(goal) = 0). Two models of it:
+//!
+//! - [`goal_value_iteration`]: the goal is one more terminal state, exactly as
+//!   [`crate::planning::value_iteration`] treats terminal states, with any backup (the optimal
+//!   values toward the goal with `Backup::Max`). The goal is passed as an override of the MDP's
+//!   own episode ends ([`Mdp::episode_ends`]: terminal states and dead ends, which stay
+//!   absorbing too) instead of a copy of the MDP with one more terminal state, so planning toward
+//!   50 destinations costs 50 value iterations and no clone of the transitions; on the MDP with
+//!   `goal` marked terminal the values have the same bits (the sweeps are those of
+//!   `value_iteration`).
+//! - [`goal_soft_values`] and [`goal_log_policy`]: soft value iteration *conditioned on
+//!   reaching* the goal (Ziebart et al. 2008's per-destination model): only paths that enter the
+//!   goal count, the MDP's other episode ends are dead for the trip (V = -inf), and the policy
+//!   gives no probability to an action that cannot lead to the goal. This is the model MaxEnt
+//!   learns from trips with destinations and the one route metrics follow.
 
 use crate::error::MdpError;
 use crate::mdp::Mdp;
@@ -129,6 +136,57 @@ fn solve(
     result
 }
 
+/// The states from which a trip can enter `goal` with non-zero probability without passing
+/// through another episode end, in breadth-first order from the goal over the reversed
+/// transitions (nearest first; the goal itself excluded). `ends` flags the episode ends
+/// ([`goal_episode_ends`]). Every other state has `V = -inf` in [`goal_soft_values`], which
+/// sweeps these states only, nearest first and then farthest first: values flow outward from the
+/// goal in one sweep instead of one step per sweep.
+pub fn reaching_order(mdp: &Mdp, ends: &[bool], goal: u32) -> Vec<u32> {
+    let t = &mdp.transitions;
+    let (states, actions) = (t.states(), t.actions());
+    let (offsets, next, probs) = (t.offsets(), t.next_states(), t.probs());
+    // Predecessors in CSR: count, prefix sums, fill (in state order, so the order is fixed).
+    let edges = |s: usize| {
+        (offsets[s * actions]..offsets[(s + 1) * actions])
+            .filter(move |&i| probs[i] > 0.0)
+            .map(move |i| next[i] as usize)
+    };
+    let mut start = vec![0usize; states + 1];
+    for s in (0..states).filter(|&s| !ends[s]) {
+        for n in edges(s) {
+            start[n + 1] += 1;
+        }
+    }
+    for i in 0..states {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut pred = vec![0u32; start[states]];
+    for s in (0..states).filter(|&s| !ends[s]) {
+        for n in edges(s) {
+            pred[fill[n]] = s as u32;
+            fill[n] += 1;
+        }
+    }
+    let mut seen = vec![false; states];
+    seen[goal as usize] = true;
+    let mut order = vec![goal];
+    let mut head = 0;
+    while head < order.len() {
+        let n = order[head] as usize;
+        head += 1;
+        for &s in &pred[start[n]..start[n + 1]] {
+            if !seen[s as usize] {
+                seen[s as usize] = true;
+                order.push(s);
+            }
+        }
+    }
+    order.remove(0);
+    order
+}
+
 /// Soft value iteration *conditioned on reaching* `goal` (Ziebart et al. 2008's per-destination
 /// model, discounted): `V(s)` is the log of the discounted partition of the paths from `s` that
 /// enter `goal`, so that its policy ([`goal_log_policy`]) gives every action the probability of
@@ -141,10 +199,9 @@ fn solve(
 /// V(s)    = log sum_a exp Q(s, a)                           (the available actions)
 /// ```
 ///
-/// iterated from `V = -inf` (nothing reaches the goal yet) with the sweeps of
-/// [`goal_value_iteration`] until no finite value changes by more than `tolerance` and no state
-/// became able to reach the goal in the last sweep. `V(s) = -inf` where the goal cannot be
-/// reached at all. The backup is 1-Lipschitz in the successors' values, so for `gamma < 1` this
+/// iterated from `V = -inf` by Gauss-Seidel sweeps over the states of [`reaching_order`]
+/// (alternately nearest and farthest first) until no value changes by more than `tolerance`;
+/// `V(s) = -inf` where the goal cannot be reached at all. The backup is 1-Lipschitz in the successors' values, so for `gamma < 1` this
 /// is a contraction on the states that reach the goal. On deterministic transitions
 /// `Q = r(s') + gamma V(s')`, the soft Bellman backup of [`goal_value_iteration`] with every
 /// path that misses the goal left out.
@@ -179,19 +236,36 @@ pub fn goal_soft_values(
         residual: f64::INFINITY,
         converged: false,
     };
+    let order = reaching_order(mdp, &ends, goal);
+    let (offsets, next, probs) = (t.offsets(), t.next_states(), t.probs());
+    let deterministic =
+        probs.iter().all(|&p| p == 1.0) && offsets.windows(2).all(|w| w[1] - w[0] <= 1);
     for iteration in 1..=max_iterations {
         let mut residual = 0f64;
-        for i in 0..states {
+        for i in 0..order.len() {
             let s = if iteration % 2 == 1 {
-                i
+                order[i]
             } else {
-                states - 1 - i
+                order[order.len() - 1 - i]
+            } as usize;
+            let v = if deterministic {
+                // One sure successor per available action, contiguous in the CSR: the same
+                // terms as below in the same order, without the Q buffer.
+                let succ = &next[offsets[s * actions]..offsets[(s + 1) * actions]];
+                let m = succ
+                    .iter()
+                    .map(|&n| target[n as usize])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if m.is_finite() {
+                    let sum: f64 = succ.iter().map(|&n| (target[n as usize] - m).exp()).sum();
+                    m + sum.ln()
+                } else {
+                    m
+                }
+            } else {
+                reaching_q(t, s, &target, &mut q);
+                log_sum_exp(&q, 1.0)
             };
-            if ends[s] {
-                continue;
-            }
-            reaching_q(t, s, &target, &mut q);
-            let v = log_sum_exp(&q, 1.0);
             let old = values[s];
             let change = if v == old {
                 0.0

@@ -10,6 +10,7 @@ use common::{assert_close, finite_differences};
 use fairl_mdp::planning_goals::{goal_log_policy, goal_soft_values};
 use fairl_mdp::routes::{demonstrated_route, most_likely_route, route_jaccard};
 use fairl_mdp::{Dataset, Demonstrations, Features, Mdp, Step, Trajectory, Transitions};
+use fairl_trainer::baselines::bgi::TRAINING_TOLERANCE;
 use fairl_trainer::baselines::visitation::{forward_backward, SoftBackward, Starts};
 use fairl_trainer::baselines::{Baseline, MaxEnt, RewardObjective};
 use fairl_trainer::method::Method;
@@ -422,7 +423,8 @@ fn goal_bits_do_not_depend_on_the_number_of_threads() {
 }
 
 /// The cost of one MaxEnt epoch on a 141 x 141 grid (19,881 states) with 50 destinations of 4
-/// trips each: `cargo test --release --test maxent_goals -- --ignored --nocapture`.
+/// trips each, at the training tolerance: `cargo test --release -p fairl-trainer --test
+/// maxent_goals -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn cost_per_epoch_on_a_20k_state_grid() {
@@ -450,14 +452,16 @@ fn cost_per_epoch_on_a_20k_state_grid() {
     }
     let pairs: usize = trips.iter().map(|t| t.steps.len()).sum();
     let reward: Vec<f64> = cost.iter().map(|c| -c * 0.5).collect();
-    for gamma in [0.9, 0.99] {
+    for (gamma, threads) in [(0.9, 1), (0.9, 2), (0.99, 2)] {
         let mdp = Mdp::new(gamma, t.clone()).unwrap();
-        for threads in [1, 2] {
+        {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let mut maxent = MaxEnt::new(Cow::Borrowed(&mdp), &trips);
+            // The tolerance of training (Baseline::new).
+            let mut maxent =
+                MaxEnt::new(Cow::Borrowed(&mdp), &trips).with_tolerance(TRAINING_TOLERANCE);
             let start = std::time::Instant::now();
             let (nll, _) = pool.install(|| maxent.value_and_gradient(&reward).unwrap());
             println!(

@@ -29,13 +29,15 @@
 //!
 //! where `v` counts the pairs' states and `u = sum_pairs w(.|s_t, a_t)` their expected arrivals
 //! (`u~` without those in an end state). `z` is a fixed point of the same kind as value
-//! iteration: a few hundred sparse sweeps for `gamma = 0.9`.
+//! iteration, solved by Gauss-Seidel sweeps in the order of the states' distance to the goal.
 //!
 //! Cost per destination: one soft value iteration and one adjoint solve, `O(S x A x successors)`
 //! per sweep, memory `O(S x A x successors)`, whatever the trips' lengths.
 
 use fairl_mdp::error::SolveFailed;
-use fairl_mdp::planning_goals::{goal_episode_ends, goal_log_policy, goal_soft_values};
+use fairl_mdp::planning_goals::{
+    goal_episode_ends, goal_log_policy, goal_soft_values, reaching_order,
+};
 use fairl_mdp::{Mdp, Step};
 
 use super::MAX_SWEEPS;
@@ -174,7 +176,8 @@ pub fn goal_value_and_gradient(
             *yv += gamma * uv;
         }
     }
-    let z = adjoint(&offsets, &chain, &ends, &y, gamma, tolerance)
+    let order = reaching_order(mdp, &ends, goal);
+    let z = adjoint(&offsets, &chain, &ends, &order, &y, gamma, tolerance)
         .ok_or_else(|| format!("maxent: the adjoint toward goal {goal} did not converge"))?;
     // gradient = -(u + z^T M).
     let mut gradient: Vec<f64> = u.iter().map(|&x| -x).collect();
@@ -190,38 +193,58 @@ pub fn goal_value_and_gradient(
 }
 
 /// The fixed point `z = y + gamma M~^T z` (`M~`: the chain's entries into states where the trip
-/// goes on), by Jacobi sweeps to `tolerance` relative to `1 + max |z|`; `None` when it does not
-/// converge within [`MAX_SWEEPS`].
+/// goes on) by Gauss-Seidel sweeps over `order` (the states that reach the goal, nearest first;
+/// the sweeps alternate farthest and nearest first, since mass flows from a state toward the
+/// goal), to `tolerance` relative to `1 + max |z|`; `None` when it does not converge within
+/// [`MAX_SWEEPS`]. `z` is 0 off `order`, where `y` is.
 fn adjoint(
     offsets: &[usize],
     chain: &[(u32, f64)],
     ends: &[bool],
+    order: &[u32],
     y: &[f64],
     gamma: f64,
     tolerance: f64,
 ) -> Option<Vec<f64>> {
     let states = y.len();
+    // The transpose of M~ in CSR: into[n] = (s, M(s, n)) for the states s that flow into n.
+    let mut start = vec![0usize; states + 1];
+    for &(n, _) in chain {
+        if !ends[n as usize] {
+            start[n as usize + 1] += 1;
+        }
+    }
+    for i in 0..states {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut into = vec![(0u32, 0.0); start[states]];
+    for s in 0..states {
+        for &(n, m) in &chain[offsets[s]..offsets[s + 1]] {
+            if !ends[n as usize] {
+                into[fill[n as usize]] = (s as u32, m);
+                fill[n as usize] += 1;
+            }
+        }
+    }
     let mut z = y.to_vec();
-    let mut next = vec![0.0; states];
-    for _ in 0..MAX_SWEEPS {
-        next.copy_from_slice(y);
-        for s in 0..states {
-            let zs = z[s];
-            if zs == 0.0 {
-                continue;
-            }
-            for &(n, m) in &chain[offsets[s]..offsets[s + 1]] {
-                if !ends[n as usize] {
-                    next[n as usize] += gamma * zs * m;
-                }
-            }
-        }
+    for sweep in 0..MAX_SWEEPS {
         let (mut change, mut size) = (0f64, 0f64);
-        for (a, b) in next.iter().zip(&z) {
-            change = change.max((a - b).abs());
-            size = size.max(a.abs());
+        for i in 0..order.len() {
+            let n = if sweep % 2 == 0 {
+                order[order.len() - 1 - i]
+            } else {
+                order[i]
+            } as usize;
+            let pulled: f64 = into[start[n]..start[n + 1]]
+                .iter()
+                .map(|&(s, m)| z[s as usize] * m)
+                .sum();
+            let v = y[n] + gamma * pulled;
+            change = change.max((v - z[n]).abs());
+            size = size.max(v.abs());
+            z[n] = v;
         }
-        std::mem::swap(&mut z, &mut next);
         if !change.is_finite() {
             return None;
         }

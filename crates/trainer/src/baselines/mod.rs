@@ -15,6 +15,12 @@
 //! Everything on the host is sequential, so a run is bit-for-bit reproducible and a resumed run
 //! equals an uninterrupted one. Each step costs `O(S x A x successors x sweeps)` time and
 //! `O(S x A x successors)` memory (MaxEnt adds `O(T x S)` for its horizon of `T` steps).
+//!
+//! Trips with destinations (a `goal` column, issue #34) train MaxEnt and Deep MaxEnt with the
+//! per-destination model of [`destinations`], one value iteration and one adjoint solve per
+//! distinct goal; those are planned in parallel (rayon), and their results summed in the order of
+//! the goals, so the bits still do not depend on the number of threads. BGI refuses such
+//! datasets ([`crate::session::Session::new`]).
 
 pub mod bgi;
 pub mod destinations;
@@ -217,10 +223,14 @@ impl<'a> Baseline<'a> {
             MethodName::Maxent | MethodName::DeepMaxent => {
                 // MaxEnt needs whole trajectories: the session's split of them.
                 let (train, valid) = (&session.train_demos, &session.valid_demos);
+                // Trips toward destinations solve fixed points, to BGI's training tolerance (the
+                // goal-free model has none: its passes are exact).
+                let tolerance = bgi::TRAINING_TOLERANCE;
                 if !valid.trajectories.is_empty() {
-                    held_out = Some(MaxEnt::new(mdp.clone(), &valid.trajectories));
+                    let objective = MaxEnt::new(mdp.clone(), &valid.trajectories);
+                    held_out = Some(objective.with_tolerance(tolerance));
                 }
-                Box::new(MaxEnt::new(mdp, &train.trajectories))
+                Box::new(MaxEnt::new(mdp, &train.trajectories).with_tolerance(tolerance))
             }
             MethodName::Bgi => {
                 let confidence = match session.motion {
