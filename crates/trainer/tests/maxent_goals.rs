@@ -473,3 +473,39 @@ fn cost_per_epoch_on_a_20k_state_grid() {
         }
     }
 }
+
+#[test]
+fn maxent_and_deep_maxent_train_a_goal_dataset_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let mut trips = goal_trips();
+    // Ten trips, so that early stopping holds some out.
+    let more = goal_trips().into_iter().map(|mut t| {
+        t.id += 10;
+        t
+    });
+    trips.extend(more);
+    grid_dataset(4, trips).write(&data).unwrap();
+    for method in [
+        "name = \"maxent\"\n[model]\nkind = \"linear\"",
+        "name = \"deep-maxent\"\n[model]\nkind = \"mlp\"\nhidden = [8]",
+    ] {
+        let text = format!(
+            "[data]\ndir = \"{}\"\n[method]\n{method}\n\
+             [irl]\nbackup = \"logsumexp\"\nmotion = \"maxent-reward\"\n[train]\nepochs = 3\n",
+            data.display()
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let config = common::write_config(dir.path(), &text);
+        common::train(&config, &dir.path().join("run"), &[]);
+        let json = common::read(&dir.path().join("run/summary.json"));
+        let summary: serde_json::Value = serde_json::from_str(&json).unwrap();
+        for key in ["train_nll", "valid_nll"] {
+            let nll = summary[key].as_f64();
+            assert!(
+                nll.is_some_and(|x| x.is_finite() && x > 0.0),
+                "{method}: {key} in {json}"
+            );
+        }
+    }
+}
