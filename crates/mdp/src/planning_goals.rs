@@ -4,7 +4,7 @@
 //! A trip ends on *entering* its goal: it collects `r(goal)` on arrival, as every arrival does,
 //! and nothing after (V(goal) = 0). Two models of it:
 //!
-//! - [`goal_value_iteration`]: the goal is one more terminal state, exactly as
+//! - [`goal_value_iteration`] and [`absorbing_log_policy`]: the goal is one more terminal state, exactly as
 //!   [`crate::planning::value_iteration`] treats terminal states, with any backup (the optimal
 //!   values toward the goal with `Backup::Max`). The goal is passed as an override of the MDP's
 //!   own episode ends ([`Mdp::episode_ends`]: terminal states and dead ends, which stay
@@ -21,7 +21,7 @@
 use crate::error::MdpError;
 use crate::mdp::Mdp;
 use crate::operators::{log_sum_exp, Backup};
-use crate::planning::ValueIteration;
+use crate::planning::{q_values, ValueIteration};
 
 /// The flags of the states where a trip toward `goal` ends: the MDP's episode ends and `goal`.
 /// An error when `goal` is out of range.
@@ -134,6 +134,47 @@ fn solve(
     }
     result.values = values;
     result
+}
+
+/// The soft policy of [`goal_value_iteration`]'s values with `Backup::LogSumExp` (the goal one
+/// more terminal state): `log pi(a|s) = Q(s, a) - log sum_a' exp Q(s, a')` with `Q` of
+/// [`crate::planning::q_values`] (V = 0 at the goal and every other episode end), row-major
+/// `[states * actions]`; `-inf` where `a` is unavailable and on every row where the trip ends
+/// (no action is taken there, so a route never leaves them). For the model conditioned on
+/// reaching the goal use [`goal_log_policy`]. An error for a goal out of range or tables of the
+/// wrong length.
+pub fn absorbing_log_policy(
+    mdp: &Mdp,
+    reward: &[f64],
+    values: &[f64],
+    goal: u32,
+) -> Result<Vec<f64>, MdpError> {
+    let states = mdp.states();
+    if reward.len() != states || values.len() != states {
+        return Err(MdpError::invalid(format!(
+            "the reward and values need {states} entries each, got {} and {}",
+            reward.len(),
+            values.len()
+        )));
+    }
+    let ends = goal_episode_ends(mdp, goal)?;
+    // V = 0 where the trip ends, whatever `values` holds there.
+    let absorbing: Vec<f64> = values
+        .iter()
+        .zip(&ends)
+        .map(|(&v, &e)| if e { 0.0 } else { v })
+        .collect();
+    let mut q = q_values(mdp, reward, &absorbing);
+    let actions = mdp.actions().max(1);
+    for (row, &end) in q.chunks_exact_mut(actions).zip(&ends) {
+        let z = log_sum_exp(row, 1.0);
+        if end || !z.is_finite() {
+            row.iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
+        } else {
+            row.iter_mut().for_each(|x| *x -= z);
+        }
+    }
+    Ok(q)
 }
 
 /// The states from which a trip can enter `goal` with non-zero probability without passing
@@ -461,6 +502,21 @@ mod tests {
             lp[4..6].iter().all(|&l| l == f64::NEG_INFINITY),
             "the goal's row"
         );
+    }
+
+    #[test]
+    fn the_absorbing_policy_heads_for_a_rewarding_goal() {
+        let mdp = chain();
+        let reward = [-1.0, -1.0, -1.0, 0.0];
+        let vi = goal_value_iteration(&mdp, &reward, 3, Backup::LogSumExp, 1e-12, 10_000).unwrap();
+        let lp = absorbing_log_policy(&mdp, &reward, &vi.values, 3).unwrap();
+        for s in 0..3 {
+            let total: f64 = lp[2 * s..2 * s + 2].iter().map(|l| l.exp()).sum();
+            assert!((total - 1.0).abs() < 1e-12, "state {s}: {total}");
+            assert!(lp[2 * s + 1] > lp[2 * s], "state {s} heads for the goal");
+        }
+        assert!(lp[6..].iter().all(|&l| l == f64::NEG_INFINITY));
+        assert!(absorbing_log_policy(&mdp, &reward, &vi.values, 9).is_err());
     }
 
     #[test]
