@@ -487,7 +487,11 @@ fn optimizer_with_decay(t: &TrainConfig, weight_decay: f64) -> ModuleOptimizer {
 /// make each trip's goal absorbing for that trip alone, or it would learn from them wrongly.
 fn goals_supported(method: MethodName) -> bool {
     match method {
+        // f(s | g) = r(s) + gamma V(s, g) (crate::goals).
         MethodName::Fairl => true,
-        MethodName::Maxent | MethodName::DeepMaxent | MethodName::Bgi => false,
+        // Ziebart's per-destination model (baselines::destinations).
+        MethodName::Maxent | MethodName::DeepMaxent => true,
+        // BGI's likelihood of loose pairs has no trip to end at a goal.
+        MethodName::Bgi => false,
     }
 }
