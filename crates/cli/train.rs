@@ -131,7 +131,7 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     };
     let picture = match drawn {
         Ok(Drawn::Written(_)) => ", reward.svg (the learned reward beside the true one)",
-        Ok(Drawn::NoGrid) => "",
+        Ok(Drawn::NoGrid | Drawn::TooLarge(_)) => "",
         Err(e) => {
             eprintln!("fairl: warning: reward.svg not drawn: {e}");
             ""

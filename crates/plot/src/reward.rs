@@ -20,13 +20,20 @@ pub const FILE: &str = "reward.svg";
 /// blocks of cells so that the picture stays readable (and the file small).
 const MAX_BLOCKS: usize = 100;
 
+/// Road maps of more segments are not drawn: a million segments make an SVG of about 50 MB,
+/// which no viewer shows usefully.
+pub const MAX_MAP_SEGMENTS: usize = 200_000;
+
 /// What [`write()`] did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Drawn {
     /// The picture, at this path.
     Written(PathBuf),
-    /// The run's dataset has no `grid` (its states are not cells of a rectangle).
+    /// The run's dataset has no `grid` (its states are not cells of a rectangle) and no road
+    /// geometry (`geometry.csv`).
     NoGrid,
+    /// A road network of this many segments, more than [`MAX_MAP_SEGMENTS`].
+    TooLarge(usize),
 }
 
 /// Draws `RUN/reward.svg` for the finished run `run_dir` (atomically; an older picture is
@@ -42,7 +49,7 @@ pub fn write(run_dir: &Path) -> Result<Drawn, TrainError> {
     }
     let dataset = data::load(&opened.config.data, run_dir, None)?;
     let Some(grid) = dataset.mdp.grid else {
-        return Ok(Drawn::NoGrid);
+        return road_map(run_dir, &opened.config.data, &dataset, &summary_path);
     };
     let states = dataset.mdp.states();
     let learned = read_state_column(&run_dir.join("reward.csv"), states)?;
@@ -50,6 +57,52 @@ pub fn write(run_dir: &Path) -> Result<Drawn, TrainError> {
     let path = run_dir.join(FILE);
     let svg = render(&path, &dataset, grid, &learned, &summary)?;
     write_atomic(&path, svg.as_bytes())?;
+    Ok(Drawn::Written(path))
+}
+
+/// A road network's `reward.svg` (a dataset with `geometry.csv`, `fairl generate road`): the
+/// segments coloured by the learned reward beside the true one, with the first held-out trips'
+/// demonstrated and predicted routes ([`crate::road_map`]); [`Drawn::NoGrid`] for a dataset
+/// with neither a grid nor a geometry.
+fn road_map(
+    run_dir: &Path,
+    config: &fairl_trainer::config::DataConfig,
+    dataset: &Dataset,
+    summary_path: &Path,
+) -> Result<Drawn, TrainError> {
+    let Some(dir) = config.dir.as_deref() else {
+        return Ok(Drawn::NoGrid);
+    };
+    let dir = if dir.is_relative() {
+        run_dir.join(dir)
+    } else {
+        dir.to_path_buf()
+    };
+    let Some(geometry) = fairl_mdp::env::road::read_geometry(&dir)? else {
+        return Ok(Drawn::NoGrid);
+    };
+    if geometry.len() > MAX_MAP_SEGMENTS {
+        return Ok(Drawn::TooLarge(geometry.len()));
+    }
+    let learned = read_state_column(&run_dir.join("reward.csv"), dataset.mdp.states())?;
+    let summary = Summary::read(summary_path)?;
+    let routes: Vec<crate::road_map::RouteDrawing> = summary
+        .routes
+        .iter()
+        .flat_map(|r| &r.route_examples)
+        .map(|(demonstrated, predicted)| crate::road_map::RouteDrawing {
+            demonstrated: demonstrated.clone(),
+            predicted: predicted.clone(),
+        })
+        .collect();
+    let path = run_dir.join(FILE);
+    crate::road_map::draw_road_map(
+        &path,
+        &geometry,
+        &learned,
+        dataset.reward.as_deref(),
+        &routes,
+    )?;
     Ok(Drawn::Written(path))
 }
 
