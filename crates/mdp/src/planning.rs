@@ -177,6 +177,72 @@ fn solve(
     tolerance: f64,
     max_iterations: usize,
 ) -> ValueIteration {
+    let ends = mdp.episode_ends();
+    solve_with_ends(
+        mdp,
+        reward,
+        initial,
+        rule,
+        ends.as_deref(),
+        tolerance,
+        max_iterations,
+    )
+}
+
+/// [`value_iteration`] with the states where an episode ends given (`None`: nowhere), rather
+/// than the MDP's own: planning toward a destination ([`crate::planning_goals`]) adds the goal.
+pub(crate) fn backup_with_ends(
+    mdp: &Mdp,
+    reward: &[f64],
+    backup: Backup,
+    ends: &[bool],
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    let rule = Rule::Backup(backup);
+    solve_with_ends(
+        mdp,
+        reward,
+        None,
+        rule,
+        Some(ends),
+        tolerance,
+        max_iterations,
+    )
+}
+
+/// [`policy_evaluation`] of a deterministic policy with the episode ends given, as
+/// [`backup_with_ends`]: `policy` is read only where the episode goes on.
+pub(crate) fn evaluate_with_ends(
+    mdp: &Mdp,
+    reward: &[f64],
+    policy: &[u32],
+    ends: &[bool],
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
+    let rule = Rule::Policy(Policy::Deterministic(policy));
+    solve_with_ends(
+        mdp,
+        reward,
+        None,
+        rule,
+        Some(ends),
+        tolerance,
+        max_iterations,
+    )
+}
+
+#[allow(clippy::too_many_arguments)] // solve's six, and the episode ends.
+fn solve_with_ends(
+    mdp: &Mdp,
+    reward: &[f64],
+    initial: Option<&[f64]>,
+    rule: Rule,
+    terminal: Option<&[bool]>,
+    tolerance: f64,
+    max_iterations: usize,
+) -> ValueIteration {
     let t = &mdp.transitions;
     let (states, actions, gamma) = (t.states(), t.actions(), mdp.gamma);
     assert_eq!(reward.len(), states, "reward needs one value per state");
@@ -189,12 +255,11 @@ fn solve(
         .zip(&values)
         .map(|(&r, &v)| r + gamma * v)
         .collect();
-    // An episode ends on arriving in a terminal state or a dead end: its value is 0 (and what
-    // arriving there is worth, its reward alone).
-    let terminal = mdp.episode_ends();
+    // An episode ends on arriving in a terminal state or a dead end (`terminal`): its value is
+    // 0 (and what arriving there is worth, its reward alone).
     // Read once: the per-row test below is then a well-predicted branch on a constant.
     let all_available = t.all_available();
-    if let Some(mask) = &terminal {
+    if let Some(mask) = terminal {
         for (s, _) in mask.iter().enumerate().filter(|(_, &t)| t) {
             values[s] = 0.0;
             target[s] = reward[s];
@@ -224,7 +289,7 @@ fn solve(
             } else {
                 states - 1 - i
             };
-            if terminal.as_ref().is_some_and(|m| m[s]) {
+            if terminal.is_some_and(|m| m[s]) {
                 continue;
             }
             let base = s * actions;

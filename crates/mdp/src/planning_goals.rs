@@ -21,7 +21,7 @@
 use crate::error::MdpError;
 use crate::mdp::Mdp;
 use crate::operators::{log_sum_exp, Backup};
-use crate::planning::{q_values, ValueIteration};
+use crate::planning::{backup_with_ends, q_values, ValueIteration};
 
 /// The flags of the states where a trip toward `goal` ends: the MDP's episode ends and `goal`.
 /// An error when `goal` is out of range.
@@ -57,83 +57,14 @@ pub fn goal_value_iteration(
         )));
     }
     let ends = goal_episode_ends(mdp, goal)?;
-    Ok(solve(mdp, reward, &ends, backup, tolerance, max_iterations))
-}
-
-/// The sweeps of `planning::solve` for a backup, with the episode ends given.
-fn solve(
-    mdp: &Mdp,
-    reward: &[f64],
-    ends: &[bool],
-    backup: Backup,
-    tolerance: f64,
-    max_iterations: usize,
-) -> ValueIteration {
-    let t = &mdp.transitions;
-    let (states, actions, gamma) = (t.states(), t.actions(), mdp.gamma);
-    let (offsets, next, probs) = (t.offsets(), t.next_states(), t.probs());
-    let mut values = vec![0.0; states];
-    // What arriving in s is worth: r(s) + gamma V(s), and r(s) alone where the trip ends.
-    let mut target: Vec<f64> = reward.iter().map(|&r| r + gamma * 0.0).collect();
-    for (s, _) in ends.iter().enumerate().filter(|(_, &e)| e) {
-        target[s] = reward[s];
-    }
-    let all_available = t.all_available();
-    let available = |row: usize| all_available || offsets[row] < offsets[row + 1];
-    let expect = |row: usize, target: &[f64]| -> f64 {
-        let r = offsets[row]..offsets[row + 1];
-        next[r.clone()]
-            .iter()
-            .zip(&probs[r])
-            .map(|(&n, &p)| p as f64 * target[n as usize])
-            .sum()
-    };
-    let mut q = Vec::with_capacity(actions);
-    let mut result = ValueIteration {
-        values: Vec::new(),
-        iterations: 0,
-        residual: f64::INFINITY,
-        converged: false,
-    };
-    for iteration in 1..=max_iterations {
-        let mut residual = 0f64;
-        for i in 0..states {
-            let s = if iteration % 2 == 1 {
-                i
-            } else {
-                states - 1 - i
-            };
-            if ends[s] {
-                continue;
-            }
-            let base = s * actions;
-            q.clear();
-            q.extend(
-                (base..base + actions)
-                    .filter(|&row| available(row))
-                    .map(|row| expect(row, &target)),
-            );
-            let v = backup.apply(&q);
-            let change = (v - values[s]).abs();
-            // Written so that a NaN change sticks instead of being dropped by max().
-            if change > residual || change.is_nan() {
-                residual = change;
-            }
-            values[s] = v;
-            target[s] = reward[s] + gamma * v;
-        }
-        result.iterations = iteration;
-        result.residual = residual;
-        if residual <= tolerance {
-            result.converged = true;
-            break;
-        }
-        if !residual.is_finite() {
-            break;
-        }
-    }
-    result.values = values;
-    result
+    Ok(backup_with_ends(
+        mdp,
+        reward,
+        backup,
+        &ends,
+        tolerance,
+        max_iterations,
+    ))
 }
 
 /// The soft policy of [`goal_value_iteration`]'s values with `Backup::LogSumExp` (the goal one

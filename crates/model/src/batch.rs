@@ -6,10 +6,12 @@
 //! some of the batch's states lack some actions, a `[rows, actions]` mask of the unavailable ones
 //! ([`crate::mask`]).
 
+use std::collections::HashMap;
+
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Step, Transitions};
 
-use crate::goals::{build_goal_batch, GoalRows, GoalRowsData};
+use crate::goals::{GoalRows, GoalRowsData};
 use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::padded_successors;
 
@@ -356,5 +358,69 @@ impl PairBatch {
             .clamp_min(f32::MIN_POSITIVE)
             .log()
             .mask_fill(zero, LOG_ZERO)
+    }
+}
+
+/// The batch of `pairs`, every one of which has a goal: rows are the distinct (state, goal) in
+/// first-seen order, successor slots the distinct (successor, goal), padded as
+/// [`BatchBuilder::build`] pads ([`crate::goals`]).
+fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData {
+    let n_actions = transitions.actions();
+    let mut row_of: HashMap<(u32, u32), i32> = HashMap::with_capacity(pairs.len());
+    let (mut states, mut row_goals) = (Vec::new(), Vec::new());
+    let pair_rows: Vec<i32> = pairs
+        .iter()
+        .map(|p| {
+            let goal = p.goal.expect("a goal batch's pairs all have goals");
+            *row_of.entry((p.state, goal)).or_insert_with(|| {
+                states.push(p.state as i32);
+                row_goals.push(goal as i32);
+                states.len() as i32 - 1
+            })
+        })
+        .collect();
+    let k = states
+        .iter()
+        .flat_map(|&s| (0..n_actions).map(move |a| (s as usize, a)))
+        .map(|(s, a)| transitions.successors(s, a).0.len())
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let mut slot_of: HashMap<(u32, u32), i32> = HashMap::new();
+    let (mut successors, mut succ_goals, mut continuing) = (Vec::new(), Vec::new(), Vec::new());
+    let mut slots = Vec::with_capacity(states.len() * n_actions * k);
+    let mut probs = Vec::with_capacity(states.len() * n_actions * k);
+    for (&s, &g) in states.iter().zip(&row_goals) {
+        let g = g as u32;
+        let (row_slots, row_probs) =
+            padded_successors(transitions, std::iter::once(s as usize), k, |n| {
+                *slot_of.entry((n, g)).or_insert_with(|| {
+                    successors.push(n as i32);
+                    succ_goals.push(g as i32);
+                    continuing.push(if n == g { 0.0 } else { 1.0 });
+                    successors.len() as i32 - 1
+                })
+            });
+        slots.extend(row_slots);
+        probs.extend(row_probs);
+    }
+    let actions = pairs.iter().map(|p| p.action as i32).collect();
+    let unavailable = unavailable_flags(transitions, states.iter().map(|&s| s as usize));
+    PairBatchData {
+        successors,
+        states,
+        pair_rows,
+        slots,
+        probs,
+        actions,
+        batch: pairs.len(),
+        n_actions,
+        k,
+        unavailable,
+        goals: Some(GoalRowsData {
+            states: row_goals,
+            successors: succ_goals,
+            continuing,
+        }),
     }
 }
