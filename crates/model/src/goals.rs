@@ -12,7 +12,7 @@
 
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
-/// Host side of a goal batch's rows and successors (beside [`PairBatchData`]'s).
+/// Host side of a goal batch's rows and successors (beside [`PairBatchData`](crate::batch::PairBatchData)'s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GoalRowsData {
     /// The goal of each row (a distinct (state, goal) of the pairs): `[rows]`.
