@@ -143,6 +143,30 @@ pub fn leading_columns(features: &Features, k: usize) -> Result<Features, Invali
     Features::new(names, data).map_err(|e| invalid!("{e}"))
 }
 
+/// `features` with the columns `last` (by name, in that order) moved after the others
+/// (`model.value_features`); an error naming a column the features lack.
+pub fn with_columns_last(features: &Features, last: &[String]) -> Result<Features, TrainError> {
+    let names = features.names();
+    let mut order: Vec<usize> = (0..names.len())
+        .filter(|&i| !last.contains(&names[i]))
+        .collect();
+    for name in last {
+        let i = names.iter().position(|n| n == name).ok_or_else(|| {
+            TrainError::Invalid(format!(
+                "model.value_features names `{name}`, which is not a feature column (the \
+                 columns are {})",
+                names.join(", ")
+            ))
+        })?;
+        order.push(i);
+    }
+    let data = (0..features.states())
+        .flat_map(|s| order.iter().map(move |&i| features.row(s)[i]))
+        .collect();
+    let names = order.iter().map(|&i| names[i].clone()).collect();
+    Features::new(names, data).map_err(|e| TrainError::Invalid(e.to_string()))
+}
+
 /// `features` with two more columns, [`COORDINATE_COLUMNS`]: each state's cell (x, y) on `grid`
 /// (`[width, height]`, state index x + y * width). An error when the dataset has no grid, or
 /// already has a column of either name.

@@ -47,6 +47,7 @@ impl ModelKind {
                 "heads",
                 "hidden",
                 "reward_hidden",
+                "value_features",
                 "value_coordinates",
                 "coordinate_span",
                 "activation",
@@ -110,7 +111,12 @@ impl ModelKind {
     /// The keys of this family that only split heads (`heads = "split"`) read.
     pub fn split_only_keys(&self) -> &'static [&'static str] {
         match self {
-            ModelKind::Mlp => &["reward_hidden", "value_coordinates", "coordinate_span"],
+            ModelKind::Mlp => &[
+                "reward_hidden",
+                "value_features",
+                "value_coordinates",
+                "coordinate_span",
+            ],
             ModelKind::Linear => &[],
             ModelKind::Gp => &[
                 "hidden",
@@ -173,6 +179,11 @@ pub struct MlpConfig {
     /// function of the features, as MaxEnt's.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub value_coordinates: bool,
+    /// Split heads: feature columns (by name) that only the value head reads, such as a road
+    /// segment's travel-time distances to landmarks (`fairl generate road`): inputs on which the
+    /// value to a destination depends but the reward should not. Moved after the others.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub value_features: Vec<String>,
     /// With `value_coordinates`: the value head reads each cell as x / (width - 1) and
     /// y / (height - 1) times this span, whatever the grid's size and `normalize_features` (0,
     /// the default: the coordinates are scaled as the features are). Raw cell coordinates run to
@@ -223,6 +234,7 @@ impl Default for MlpConfig {
             // fast as relu).
             hidden: fairl_model::vr::default_hidden(),
             reward_hidden: None,
+            value_features: Vec::new(),
             value_coordinates: false,
             coordinate_span: 0.0,
             activation: Activation::default(),
@@ -444,6 +456,14 @@ impl ModelConfig {
             ModelConfig::Mlp(c) => c.value_coordinates,
             ModelConfig::Gp(c) => c.value_coordinates,
             ModelConfig::Linear(_) => false,
+        }
+    }
+
+    /// `model.value_features` of split MLP heads (empty otherwise).
+    pub fn value_features(&self) -> &[String] {
+        match self {
+            ModelConfig::Mlp(c) if c.heads == VrHeads::Split => &c.value_features,
+            _ => &[],
         }
     }
 

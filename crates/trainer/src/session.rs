@@ -117,6 +117,18 @@ impl Session {
                 }
             }
         }
+        if !config.model.value_features().is_empty() {
+            let last = config.model.value_features().to_vec();
+            if last.len() >= dataset.features.dim() {
+                return Err(TrainError::Invalid(format!(
+                    "model.value_features names {} of the {} feature columns: the reward head \
+                     needs at least one",
+                    last.len(),
+                    dataset.features.dim()
+                )));
+            }
+            dataset.features = data::with_columns_last(&dataset.features, &last)?;
+        }
         fallbacks.extend(folds::single_model_rule(&mut config.train, &dataset.demos));
         let (folds, folds_fallback) = folds::plan(&config.train, &dataset.demos)?;
         fallbacks.extend(folds_fallback);
@@ -355,7 +367,7 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
             SplitVrConfig::new(d_input)
                 .with_hidden(mlp.hidden.clone())
                 .with_reward_hidden(mlp.reward_hidden.clone())
-                .with_reward_inputs(reward_inputs(mlp.value_coordinates, d_input))
+                .with_reward_inputs(mlp_reward_inputs(mlp, d_input))
                 .with_activation(mlp.activation)
                 .with_gamma(gamma)
                 .with_zero_output(mlp.output_init.zeros()),
@@ -372,6 +384,18 @@ pub fn vr_config(model: &ModelConfig, d_input: usize, gamma: f64) -> VrFunctionC
         }
         ModelConfig::Gp(gp) => VrFunctionConfig::Gp(gp_config(gp, d_input)),
     }
+}
+
+/// The columns a split MLP's reward head reads out of `d_input`: all but the cell coordinates
+/// and `model.value_features`, which come last.
+fn mlp_reward_inputs(mlp: &crate::config::MlpConfig, d_input: usize) -> Option<usize> {
+    let coordinates = if mlp.value_coordinates {
+        data::COORDINATE_COLUMNS.len()
+    } else {
+        0
+    };
+    let value_only = coordinates + mlp.value_features.len();
+    (value_only > 0).then(|| d_input - value_only)
 }
 
 /// The columns the reward head of split heads reads out of `d_input`: all but the cell

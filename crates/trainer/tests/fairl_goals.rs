@@ -330,3 +330,38 @@ fn configs_that_cannot_learn_from_goals_are_refused() {
     let e = session_of(tmp.path(), &bgi).err().unwrap();
     assert!(e.contains("goal"), "{e}");
 }
+
+#[test]
+fn value_features_are_read_by_the_value_head_alone() {
+    // model.value_features = ["x", "y"]: the reward head reads `slow` alone, so the reward is
+    // one value per slow / not slow, whatever the cell; the value head reads all three.
+    let tmp = tempfile::tempdir().unwrap();
+    written(tmp.path(), &road_grid(30, 4));
+    let text = CONFIG.replace(
+        "reward_hidden = [16]\n",
+        "reward_hidden = [16]\nvalue_features = [\"x\", \"y\"]\n",
+    );
+    let config = write_config(tmp.path(), &text.replace("epochs = 150", "epochs = 5"));
+    train(&config, &tmp.path().join("run"), &[]);
+    let learned = common::read(&tmp.path().join("run/reward.csv"));
+    let values: Vec<f64> = learned
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    let slow = |s: usize| reward(s) < -2.0;
+    for s in 0..N * N {
+        let twin = if slow(s) { 8 } else { 0 };
+        assert_eq!(
+            values[s], values[twin],
+            "state {s}: the reward read a value-only column"
+        );
+    }
+    assert_ne!(values[0], values[8]);
+    let bad = CONFIG.replace(
+        "reward_hidden = [16]\n",
+        "reward_hidden = [16]\nvalue_features = [\"z\"]\n",
+    );
+    let e = session_of(tmp.path(), &bad).err().unwrap();
+    assert!(e.contains("`z`") && e.contains("slow, x, y"), "{e}");
+}
