@@ -95,13 +95,7 @@ impl BatchBuilder {
                 *row as i32
             })
             .collect();
-        let k = states
-            .iter()
-            .flat_map(|&s| (0..n_actions).map(move |a| (s as usize, a)))
-            .map(|(s, a)| transitions.successors(s, a).0.len())
-            .max()
-            .unwrap_or(1)
-            .max(1);
+        let k = padded_k(transitions, &states);
         let mut successors = Vec::new();
         let successor_slot = &mut self.successor_slot;
         let (slots, probs) =
@@ -379,13 +373,7 @@ fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData 
             })
         })
         .collect();
-    let k = states
-        .iter()
-        .flat_map(|&s| (0..n_actions).map(move |a| (s as usize, a)))
-        .map(|(s, a)| transitions.successors(s, a).0.len())
-        .max()
-        .unwrap_or(1)
-        .max(1);
+    let k = padded_k(transitions, &states);
     let mut slot_of: HashMap<(u32, u32), i32> = HashMap::new();
     let (mut successors, mut succ_goals, mut continuing) = (Vec::new(), Vec::new(), Vec::new());
     let mut slots = Vec::with_capacity(states.len() * n_actions * k);
@@ -423,4 +411,17 @@ fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData 
             continuing,
         }),
     }
+}
+
+/// The padded number of successors of a batch of `states`: the most of any of their (state,
+/// action) pairs, at least 1.
+fn padded_k(transitions: &Transitions, states: &[i32]) -> usize {
+    let n_actions = transitions.actions();
+    states
+        .iter()
+        .flat_map(|&s| (0..n_actions).map(move |a| (s as usize, a)))
+        .map(|(s, a)| transitions.successors(s, a).0.len())
+        .max()
+        .unwrap_or(1)
+        .max(1)
 }
