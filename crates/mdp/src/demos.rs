@@ -77,14 +77,21 @@ impl Demonstrations {
     }
     /// The distinct destinations, ascending (empty without destinations).
     pub fn goals(&self) -> Vec<u32> {
+        self.goal_trips().into_iter().map(|(g, _)| g).collect()
+    }
+    /// The distinct destinations, ascending, each with its number of trajectories (empty
+    /// without destinations).
+    pub fn goal_trips(&self) -> Vec<(u32, usize)> {
         let mut goals: Vec<u32> = self
             .trajectories
             .iter()
             .filter_map(Trajectory::goal)
             .collect();
         goals.sort_unstable();
-        goals.dedup();
         goals
+            .chunk_by(|a, b| a == b)
+            .map(|run| (run[0], run.len()))
+            .collect()
     }
     /// All pairs, trajectory after trajectory.
     pub fn pairs(&self) -> impl Iterator<Item = Step> + '_ {

@@ -80,14 +80,7 @@ pub fn absorbing_log_policy(
     values: &[f64],
     goal: u32,
 ) -> Result<Vec<f64>, MdpError> {
-    let states = mdp.states();
-    if reward.len() != states || values.len() != states {
-        return Err(MdpError::invalid(format!(
-            "the reward and values need {states} entries each, got {} and {}",
-            reward.len(),
-            values.len()
-        )));
-    }
+    check_lengths(mdp, reward, values)?;
     let ends = goal_episode_ends(mdp, goal)?;
     // V = 0 where the trip ends, whatever `values` holds there.
     let absorbing: Vec<f64> = values
@@ -318,14 +311,7 @@ pub fn goal_log_policy(
     values: &[f64],
     goal: u32,
 ) -> Result<Vec<f64>, MdpError> {
-    let states = mdp.states();
-    if reward.len() != states || values.len() != states {
-        return Err(MdpError::invalid(format!(
-            "the reward and values need {states} entries each, got {} and {}",
-            reward.len(),
-            values.len()
-        )));
-    }
+    let states = check_lengths(mdp, reward, values)?;
     let ends = goal_episode_ends(mdp, goal)?;
     let (t, gamma, g) = (&mdp.transitions, mdp.gamma, goal as usize);
     let target: Vec<f64> = (0..states)
@@ -353,6 +339,19 @@ pub fn goal_log_policy(
         }
     }
     Ok(out)
+}
+
+/// The number of states, or an error when `reward` or `values` does not have one entry each.
+fn check_lengths(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Result<usize, MdpError> {
+    let states = mdp.states();
+    if reward.len() != states || values.len() != states {
+        return Err(MdpError::invalid(format!(
+            "the reward and values need {states} entries each, got {} and {}",
+            reward.len(),
+            values.len()
+        )));
+    }
+    Ok(states)
 }
 
 #[cfg(test)]

@@ -87,7 +87,7 @@ pub fn evaluate(run_dir: &Path, data_dir: Option<&Path>) -> Result<Evaluation, T
     let all: Vec<_> = session.dataset.demos.pairs().collect();
     let ex = session.in_pool(|| method.extract(&model));
     let gt = session.dataset.reward.as_deref().map(|t| {
-        let goals = crate::metrics::trip_goals(&session.dataset.demos);
+        let goals = session.dataset.demos.goal_trips();
         ground_truth(
             &session.dataset.mdp,
             t,

@@ -72,6 +72,8 @@ pub struct Fairl<'a> {
     /// The distinct destinations of the training trips (empty without destinations): the
     /// penalties' goals ([`crate::goals`]).
     goals: Vec<u32>,
+    /// The destination the outputs are extracted toward ([`crate::goals::reference_goal`]).
+    reference_goal: Option<u32>,
 }
 
 impl<'a> Fairl<'a> {
@@ -116,6 +118,7 @@ impl<'a> Fairl<'a> {
                 )
             }),
             goals: session.train_demos.goals(),
+            reference_goal: crate::goals::reference_goal(&session.train_pairs),
             session,
         }
     }
@@ -501,7 +504,7 @@ impl Method for Fairl<'_> {
 
     fn extract(&mut self, model: &VrFunction) -> Extraction {
         let s = self.session;
-        if let Some(goal) = crate::goals::reference_goal(&s.train_pairs) {
+        if let Some(goal) = self.reference_goal {
             return self.extract_toward(model, goal);
         }
         let mut ex = fairl_model::extract(

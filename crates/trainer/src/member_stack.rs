@@ -197,6 +197,8 @@ pub(crate) fn train_stack(
     let mut stack = Stack::new(methods, model, optim);
     let share = members.len() as f64;
     let truth = session.dataset.reward.as_deref();
+    // The trips' destinations, for the EVD of trips (empty without destinations).
+    let goals = session.dataset.demos.goal_trips();
     let mut pending: Vec<Vec<EpochRecord>> = vec![Vec::new(); members.len()];
     let mut last_checkpoint = Instant::now();
     observer.start(epochs, state.epoch);
@@ -217,7 +219,6 @@ pub(crate) fn train_stack(
                     .map(|(method, model)| {
                         let reward = method.reward(&model.valid());
                         let mdp = &session.dataset.mdp;
-                        let goals = crate::metrics::trip_goals(&session.dataset.demos);
                         let gt = ground_truth(mdp, truth, &reward, with_evd, &goals);
                         Some((gt.pearson, gt.evd))
                     })

@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use fairl_mdp::trip_metrics::trip_value_difference;
-use fairl_mdp::{metrics, Demonstrations, Mdp};
+use fairl_mdp::{metrics, Mdp};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
@@ -47,7 +47,8 @@ pub struct GroundTruth {
 
 /// Pearson correlation and (when `with_evd`) expected value difference of `learned` against
 /// `truth` on `mdp`. The EVD solves two MDPs; the correlation is a single pass. With `goals`
-/// (the trips' destinations and their counts, [`trip_goals`]) the EVD is the trips' own,
+/// (the trips' destinations and their counts,
+/// [`fairl_mdp::Demonstrations::goal_trips`]) the EVD is the trips' own,
 /// toward each destination ([`fairl_mdp::trip_metrics`]), two solves and an evaluation per
 /// destination.
 pub fn ground_truth(
@@ -69,17 +70,6 @@ pub fn ground_truth(
         pearson: metrics::pearson(truth, &learned),
         evd: with_evd.then(evd),
     }
-}
-
-/// The destinations of `demos`' trips and how many trips go to each, ascending; empty without
-/// destinations.
-pub fn trip_goals(demos: &Demonstrations) -> Vec<(u32, usize)> {
-    let mut goals: Vec<u32> = demos.trajectories.iter().filter_map(|t| t.goal()).collect();
-    goals.sort_unstable();
-    goals
-        .chunk_by(|a, b| a == b)
-        .map(|run| (run[0], run.len()))
-        .collect()
 }
 
 /// The header of `metrics.csv`.

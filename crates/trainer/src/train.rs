@@ -132,6 +132,8 @@ fn train_model(
     let mut files = ModelDir::new(session, run_dir);
     let (mut model, mut optim, mut state) = files.start(method, &mut |m| observer.warn(m))?;
     let truth = session.dataset.reward.as_deref();
+    // The trips' destinations, for the EVD of trips (empty without destinations).
+    let goals = session.dataset.demos.goal_trips();
     let has_valid = !session.valid_pairs.is_empty();
     let patience = if has_valid {
         t.early_stopping.patience
@@ -171,7 +173,7 @@ fn train_model(
                     truth,
                     &method.reward(&valid_model),
                     with_evd,
-                    &crate::metrics::trip_goals(&session.dataset.demos),
+                    &goals,
                 );
                 record.pearson = Some(gt.pearson);
                 record.evd = gt.evd;
@@ -243,7 +245,7 @@ fn finish(
     )?;
     model_dir::write_model(run_dir, &valid_model)?;
     let gt = session.dataset.reward.as_deref().map(|truth| {
-        let goals = crate::metrics::trip_goals(&session.dataset.demos);
+        let goals = session.dataset.demos.goal_trips();
         ground_truth(&session.dataset.mdp, truth, &ex.r, config.train.evd, &goals)
     });
     let epochs = state.epoch;

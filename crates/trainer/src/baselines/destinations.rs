@@ -35,11 +35,10 @@
 //! per sweep, memory `O(S x A x successors)`, whatever the trips' lengths.
 
 use fairl_mdp::error::SolveFailed;
-use fairl_mdp::planning_goals::{
-    goal_episode_ends, goal_log_policy, goal_soft_values, reaching_order,
-};
+use fairl_mdp::planning_goals::{goal_episode_ends, goal_log_policy, reaching_order};
 use fairl_mdp::{Mdp, Step};
 
+use super::goal_policy::solve_goal_values_to;
 use super::MAX_SWEEPS;
 
 /// One destination's share of the objective: the sum of `-log pi(a|s, g)` over its pairs and,
@@ -62,18 +61,9 @@ fn policy(
     pairs: &[Step],
     tolerance: f64,
 ) -> Result<(Vec<f64>, Vec<f64>, f64), SolveFailed> {
-    let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-    let vi = goal_soft_values(mdp, reward, goal, tolerance * scale, MAX_SWEEPS)
+    let values = solve_goal_values_to(mdp, reward, goal, tolerance)
         .map_err(|e| SolveFailed::from(format!("maxent: {e}")))?;
-    if !vi.converged {
-        return Err(format!(
-            "maxent: soft value iteration toward goal {goal} did not converge ({} sweeps, \
-             residual {:e})",
-            vi.iterations, vi.residual
-        )
-        .into());
-    }
-    let lp = goal_log_policy(mdp, reward, &vi.values, goal)
+    let lp = goal_log_policy(mdp, reward, &values, goal)
         .map_err(|e| SolveFailed::from(format!("maxent: {e}")))?;
     let actions = mdp.actions();
     let mut nll = 0.0;
@@ -89,7 +79,7 @@ fn policy(
         }
         nll -= l;
     }
-    Ok((vi.values, lp, nll))
+    Ok((values, lp, nll))
 }
 
 /// The NLL of `pairs` (all toward `goal`) alone.

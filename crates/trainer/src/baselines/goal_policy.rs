@@ -35,8 +35,18 @@ impl GoalCache {
 /// [`goal_soft_values`] toward `goal` (the discount of `mdp`) to [`VALUE_TOLERANCE`], or an error
 /// when it does not converge.
 pub fn solve_goal_values(mdp: &Mdp, reward: &[f64], goal: u32) -> Result<Vec<f64>, SolveFailed> {
+    solve_goal_values_to(mdp, reward, goal, VALUE_TOLERANCE)
+}
+
+/// [`solve_goal_values`] to `tolerance`, relative to `1 + max |r|`.
+pub(crate) fn solve_goal_values_to(
+    mdp: &Mdp,
+    reward: &[f64],
+    goal: u32,
+    tolerance: f64,
+) -> Result<Vec<f64>, SolveFailed> {
     let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-    let vi = goal_soft_values(mdp, reward, goal, VALUE_TOLERANCE * scale, MAX_SWEEPS)
+    let vi = goal_soft_values(mdp, reward, goal, tolerance * scale, MAX_SWEEPS)
         .map_err(|e| solve_failed!("{e}"))?;
     if vi.converged {
         Ok(vi.values)
