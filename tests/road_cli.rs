@@ -76,3 +76,54 @@ fn generate_road_names_a_bad_extract_and_needs_osm() {
     ]);
     assert!(err.contains("blocks"), "{err}");
 }
+
+#[test]
+fn a_city_generated_inline_trains_with_route_metrics_and_its_data_in_the_run() {
+    // `[data.generate] env = "city"`: the run embeds the whole dataset, held-out trips and
+    // geometry included, so that it has route metrics like a generated folder.
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("city.toml");
+    let road = std::fs::read_to_string("configs/road.toml").unwrap();
+    let body = road.replace(
+        "[data]\ndir = \"../data/road-helsinki/seed-0\"",
+        "[data.generate]\nenv = \"city\"\nblocks = 6\ntrips = 30\nheldout = 6\ndestinations = 3",
+    );
+    assert_ne!(
+        body, road,
+        "configs/road.toml's [data] changed: update this test"
+    );
+    std::fs::write(&config, body).unwrap();
+    let run = tmp.path().join("run");
+    let out = ok(&[
+        "train",
+        "--config",
+        s(&config),
+        "--out",
+        s(&run),
+        "--quiet",
+        "--set",
+        "train.epochs=3",
+    ]);
+    assert!(out.contains("routes of 6 held-out trips"), "{out}");
+    let data = run.join("data");
+    assert_eq!(
+        Dataset::read(&data)
+            .unwrap()
+            .read_heldout(&data)
+            .unwrap()
+            .unwrap()
+            .len(),
+        6
+    );
+    assert!(read_geometry(&data).unwrap().is_some());
+    let summary = std::fs::read_to_string(run.join("summary.json")).unwrap();
+    assert!(summary.contains("\"route_jaccard\""), "{summary}");
+    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(!resolved.contains("[data.generate]"), "{resolved}");
+    // `fairl evaluate` reads the embedded folder.
+    let out = ok(&["evaluate", s(&run)]);
+    assert!(
+        out.contains("route_jaccard") || out.contains("jaccard"),
+        "{out}"
+    );
+}

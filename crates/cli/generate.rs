@@ -51,6 +51,11 @@ pub struct TripArgs {
     /// Seed of the map (city), the destinations, the origins and the drives.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Landmarks whose free-flow travel times from and to every segment become the feature
+    /// columns lm{i}_from and lm{i}_to, inputs of FAIRL's value head (configs/road.toml's
+    /// model.value_features); 0: none.
+    #[arg(long, default_value_t = fairl_mdp::env::road::DEFAULT_LANDMARKS)]
+    pub landmarks: usize,
     /// Dataset directory to write (created; an existing non-empty one needs --force).
     #[arg(long)]
     pub out: PathBuf,
@@ -199,6 +204,7 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
                 heldout: t.heldout,
                 destinations: t.destinations,
                 noise: t.noise,
+                landmarks: t.landmarks,
                 seed: t.seed,
             };
             config.validate().map_err(anyhow::Error::msg)?;
@@ -219,6 +225,7 @@ pub fn run(cmd: GenerateCommand) -> anyhow::Result<ExitCode> {
                 heldout: t.heldout,
                 destinations: t.destinations,
                 noise: t.noise,
+                landmarks: t.landmarks,
                 seed: t.seed,
             };
             config.validate().map_err(anyhow::Error::msg)?;

@@ -75,8 +75,9 @@ class Dataset:
     def grid(self) -> Optional[Tuple[int, int]]: ...
 
 def generate(env: str, **flags: Any) -> Dataset:
-    """A benchmark dataset with the flags of `fairl generate` (env: "objectworld", "gridworld"
-    or "terrain")."""
+    """A benchmark dataset with the flags of `fairl generate` (env: "objectworld", "gridworld",
+    "terrain", "road" (osm="FILE.osm.pbf") or "city"). For road and city the dataset holds the
+    training trips; `fairl generate road|city` also writes heldout.csv and geometry.csv."""
 
 def train(
     data: Union[Dataset, _Path, None] = None,

@@ -282,6 +282,7 @@ pub fn analyze(
                     config: experiment,
                     dataset,
                     embed_data: false,
+                    road_files: None,
                 },
                 &run_dir,
                 false,

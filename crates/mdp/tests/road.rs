@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use fairl_mdp::env::road::network::{turn_class, NetworkStats};
 use fairl_mdp::env::road::{
-    read_geometry, read_osm, write_geometry, CityConfig, Direction, RoadClass, RoadConfig,
-    RoadGraph, RoadNetwork, RoadWay, ACTIONS, NO_EXIT,
+    landmark_names, read_geometry, read_osm, write_geometry, CityConfig, Direction, RoadClass,
+    RoadConfig, RoadGraph, RoadNetwork, RoadWay, ACTIONS, DEFAULT_LANDMARKS, NO_EXIT,
 };
 use fairl_mdp::Dataset;
 
@@ -239,8 +239,39 @@ fn city_sizes_actions_and_trips_that_enter_their_goals() {
     assert_eq!(data.mdp.actions(), 8);
     assert_eq!(out.geometry.len(), n);
     assert_eq!(data.features.states(), n);
+    // x and y, then the landmark columns, each a distance in [0, 1] that is 0 only at its own
+    // landmark (every segment entered costs a little), with 1 reached by one of them.
     let names = data.features.names();
-    assert_eq!(&names[names.len() - 2..], ["x", "y"]);
+    let k = 2 * DEFAULT_LANDMARKS;
+    assert_eq!(&names[names.len() - k - 2..names.len() - k], ["x", "y"]);
+    assert_eq!(&names[names.len() - k..], landmark_names(DEFAULT_LANDMARKS));
+    let mut top = 0.0f32;
+    for j in names.len() - k..names.len() {
+        let column: Vec<f32> = (0..n).map(|s| data.features.row(s)[j]).collect();
+        assert!(
+            column.iter().all(|v| (0.0..=1.0).contains(v)),
+            "{}",
+            names[j]
+        );
+        assert_eq!(
+            column.iter().filter(|&&v| v == 0.0).count(),
+            1,
+            "{}",
+            names[j]
+        );
+        top = column.iter().fold(top, |a, &b| a.max(b));
+    }
+    assert_eq!(top, 1.0);
+    let plain = CityConfig {
+        landmarks: 0,
+        ..city(8, 0.5, 3)
+    };
+    let plain = plain.build().unwrap().dataset;
+    assert_eq!(plain.features.names().last().unwrap(), "y");
+    assert_eq!(
+        plain.demos, data.demos,
+        "landmarks change the features alone"
+    );
     for s in 0..n {
         assert!(data.mdp.transitions.action_count(s) >= 1, "state {s}");
     }
@@ -414,6 +445,13 @@ fn experiment_configs_generate_roads_and_cities_inline() {
     );
     let road: GenerateConfig = toml::from_str(&road).unwrap();
     assert_eq!(road.generate().unwrap().demos.len(), 5);
+    // With the files `fairl generate` writes beside the dataset.
+    let (data, files) = city.generate_with_files().unwrap();
+    let files = files.unwrap();
+    assert_eq!(files.heldout.len(), CityConfig::default().heldout);
+    assert_eq!(files.geometry.len(), data.mdp.states());
+    let grid: GenerateConfig = toml::from_str("env = \"objectworld\"\ngrid = 5").unwrap();
+    assert!(grid.generate_with_files().unwrap().1.is_none());
     let missing: GenerateConfig = toml::from_str("env = \"road\"").unwrap();
     assert!(missing.validate().unwrap_err().contains("osm"));
     let typo = toml::from_str::<GenerateConfig>("env = \"city\"\nblock = 5");

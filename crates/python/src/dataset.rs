@@ -501,9 +501,12 @@ impl Dataset {
 }
 
 /// `fairl.generate(env, **flags)`: a benchmark dataset with the flags of `fairl generate`
-/// (`grid`, `wind`, `gamma`, `trajectories`, `length`, `seed` for every env; `objects`, `colours`,
-/// `features` for objectworld; `goal`, `random_rewards`, `features` for gridworld; `fields`,
-/// `smoothness` for terrain).
+/// (`grid`, `wind`, `gamma`, `trajectories`, `length`, `seed` for every grid env; `objects`,
+/// `colours`, `features` for objectworld; `goal`, `random_rewards`, `features` for gridworld;
+/// `fields`, `smoothness` for terrain; for the road networks `road` (`osm`) and `city` (`blocks`,
+/// `block_size`, `jitter`, `arterial_every`, `oneway_fraction`, `removed_fraction`) `gamma`,
+/// `trips`, `heldout`, `destinations`, `noise`, `landmarks`, `seed`: the training trips only,
+/// `fairl generate road` writes the held-out trips and the geometry too).
 #[pyfunction]
 #[pyo3(signature = (env, **flags))]
 pub fn generate(env: &str, flags: Option<&Bound<'_, PyDict>>) -> PyResult<Dataset> {

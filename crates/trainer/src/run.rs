@@ -15,6 +15,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use fairl_mdp::env::road::RoadFiles;
 use fairl_mdp::Dataset;
 
 use crate::config::ExperimentConfig;
@@ -83,8 +84,13 @@ pub struct Prepared {
     /// The loaded (or generated) dataset, features not yet scaled.
     pub dataset: Dataset,
     /// Write the dataset into the run directory and name it in the resolved config
-    /// ([`train_in_memory`]); `prepare` leaves the data where the config says.
+    /// ([`train_in_memory`]); `prepare` leaves the data where the config says, except for a
+    /// road environment generated inline.
     pub embed_data: bool,
+    /// Files to embed beside the dataset: the held-out trips and geometry of a road
+    /// environment generated inline (`[data.generate] env = "road"` or `"city"`), so that the
+    /// run has route metrics and its map.
+    pub road_files: Option<RoadFiles>,
 }
 
 /// Loads the config (with overrides) and the dataset; nothing is written.
@@ -105,6 +111,16 @@ pub fn prepare_config(
     base: &Path,
     data_dir: Option<&Path>,
 ) -> Result<Prepared, TrainError> {
+    if let (None, None, Some(generate)) = (data_dir, &config.data.dir, &config.data.generate) {
+        if let (dataset, Some(files)) = generate.generate_with_files()? {
+            return Ok(Prepared {
+                config,
+                dataset,
+                embed_data: true,
+                road_files: Some(files),
+            });
+        }
+    }
     let dataset = data::load(&config.data, base, data_dir)?;
     // The resolved config names the data it used as an absolute path, so the run can be repeated
     // (and resumed) from any working directory.
@@ -123,6 +139,7 @@ pub fn prepare_config(
         config,
         dataset,
         embed_data: false,
+        road_files: None,
     })
 }
 
@@ -163,6 +180,7 @@ pub fn train_in_memory(
         config,
         dataset,
         embed_data: true,
+        road_files: None,
     };
     train_with(prepared, run_dir, force, observer, None)
 }
@@ -183,9 +201,10 @@ pub fn train_with(
         mut config,
         dataset,
         embed_data,
+        road_files,
     } = prepared;
     // A config or dataset that cannot train is refused before anything is written.
-    let (session, to_embed) = if embed_data {
+    let (mut session, to_embed) = if embed_data {
         (Session::new(&config, dataset.clone(), None)?, Some(dataset))
     } else {
         (Session::new(&config, dataset, None)?, None)
@@ -195,10 +214,15 @@ pub fn train_with(
     if let Some(dataset) = to_embed {
         let data_dir = run_dir.join(DATA_DIR);
         dataset.write(&data_dir)?;
+        if let Some(files) = &road_files {
+            files.write(&data_dir)?;
+        }
         config.data = crate::config::DataConfig {
             dir: Some(absolute(&data_dir)),
             generate: None,
         };
+        // The session reads held-out trips from the data's folder.
+        session.config.data = config.data.clone();
     }
     write_atomic(&run_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     let scaling = serde_json::to_string_pretty(&session.scaling).expect("scaling serialises");

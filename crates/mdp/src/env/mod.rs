@@ -42,8 +42,8 @@ pub enum GenerateConfig {
     /// `env = "terrain"`: a terrain dataset ([`TerrainConfig`]).
     Terrain(TerrainConfig),
     /// `env = "road"`: a road network from an OpenStreetMap extract (`osm = "path"`,
-    /// [`road::RoadConfig`]). Inline generation gives the training trips only; `fairl generate
-    /// road` also writes `heldout.csv` and `geometry.csv`.
+    /// [`road::RoadConfig`]). [`GenerateConfig::generate`] gives the dataset alone;
+    /// [`GenerateConfig::generate_with_files`] also the held-out trips and the geometry.
     Road(road::RoadConfig),
     /// `env = "city"`: a synthetic city grid ([`road::CityConfig`]), as `Road`.
     City(road::CityConfig),
@@ -70,6 +70,18 @@ impl GenerateConfig {
             Self::Road(c) => c.generate(),
             Self::City(c) => c.generate(),
         }
+    }
+
+    /// [`GenerateConfig::generate`], with the files a road environment writes beside the
+    /// dataset (`heldout.csv`, `geometry.csv`; `None` for the grid environments).
+    pub fn generate_with_files(&self) -> Result<(Dataset, Option<road::RoadFiles>), MdpError> {
+        let road = match self {
+            Self::Road(c) => c.build()?,
+            Self::City(c) => c.build()?,
+            _ => return Ok((self.generate()?, None)),
+        };
+        let (dataset, files) = road.into_parts();
+        Ok((dataset, Some(files)))
     }
 }
 

@@ -55,6 +55,9 @@ pub struct CityConfig {
     pub destinations: usize,
     /// The driver's Boltzmann temperature, reward units.
     pub noise: f64,
+    /// Landmarks whose travel times become value-head feature columns
+    /// ([`super::landmarks`]; 0: none).
+    pub landmarks: usize,
     /// Seed of the map (stream 0), the destinations and origins (1) and the drives (2 + trip).
     pub seed: u64,
 }
@@ -73,6 +76,7 @@ impl Default for CityConfig {
             heldout: super::DEFAULT_HELDOUT,
             destinations: super::DEFAULT_DESTINATIONS,
             noise: super::DEFAULT_NOISE,
+            landmarks: super::DEFAULT_LANDMARKS,
             seed: 0,
         }
     }
@@ -212,7 +216,13 @@ impl CityConfig {
     pub fn build(&self) -> Result<RoadDataset, MdpError> {
         self.validate()?;
         let net = RoadNetwork::build(self.graph())?;
-        RoadDataset::new(net, "city", self.gamma, &self.trip_settings())
+        RoadDataset::new(
+            net,
+            "city",
+            self.gamma,
+            self.landmarks,
+            &self.trip_settings(),
+        )
     }
 
     /// The dataset alone (training trips; no held-out trips or geometry).

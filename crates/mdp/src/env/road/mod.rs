@@ -17,6 +17,7 @@
 
 pub mod city;
 pub mod geometry;
+pub mod landmarks;
 pub mod network;
 pub mod osm;
 pub mod tags;
@@ -24,6 +25,7 @@ pub mod trips;
 
 pub use city::CityConfig;
 pub use geometry::{read_geometry, write_geometry, GEOMETRY_FILE};
+pub use landmarks::{landmark_columns, landmark_names, DEFAULT_LANDMARKS};
 pub use network::{RoadGraph, RoadNetwork, ACTIONS, NO_EXIT, TURN_NAMES};
 pub use osm::{read_osm, RoadConfig};
 pub use tags::{Direction, RoadClass, RoadWay};
@@ -51,7 +53,7 @@ pub const DEFAULT_NOISE: f64 = 0.5;
 /// The feature columns after the `class_*` one-hot columns ([`RoadClass::ALL`]): speed limit
 /// (km/h / 100), lanes in the direction of travel, length (km), free-flow travel time
 /// (minutes), number of available turns, and the midpoint's x and y scaled to [0, 1] over the
-/// map (always the last two columns).
+/// map; then the landmark columns ([`landmarks`]), if any.
 pub const FEATURE_NAMES: [&str; 7] = [
     "maxspeed",
     "lanes",
@@ -75,15 +77,19 @@ pub fn travel_times(net: &RoadNetwork) -> Vec<f64> {
         .collect()
 }
 
-/// The feature matrix: `class_<name>` for each of [`RoadClass::ALL`], then [`FEATURE_NAMES`].
-pub fn road_features(net: &RoadNetwork) -> Features {
+/// The feature matrix: `class_<name>` for each of [`RoadClass::ALL`], then [`FEATURE_NAMES`],
+/// then the columns of `landmarks` landmarks ([`landmark_names`]).
+pub fn road_features(net: &RoadNetwork, landmarks: usize) -> Features {
     let mut names: Vec<String> = RoadClass::ALL
         .iter()
         .map(|c| format!("class_{}", c.name()))
         .collect();
     names.extend(FEATURE_NAMES.iter().map(|n| n.to_string()));
+    names.extend(landmark_names(landmarks));
     let dim = names.len();
     let time = travel_times(net);
+    let minutes: Vec<f64> = time.iter().map(|t| t / 60.0).collect();
+    let columns = landmark_columns(&net.next, &minutes, landmarks);
     let range = |axis: usize| {
         let (lo, hi) = net
             .midpoint
@@ -115,6 +121,7 @@ pub fn road_features(net: &RoadNetwork) -> Features {
             ]
             .map(|v| v as f32),
         );
+        data.extend(columns.iter().map(|c| c[s] as f32));
     }
     Features::new(names, data).expect("road features are finite by construction")
 }
@@ -187,17 +194,18 @@ pub struct RoadDataset {
 }
 
 impl RoadDataset {
-    /// The dataset of `net` named `name`: transitions, features, reward and the trips of
-    /// `trips`, with discount `gamma`.
+    /// The dataset of `net` named `name`: transitions, features (with `landmarks` landmarks'
+    /// columns), reward and the trips of `trips`, with discount `gamma`.
     pub fn new(
         net: RoadNetwork,
         name: &str,
         gamma: f64,
+        landmarks: usize,
         trips: &TripSettings,
     ) -> Result<Self, MdpError> {
         let mut mdp = Mdp::new(gamma, road_transitions(&net)?)?;
         mdp.name = Some(name.into());
-        let features = road_features(&net);
+        let features = road_features(&net, landmarks);
         let reward = reward(&net);
         let drawn = sample_trips(&net.next, &reward, trips)?;
         let dataset = Dataset::new(mdp, features, drawn.train, Some(reward), None)?;
@@ -215,10 +223,17 @@ impl RoadDataset {
     /// into `dir`.
     pub fn write(&self, dir: &std::path::Path) -> Result<(), MdpError> {
         self.dataset.write(dir)?;
-        if !self.heldout.is_empty() {
-            Dataset::write_heldout(dir, &self.heldout)?;
-        }
-        write_geometry(dir, &self.geometry)
+        write_road_files(dir, &self.heldout, &self.geometry)
+    }
+
+    /// The dataset and the files beside it (the training loop embeds both in a run directory
+    /// when `[data.generate]` names a road environment).
+    pub fn into_parts(self) -> (Dataset, RoadFiles) {
+        let files = RoadFiles {
+            heldout: self.heldout,
+            geometry: self.geometry,
+        };
+        (self.dataset, files)
     }
 
     /// One line for the generator: segments, dropped segments, actions, trips, held-out trips,
@@ -243,6 +258,34 @@ impl RoadDataset {
             self.resampled
         )
     }
+}
+
+/// What a road dataset directory holds beside the [`Dataset`]'s files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadFiles {
+    /// Trips kept out of training (`heldout.csv`).
+    pub heldout: Demonstrations,
+    /// `[x0, y0, x1, y1]` of every state, metres (`geometry.csv`).
+    pub geometry: Vec<[f64; 4]>,
+}
+
+impl RoadFiles {
+    /// Writes `heldout.csv` (when there are held-out trips) and `geometry.csv` into `dir`, a
+    /// dataset directory already written.
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), MdpError> {
+        write_road_files(dir, &self.heldout, &self.geometry)
+    }
+}
+
+fn write_road_files(
+    dir: &std::path::Path,
+    heldout: &Demonstrations,
+    geometry: &[[f64; 4]],
+) -> Result<(), MdpError> {
+    if !heldout.is_empty() {
+        Dataset::write_heldout(dir, heldout)?;
+    }
+    write_geometry(dir, geometry)
 }
 
 /// Checks the discount of a road config.

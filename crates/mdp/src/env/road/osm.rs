@@ -159,6 +159,9 @@ pub struct RoadConfig {
     pub destinations: usize,
     /// The driver's Boltzmann temperature, reward units.
     pub noise: f64,
+    /// Landmarks whose travel times become value-head feature columns
+    /// ([`super::landmarks`]; 0: none).
+    pub landmarks: usize,
     /// Seed of the destinations, origins and drives.
     pub seed: u64,
 }
@@ -172,6 +175,7 @@ impl Default for RoadConfig {
             heldout: super::DEFAULT_HELDOUT,
             destinations: super::DEFAULT_DESTINATIONS,
             noise: super::DEFAULT_NOISE,
+            landmarks: super::DEFAULT_LANDMARKS,
             seed: 0,
         }
     }
@@ -204,7 +208,13 @@ impl RoadConfig {
     pub fn build(&self) -> Result<RoadDataset, MdpError> {
         self.validate()?;
         let net = RoadNetwork::build(read_osm(&self.osm)?)?;
-        RoadDataset::new(net, "road", self.gamma, &self.trip_settings())
+        RoadDataset::new(
+            net,
+            "road",
+            self.gamma,
+            self.landmarks,
+            &self.trip_settings(),
+        )
     }
 
     /// The dataset alone (training trips; no held-out trips or geometry).
