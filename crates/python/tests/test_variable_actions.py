@@ -135,3 +135,18 @@ def test_demos_with_a_goal_column_train_and_a_step_in_the_goal_is_refused(tmp_pa
     with pytest.raises(fairl.FairlError, match="different goals"):
         fairl.Dataset(features(), P, np.array([[0, 0, 0, 0, 3], [0, 1, 1, 0, 2]]), 0.9,
                       terminal=[GOAL], available=available)
+
+
+def test_a_generated_city_has_landmark_columns_for_the_value_head():
+    # fairl.generate("city") (issue #34): the landmark columns that configs/road.toml gives its
+    # value head come last; landmarks=0 leaves them out and changes nothing else.
+    ds = fairl.generate("city", blocks=5, trips=6, heldout=0, destinations=2, seed=1)
+    names = ds.feature_names
+    assert names[-2:] == ["lm7_from", "lm7_to"]
+    assert names.index("y") == len(names) - 17
+    lm = ds.features[:, -16:]
+    assert lm.min() == 0.0 and lm.max() == 1.0
+    plain = fairl.generate("city", blocks=5, trips=6, heldout=0, destinations=2, seed=1, landmarks=0)
+    assert plain.feature_names[-1] == "y"
+    np.testing.assert_array_equal(plain.features, ds.features[:, :-16])
+    np.testing.assert_array_equal(plain.reward, ds.reward)
