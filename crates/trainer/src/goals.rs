@@ -43,14 +43,28 @@ pub fn check_config(config: &ExperimentConfig) -> Result<(), TrainError> {
 }
 
 /// The VR function config for goal inputs: split heads on `[state row, goal row]` (`2 d`
-/// columns) whose reward head reads the state's columns it read before (at most `d`).
+/// columns) whose reward head reads the state's columns it read before (at most `d`); with
+/// `goal_differences` (`model.goal_differences`) the value head also reads the rectified
+/// differences of the value-only columns, those after the reward head's.
 pub fn with_goal_inputs(
     config: VrFunctionConfig,
     d: usize,
+    goal_differences: bool,
 ) -> Result<VrFunctionConfig, TrainError> {
     match config {
         VrFunctionConfig::Split(mut split) if split.reward_gp.is_none() => {
-            split.reward_inputs = Some(split.reward_inputs.unwrap_or(d));
+            let reward_inputs = split.reward_inputs.unwrap_or(d);
+            if goal_differences {
+                if reward_inputs == d {
+                    return Err(TrainError::Invalid(
+                        "model.goal_differences needs value-only columns: name them in \
+                         model.value_features (e.g. a road dataset's landmark columns)"
+                            .into(),
+                    ));
+                }
+                split.goal_differences = Some(d - reward_inputs);
+            }
+            split.reward_inputs = Some(reward_inputs);
             split.d_input = 2 * d;
             Ok(VrFunctionConfig::Split(split))
         }

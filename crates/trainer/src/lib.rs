@@ -37,6 +37,7 @@ pub mod lock;
 pub mod member_stack;
 pub mod method;
 pub mod metrics;
+pub mod gp_config;
 pub mod model_config;
 pub mod model_dir;
 pub mod normalization;

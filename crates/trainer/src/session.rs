@@ -168,7 +168,14 @@ impl Session {
             Err(e) => return Err(e.into()),
         };
         let vr_config = if goals && config.method.name == MethodName::Fairl {
-            crate::goals::with_goal_inputs(vr_config, dataset.features.dim())?
+            let differences = config.model.goal_differences();
+            crate::goals::with_goal_inputs(vr_config, dataset.features.dim(), differences)?
+        } else if config.model.goal_differences() {
+            return Err(TrainError::Invalid(
+                "model.goal_differences reads a goal's row beside the state's: it needs FAIRL on \
+                 trips with destinations (demos.csv's goal column)"
+                    .into(),
+            ));
         } else {
             vr_config
         };

@@ -91,8 +91,12 @@ impl LinearVr {
 
 impl SplitVr {
     /// Both heads and the discount that joins them; `None` for a GP reward head (a kernel
-    /// expansion, not layers).
+    /// expansion, not layers) and for a value head that reads goal differences (not a plain
+    /// stack of layers on the inputs).
     pub fn dense(&self) -> Option<DenseVr> {
+        if self.goal_differences.is_some() {
+            return None;
+        }
         Some(DenseVr::Split {
             reward: self.reward.as_ref()?.dense(),
             value: self.value.dense(),

@@ -15,7 +15,7 @@ pub use ensemble::EnsembleVr;
 pub use gp::{GpVr, GpVrConfig, KernelPrior};
 pub use linear::{LinearVr, LinearVrConfig};
 pub use mlp::{default_hidden, Activation, MlpVr, MlpVrConfig};
-pub use split::{SplitVr, SplitVrConfig};
+pub use split::{goal_difference_inputs, SplitVr, SplitVrConfig};
 pub use stacked::StackedVr;
 
 use burn::config::Config;

@@ -17,6 +17,13 @@
 //! With `reward_inputs` the reward head reads only the leading columns, and the value head also
 //! the rest: inputs on which the value of a state depends but its reward should not (the trainer's
 //! `model.value_coordinates` appends a grid cell's coordinates this way).
+//!
+//! With `goal_differences` (destinations, issue #34) the inputs are a state's row beside a goal's,
+//! `[x_s | x_g]`, and the value head also reads the rectified differences of their last
+//! `goal_differences` columns v: `[x_s | x_g | max(0, v_g - v_s) | max(0, v_s - v_g)]`
+//! ([`goal_difference_inputs`]). For landmark distances these are the terms of the triangle
+//! inequality's lower bound on the road distance from s to g, which a tanh layer on the raw rows
+//! can only approximate.
 
 use burn::config::Config;
 use burn::module::Module;
@@ -60,6 +67,31 @@ pub struct SplitVrConfig {
     /// Start both MLP heads' output layers at zero ([`MlpVrConfig::zero_output`]): r = V = 0.
     #[config(default = false)]
     pub zero_output: bool,
+    /// With inputs `[x_s | x_g]` (`d_input` even): the value head also reads the rectified
+    /// differences of the last this-many columns of each half ([`goal_difference_inputs`]), so
+    /// its first layer has `d_input + 2 goal_differences` inputs. `None`: the rows alone.
+    #[config(default = "None")]
+    pub goal_differences: Option<usize>,
+}
+
+/// The value head's inputs with goal differences: `[n, 2 d]` rows `[x_s | x_g]` ->
+/// `[n, 2 d + 2 m]`, `[x_s | x_g | max(0, v_g - v_s) | max(0, v_s - v_g)]` with v the last `m`
+/// columns of each half.
+pub fn goal_difference_inputs(x: Tensor<2>, m: usize) -> Tensor<2> {
+    let d = x.dims()[1] / 2;
+    let state = x.clone().narrow(1, d - m, m);
+    let goal = x.clone().narrow(1, 2 * d - m, m);
+    let ahead = goal.sub(state);
+    let behind = ahead.clone().neg().clamp_min(0.0);
+    Tensor::cat(vec![x, ahead.clamp_min(0.0), behind], 1)
+}
+
+/// The value head's inputs: the features, with goal differences when `m` is given.
+pub(super) fn value_inputs(x: Tensor<2>, m: Option<usize>) -> Tensor<2> {
+    match m {
+        Some(m) => goal_difference_inputs(x, m),
+        None => x,
+    }
 }
 
 /// f(s) = r(s) + gamma V(s) with an MLP or a sparse GP for r and an MLP for V.
@@ -77,6 +109,8 @@ pub struct SplitVr {
     pub(super) gamma: f64,
     #[module(skip)]
     pub(super) reward_inputs: Option<usize>,
+    #[module(skip)]
+    pub(super) goal_differences: Option<usize>,
 }
 
 impl SplitVrConfig {
@@ -84,7 +118,8 @@ impl SplitVrConfig {
     /// GP head draws nothing).
     ///
     /// Panics when `reward_gp` is given together with `reward_hidden`, or with a `d_input` other
-    /// than the reward head's columns (and as [`GpVrConfig::init`] does).
+    /// than the reward head's columns (and as [`GpVrConfig::init`] does), and when
+    /// `goal_differences` asks for more columns than half of `d_input` or `d_input` is odd.
     pub fn init(&self, device: &Device) -> SplitVr {
         let head = |d_input: usize, hidden: &[usize]| {
             MlpVrConfig::new(d_input)
@@ -93,6 +128,17 @@ impl SplitVrConfig {
                 .with_zero_output(self.zero_output)
         };
         let reward_inputs = self.reward_inputs.unwrap_or(self.d_input);
+        let value_inputs = match self.goal_differences {
+            Some(m) => {
+                assert!(
+                    self.d_input % 2 == 0 && m <= self.d_input / 2,
+                    "SplitVrConfig: goal_differences = {m} on {} inputs",
+                    self.d_input
+                );
+                self.d_input + 2 * m
+            }
+            None => self.d_input,
+        };
         let (reward, reward_gp) = match &self.reward_gp {
             Some(gp) => {
                 assert!(
@@ -113,9 +159,10 @@ impl SplitVrConfig {
         SplitVr {
             reward,
             reward_gp,
-            value: head(self.d_input, &self.hidden).init(device),
+            value: head(value_inputs, &self.hidden).init(device),
             gamma: self.gamma,
             reward_inputs: self.reward_inputs,
+            goal_differences: self.goal_differences,
         }
     }
 }
@@ -124,7 +171,7 @@ impl SplitVr {
     /// `features`: `[n, d_input]` -> f = r + gamma V `[n]`.
     pub fn forward(&self, features: Tensor<2>) -> Tensor<1> {
         let r = self.reward(features.clone());
-        r + self.value.forward(features).mul_scalar(self.gamma)
+        r + self.value(features).mul_scalar(self.gamma)
     }
 
     /// The reward head: `[n, d_input]` -> r `[n]` (of the first `reward_inputs` columns).
@@ -140,9 +187,16 @@ impl SplitVr {
         }
     }
 
-    /// The value head: `[n, d_input]` -> V `[n]`.
+    /// The value head: `[n, d_input]` -> V `[n]` (with goal differences, of
+    /// [`goal_difference_inputs`]).
     pub fn value(&self, features: Tensor<2>) -> Tensor<1> {
-        self.value.forward(features)
+        self.value
+            .forward(value_inputs(features, self.goal_differences))
+    }
+
+    /// The columns whose goal differences the value head reads (`None`: none).
+    pub fn goal_differences(&self) -> Option<usize> {
+        self.goal_differences
     }
 
     /// The GP reward head's log prior (see [`GpVr::log_prior`]): `[1]`; `None` for an MLP head.

@@ -43,6 +43,8 @@ pub struct StackedVr {
     #[module(skip)]
     reward_inputs: Option<usize>,
     #[module(skip)]
+    goal_differences: Option<usize>,
+    #[module(skip)]
     members: usize,
 }
 
@@ -145,6 +147,7 @@ impl StackedVr {
                 reward: None,
                 gamma: 0.0,
                 reward_inputs: None,
+                goal_differences: None,
                 members: members.len(),
             });
         }
@@ -158,7 +161,11 @@ impl StackedVr {
         let first = splits.first()?;
         if splits
             .iter()
-            .any(|s| s.gamma != first.gamma || s.reward_inputs != first.reward_inputs)
+            .any(|s| {
+                s.gamma != first.gamma
+                    || s.reward_inputs != first.reward_inputs
+                    || s.goal_differences != first.goal_differences
+            })
         {
             return None;
         }
@@ -169,6 +176,7 @@ impl StackedVr {
             reward: Some(StackedMlp::stack(&rewards)?),
             gamma: first.gamma,
             reward_inputs: first.reward_inputs,
+            goal_differences: first.goal_differences,
             members: members.len(),
         })
     }
@@ -185,6 +193,7 @@ impl StackedVr {
                     value: self.net.member(m),
                     gamma: self.gamma,
                     reward_inputs: self.reward_inputs,
+                    goal_differences: self.goal_differences,
                 }),
             })
             .collect()
@@ -201,7 +210,8 @@ impl StackedVr {
             None => self.net.forward(features, blocks),
             Some(_) => {
                 let r = self.reward(features.clone(), blocks).expect("split heads");
-                r + self.net.forward(features, blocks).mul_scalar(self.gamma)
+                let v = self.value(features, blocks).expect("split heads");
+                r + v.mul_scalar(self.gamma)
             }
         }
     }
@@ -224,6 +234,7 @@ impl StackedVr {
     /// The value heads of split heads (`None` for one network): `[n, d_input]` -> `[n]`.
     pub fn value(&self, features: Tensor<2>, blocks: &[usize]) -> Option<Tensor<1>> {
         self.reward.as_ref()?;
-        Some(self.net.forward(features, blocks))
+        let inputs = super::split::value_inputs(features, self.goal_differences);
+        Some(self.net.forward(inputs, blocks))
     }
 }
