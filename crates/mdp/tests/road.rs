@@ -246,19 +246,10 @@ fn city_sizes_actions_and_trips_that_enter_their_goals() {
     assert_eq!(&names[names.len() - k - 2..names.len() - k], ["x", "y"]);
     assert_eq!(&names[names.len() - k..], landmark_names(DEFAULT_LANDMARKS));
     let mut top = 0.0f32;
-    for j in names.len() - k..names.len() {
+    for (j, name) in names.iter().enumerate().skip(names.len() - k) {
         let column: Vec<f32> = (0..n).map(|s| data.features.row(s)[j]).collect();
-        assert!(
-            column.iter().all(|v| (0.0..=1.0).contains(v)),
-            "{}",
-            names[j]
-        );
-        assert_eq!(
-            column.iter().filter(|&&v| v == 0.0).count(),
-            1,
-            "{}",
-            names[j]
-        );
+        assert!(column.iter().all(|v| (0.0..=1.0).contains(v)), "{name}");
+        assert_eq!(column.iter().filter(|&&v| v == 0.0).count(), 1, "{name}");
         top = column.iter().fold(top, |a, &b| a.max(b));
     }
     assert_eq!(top, 1.0);

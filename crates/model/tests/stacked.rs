@@ -18,7 +18,7 @@ use fairl_model::vr::{
 
 const STATES: usize = 30;
 const ACTIONS: usize = 4;
-const D: usize = 5;
+const D: usize = 6;
 
 /// The training loss of one model's batch (the likelihood, the consistency penalty on the
 /// batch's states and the reward prior, the default step's terms): `[1]`, or `[M]` stacked.
@@ -42,8 +42,19 @@ fn configs() -> Vec<(VrFunctionConfig, &'static str)> {
         .with_hidden(vec![6, 4])
         .with_reward_hidden(Some(vec![3]))
         .with_reward_inputs(Some(D));
+    // The D + 2 columns read as [x_s | x_g], the value head also reading the goal differences
+    // of the last column of each half.
+    let differences = SplitVrConfig::new(D + 2)
+        .with_hidden(vec![5])
+        .with_reward_hidden(Some(vec![]))
+        .with_reward_inputs(Some(3))
+        .with_goal_differences(Some(1));
     vec![
         (VrFunctionConfig::Split(split), "split heads"),
+        (
+            VrFunctionConfig::Split(differences),
+            "split heads, goal differences",
+        ),
         (
             VrFunctionConfig::Mlp(
                 MlpVrConfig::new(D + 2)
@@ -273,4 +284,21 @@ fn stack_and_unstack_round_trip() {
     let a = MlpVrConfig::new(3).with_hidden(vec![4]).init(&device);
     let b = MlpVrConfig::new(3).with_hidden(vec![4, 4]).init(&device);
     assert!(StackedVr::stack(&[VrFunction::Mlp(a), VrFunction::Mlp(b)]).is_none());
+}
+
+/// The value head's goal-difference inputs: the rows, then max(0, v_g - v_s) and
+/// max(0, v_s - v_g) of the last columns of each half.
+#[test]
+fn goal_difference_inputs_are_the_rectified_differences() {
+    let device = Device::flex();
+    let x = Tensor::<2>::from_data(
+        TensorData::new(vec![1.0f32, 2.0, 5.0, 7.0, 0.5, 4.0], [1, 6]),
+        &device,
+    );
+    let got: Vec<f32> = fairl_model::vr::goal_difference_inputs(x, 2)
+        .into_data()
+        .try_to_vec()
+        .unwrap();
+    // v_s = [2, 5], v_g = [0.5, 4]: ahead max(0, v_g - v_s) = [0, 0], behind [1.5, 1].
+    assert_eq!(got, [1.0, 2.0, 5.0, 7.0, 0.5, 4.0, 0.0, 0.0, 1.5, 1.0]);
 }

@@ -162,11 +162,31 @@ fn session_of(dir: &Path, text: &str) -> Result<Session, String> {
     Session::new(&config, data, None).map_err(|e| e.to_string())
 }
 
+/// CONFIG whose value head also reads the goal differences of x and y.
+fn with_goal_differences() -> String {
+    CONFIG.replace(
+        "reward_hidden = [16]\n",
+        "reward_hidden = [16]\nvalue_features = [\"x\", \"y\"]\ngoal_differences = true\n",
+    )
+}
+
 #[test]
 fn the_training_graph_and_the_extraction_agree_toward_a_goal() {
+    graph_and_extraction_agree(CONFIG);
+    // With model.goal_differences: the value head's first layer reads 3 + 3 + 2 + 2 columns.
+    let session = graph_and_extraction_agree(&with_goal_differences());
+    match &session.vr_config {
+        fairl_model::VrFunctionConfig::Split(split) => {
+            assert_eq!((split.d_input, split.goal_differences), (6, Some(2)));
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+fn graph_and_extraction_agree(config: &str) -> Session {
     let tmp = tempfile::tempdir().unwrap();
     written(tmp.path(), &road_grid(30, 1));
-    let session = session_of(tmp.path(), CONFIG).unwrap();
+    let session = session_of(tmp.path(), config).unwrap();
     let model = session.vr_config.init(&session.device);
     let goal = (N - 1) as u32;
     let pairs: Vec<Step> = (0..(N * N) as u32)
@@ -238,6 +258,7 @@ fn the_training_graph_and_the_extraction_agree_toward_a_goal() {
     let batch_ad = PairBatch::new(&data, &session.ad);
     let loss = graph::loss(&model_ad, &table_ad, &batch_ad, session.motion, 0.0);
     assert!(loss.into_scalar::<f64>().is_finite());
+    session
 }
 
 #[test]
@@ -364,4 +385,23 @@ fn value_features_are_read_by_the_value_head_alone() {
     );
     let e = session_of(tmp.path(), &bad).err().unwrap();
     assert!(e.contains("`z`") && e.contains("slow, x, y"), "{e}");
+    // model.goal_differences needs value-only columns, and destinations.
+    let alone = CONFIG.replace(
+        "reward_hidden = [16]\n",
+        "reward_hidden = [16]\ngoal_differences = true\n",
+    );
+    let e = session_of(tmp.path(), &alone).err().unwrap();
+    assert!(e.contains("model.value_features"), "{e}");
+    let mut no_goals = road_grid(30, 4);
+    for t in &mut no_goals.demos.trajectories {
+        for step in &mut t.steps {
+            step.goal = None;
+        }
+    }
+    let other = tempfile::tempdir().unwrap();
+    written(other.path(), &no_goals);
+    let e = session_of(other.path(), &with_goal_differences())
+        .err()
+        .unwrap();
+    assert!(e.contains("destinations"), "{e}");
 }

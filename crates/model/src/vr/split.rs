@@ -131,7 +131,7 @@ impl SplitVrConfig {
         let value_inputs = match self.goal_differences {
             Some(m) => {
                 assert!(
-                    self.d_input % 2 == 0 && m <= self.d_input / 2,
+                    self.d_input.is_multiple_of(2) && m <= self.d_input / 2,
                     "SplitVrConfig: goal_differences = {m} on {} inputs",
                     self.d_input
                 );

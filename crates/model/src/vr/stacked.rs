@@ -159,14 +159,11 @@ impl StackedVr {
             })
             .collect::<Option<_>>()?;
         let first = splits.first()?;
-        if splits
-            .iter()
-            .any(|s| {
-                s.gamma != first.gamma
-                    || s.reward_inputs != first.reward_inputs
-                    || s.goal_differences != first.goal_differences
-            })
-        {
+        if splits.iter().any(|s| {
+            s.gamma != first.gamma
+                || s.reward_inputs != first.reward_inputs
+                || s.goal_differences != first.goal_differences
+        }) {
             return None;
         }
         let rewards: Vec<&MlpVr> = splits.iter().filter_map(|s| s.reward.as_ref()).collect();
