@@ -8,7 +8,7 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::inducing::InducingMethod;
-use crate::model_config::{check_span, is_zero, VrHeads};
+use crate::model_keys::{check_span, is_zero, VrHeads};
 use crate::normalization::FeatureNormalization;
 
 /// `[model]` with `kind = "gp"`: the paper's GP for f (`heads = "joint"`, the default), or a
@@ -26,15 +26,15 @@ pub struct GpConfig {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub activation: Option<Activation>,
     /// Split heads: the value head also reads the state's cell, as for `kind = "mlp"`
-    /// ([`MlpConfig::value_coordinates`]); the GP reward head and its supporting inputs keep the
+    /// (`MlpConfig::value_coordinates`); the GP reward head and its supporting inputs keep the
     /// features alone.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub value_coordinates: bool,
     /// With `value_coordinates`: the span of the cell coordinates, as for `kind = "mlp"`
-    /// ([`MlpConfig::coordinate_span`]).
+    /// (`MlpConfig::coordinate_span`).
     #[serde(skip_serializing_if = "is_zero")]
     pub coordinate_span: f64,
-    /// Which feature columns are standardised (see [`ModelConfig::normalize_features`]).
+    /// Which feature columns are standardised (see `ModelConfig::normalize_features`).
     pub normalize_features: FeatureNormalization,
     /// Number of supporting states S_u (fewer when the data offer fewer distinct ones).
     pub inducing: usize,

@@ -40,6 +40,7 @@ pub mod method;
 pub mod metrics;
 pub mod model_config;
 pub mod model_dir;
+pub mod model_keys;
 pub mod normalization;
 pub mod observer;
 pub mod output;
