@@ -45,6 +45,18 @@ fn generate_city_writes_trips_with_goals_heldout_and_geometry() {
         read_geometry(&dir).unwrap().unwrap().len(),
         data.mdp.states()
     );
+    // More landmarks than segments are refused with the flag's value.
+    let err = fails(&[
+        "generate",
+        "city",
+        "--blocks",
+        "3",
+        "--landmarks",
+        "1000",
+        "--out",
+        s(&tmp.path().join("tiny")),
+    ]);
+    assert!(err.contains("landmarks = 1000"), "{err}");
     // Refused over an existing dataset without --force.
     let err = fails(&["generate", "city", "--blocks", "6", "--out", s(&dir)]);
     assert!(err.contains("--force"), "{err}");

@@ -205,6 +205,12 @@ impl RoadDataset {
     ) -> Result<Self, MdpError> {
         let mut mdp = Mdp::new(gamma, road_transitions(&net)?)?;
         mdp.name = Some(name.into());
+        if landmarks > net.states() {
+            return Err(MdpError::invalid(format!(
+                "landmarks = {landmarks}: the network has {} segments; choose at most that many",
+                net.states()
+            )));
+        }
         let features = road_features(&net, landmarks);
         let reward = reward(&net);
         let drawn = sample_trips(&net.next, &reward, trips)?;
