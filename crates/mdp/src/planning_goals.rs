@@ -49,13 +49,7 @@ pub fn goal_value_iteration(
     tolerance: f64,
     max_iterations: usize,
 ) -> Result<ValueIteration, MdpError> {
-    let states = mdp.states();
-    if reward.len() != states {
-        return Err(MdpError::invalid(format!(
-            "the reward has {} values for {states} states",
-            reward.len()
-        )));
-    }
+    check_reward(mdp, reward)?;
     let ends = goal_episode_ends(mdp, goal)?;
     Ok(backup_with_ends(
         mdp,
@@ -179,13 +173,7 @@ pub fn goal_soft_values(
     tolerance: f64,
     max_iterations: usize,
 ) -> Result<ValueIteration, MdpError> {
-    let states = mdp.states();
-    if reward.len() != states {
-        return Err(MdpError::invalid(format!(
-            "the reward has {} values for {states} states",
-            reward.len()
-        )));
-    }
+    let states = check_reward(mdp, reward)?;
     let ends = goal_episode_ends(mdp, goal)?;
     let t = &mdp.transitions;
     let (actions, gamma, g) = (t.actions(), mdp.gamma, goal as usize);
@@ -299,6 +287,26 @@ pub fn log_expect_exp((next, probs): (&[u32], &[f32]), target: &[f64]) -> f64 {
     m + sum.ln()
 }
 
+/// What arriving in each state is worth toward `goal`, `[states]`: `r(goal)` at the goal, `-inf`
+/// where the trip ends otherwise (`ends`, from [`goal_episode_ends`]), `r(s) + gamma V(s)`
+/// elsewhere. The targets of [`goal_log_policy`]'s `Q`.
+pub fn goal_arrival_values(
+    mdp: &Mdp,
+    reward: &[f64],
+    values: &[f64],
+    goal: u32,
+    ends: &[bool],
+) -> Vec<f64> {
+    let (gamma, g) = (mdp.gamma, goal as usize);
+    (0..mdp.states())
+        .map(|s| match (s == g, ends[s]) {
+            (true, _) => reward[s],
+            (false, true) => f64::NEG_INFINITY,
+            (false, false) => reward[s] + gamma * values[s],
+        })
+        .collect()
+}
+
 /// The soft policy toward `goal` of the values of [`goal_soft_values`]:
 /// `log pi(a|s) = Q(s, a) - log sum_a' exp Q(s, a')` with its `Q`, row-major
 /// `[states * actions]`. `-inf` where `a` is unavailable or cannot lead to the goal, on every
@@ -313,14 +321,8 @@ pub fn goal_log_policy(
 ) -> Result<Vec<f64>, MdpError> {
     let states = check_lengths(mdp, reward, values)?;
     let ends = goal_episode_ends(mdp, goal)?;
-    let (t, gamma, g) = (&mdp.transitions, mdp.gamma, goal as usize);
-    let target: Vec<f64> = (0..states)
-        .map(|s| match (s == g, ends[s]) {
-            (true, _) => reward[s],
-            (false, true) => f64::NEG_INFINITY,
-            (false, false) => reward[s] + gamma * values[s],
-        })
-        .collect();
+    let t = &mdp.transitions;
+    let target = goal_arrival_values(mdp, reward, values, goal, &ends);
     let actions = mdp.actions();
     let mut out = vec![f64::NEG_INFINITY; states * actions];
     if actions == 0 {
@@ -342,6 +344,18 @@ pub fn goal_log_policy(
 }
 
 /// The number of states, or an error when `reward` or `values` does not have one entry each.
+/// The number of states, or an error for a reward of another length.
+fn check_reward(mdp: &Mdp, reward: &[f64]) -> Result<usize, MdpError> {
+    let states = mdp.states();
+    if reward.len() != states {
+        return Err(MdpError::invalid(format!(
+            "the reward has {} values for {states} states",
+            reward.len()
+        )));
+    }
+    Ok(states)
+}
+
 fn check_lengths(mdp: &Mdp, reward: &[f64], values: &[f64]) -> Result<usize, MdpError> {
     let states = mdp.states();
     if reward.len() != states || values.len() != states {

@@ -111,17 +111,12 @@ pub fn prepare_config(
     base: &Path,
     data_dir: Option<&Path>,
 ) -> Result<Prepared, TrainError> {
-    if let (None, None, Some(generate)) = (data_dir, &config.data.dir, &config.data.generate) {
-        if let (dataset, Some(files)) = generate.generate_with_files()? {
-            return Ok(Prepared {
-                config,
-                dataset,
-                embed_data: true,
-                road_files: Some(files),
-            });
-        }
-    }
-    let dataset = data::load(&config.data, base, data_dir)?;
+    // A road environment generated inline also gives its held-out trips and geometry, which
+    // the run embeds beside the dataset.
+    let (dataset, road_files) = match (data_dir, &config.data.dir, &config.data.generate) {
+        (None, None, Some(generate)) => generate.generate_with_files()?,
+        _ => (data::load(&config.data, base, data_dir)?, None),
+    };
     // The resolved config names the data it used as an absolute path, so the run can be repeated
     // (and resumed) from any working directory.
     if let Some(dir) = data_dir {
@@ -138,8 +133,8 @@ pub fn prepare_config(
     Ok(Prepared {
         config,
         dataset,
-        embed_data: false,
-        road_files: None,
+        embed_data: road_files.is_some(),
+        road_files,
     })
 }
 

@@ -35,7 +35,9 @@
 //! per sweep, memory `O(S x A x successors)`, whatever the trips' lengths.
 
 use fairl_mdp::error::SolveFailed;
-use fairl_mdp::planning_goals::{goal_episode_ends, goal_log_policy, reaching_order};
+use fairl_mdp::planning_goals::{
+    goal_arrival_values, goal_episode_ends, goal_log_policy, reaching_order,
+};
 use fairl_mdp::{Mdp, Step};
 
 use super::goal_policy::solve_goal_values_to;
@@ -105,15 +107,8 @@ pub fn goal_value_and_gradient(
     let t = &mdp.transitions;
     let (states, actions, gamma) = (t.states(), t.actions(), mdp.gamma);
     let ends = goal_episode_ends(mdp, goal).map_err(|e| SolveFailed::from(e.to_string()))?;
-    let g = goal as usize;
     // What arriving in s' is worth, as goal_log_policy reads it.
-    let target: Vec<f64> = (0..states)
-        .map(|s| match (s == g, ends[s]) {
-            (true, _) => reward[s],
-            (false, true) => f64::NEG_INFINITY,
-            (false, false) => reward[s] + gamma * values[s],
-        })
-        .collect();
+    let target = goal_arrival_values(mdp, reward, &values, goal, &ends);
     // Q(s, a) = lp(s, a) + V(s); w(s'|s,a) = P exp(target(s') - Q(s, a)).
     let weights = |s: usize, a: usize, out: &mut Vec<(u32, f64)>| {
         out.clear();

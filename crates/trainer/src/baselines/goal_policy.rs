@@ -45,8 +45,8 @@ pub(crate) fn solve_goal_values_to(
     goal: u32,
     tolerance: f64,
 ) -> Result<Vec<f64>, SolveFailed> {
-    let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-    let vi = goal_soft_values(mdp, reward, goal, tolerance * scale, MAX_SWEEPS)
+    let tolerance = super::absolute_tolerance(reward, tolerance);
+    let vi = goal_soft_values(mdp, reward, goal, tolerance, MAX_SWEEPS)
         .map_err(|e| solve_failed!("{e}"))?;
     if vi.converged {
         Ok(vi.values)

@@ -103,6 +103,12 @@ pub fn solve_values(mdp: &Mdp, reward: &[f64], backup: Backup) -> Result<Vec<f64
     solve_values_from(mdp, reward, None, backup, VALUE_TOLERANCE)
 }
 
+/// A relative `tolerance` on values as an absolute one: times `1 + max |r|`, so that the
+/// solvers stop at the same relative accuracy whatever the reward's scale.
+pub(crate) fn absolute_tolerance(reward: &[f64], tolerance: f64) -> f64 {
+    tolerance * (1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs())))
+}
+
 /// [`solve_values`] from `initial` values (V = 0 when `None`) to the relative `tolerance` (times
 /// `1 + max |r|`).
 pub fn solve_values_from(
@@ -112,8 +118,7 @@ pub fn solve_values_from(
     backup: Backup,
     tolerance: f64,
 ) -> Result<Vec<f64>, SolveFailed> {
-    let scale = 1.0 + reward.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-    let tolerance = tolerance * scale;
+    let tolerance = absolute_tolerance(reward, tolerance);
     let vi = match initial {
         Some(v) => value_iteration_from(mdp, reward, v, backup, tolerance, MAX_SWEEPS),
         None => value_iteration(mdp, reward, backup, tolerance, MAX_SWEEPS),
