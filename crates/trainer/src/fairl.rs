@@ -60,7 +60,7 @@ pub struct Fairl<'a> {
     batch_size: BatchSize,
     learning_rate: f64,
     seed: u64,
-    /// 1 / training pairs: the per-pair share of the family's log-prior.
+    /// `model.prior_weight` / training pairs: the per-pair share of the family's log-prior.
     prior_scale: f64,
     /// The whole training set as one batch, built once, when a batch holds all the pairs (the
     /// order of pairs inside a batch does not change its gradient).
@@ -104,7 +104,7 @@ impl<'a> Fairl<'a> {
             batch_size: train.batch_size,
             learning_rate: train.learning_rate,
             seed: train.seed,
-            prior_scale: 1.0 / session.train_pairs.len() as f64,
+            prior_scale: config.model.prior_weight() / session.train_pairs.len() as f64,
             full_batch: None,
             consistency,
             planned: session.plans_selection().then(|| {

@@ -58,6 +58,35 @@ pub struct GpConfig {
     /// `fairl_model::linalg`). Left out of the resolved config when `"ops"`.
     #[serde(skip_serializing_if = "is_ops", deserialize_with = "gp_factorisation")]
     pub gp_factorisation: Factorisation,
+    /// The weight of the GP's log prior in the objective, relative to the paper's (1, the
+    /// default: the log prior counted once against the summed NLL of the training pairs, so
+    /// `prior_weight / N` per pair). 0 drops it (the whitened values then have Adam's weight
+    /// decay alone); a departure from the paper when not 1. Left out of the resolved config
+    /// when 1.
+    #[serde(skip_serializing_if = "is_one")]
+    pub prior_weight: f64,
+    /// The GP's mean function: `"zero"` (the default, the paper's) or `"linear"`, a learned
+    /// w . x + b of the GP's columns under the kernel expansion (a departure; see
+    /// `fairl_model::vr::gp`). Left out of the resolved config when `"zero"`.
+    #[serde(skip_serializing_if = "GpMean::is_zero", deserialize_with = "gp_mean")]
+    pub gp_mean: GpMean,
+}
+
+/// `model.gp_mean`: the GP's mean function.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GpMean {
+    /// The zero mean (the paper's GP).
+    #[default]
+    Zero,
+    /// A learned linear function of the GP's input columns.
+    Linear,
+}
+
+impl GpMean {
+    fn is_zero(&self) -> bool {
+        *self == GpMean::Zero
+    }
 }
 
 impl Default for GpConfig {
@@ -77,6 +106,8 @@ impl Default for GpConfig {
             lambda_prior: KernelPrior::None,
             whiten: true,
             gp_factorisation: Factorisation::Ops,
+            prior_weight: 1.0,
+            gp_mean: GpMean::Zero,
         }
     }
 }
@@ -119,6 +150,12 @@ impl GpConfig {
                 self.jitter
             ));
         }
+        if !(self.prior_weight >= 0.0 && self.prior_weight.is_finite()) {
+            return Err(invalid!(
+                "model.prior_weight = {} must be a finite number >= 0 (1 is the paper's objective)",
+                self.prior_weight
+            ));
+        }
         self.beta_prior
             .validate()
             .map_err(|e| invalid!("model.beta_prior: {e}"))?;
@@ -150,6 +187,15 @@ impl GpConfig {
 fn gp_factorisation<'de, D: Deserializer<'de>>(d: D) -> Result<Factorisation, D::Error> {
     Factorisation::deserialize(d)
         .map_err(|e| D::Error::custom(format!("model.gp_factorisation: {e}")))
+}
+
+/// `model.gp_mean`, its error naming the key.
+fn gp_mean<'de, D: Deserializer<'de>>(d: D) -> Result<GpMean, D::Error> {
+    GpMean::deserialize(d).map_err(|e| D::Error::custom(format!("model.gp_mean: {e}")))
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 fn is_ops(f: &Factorisation) -> bool {

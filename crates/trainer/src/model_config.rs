@@ -72,6 +72,8 @@ impl ModelKind {
                 "lambda_prior",
                 "whiten",
                 "gp_factorisation",
+                "prior_weight",
+                "gp_mean",
             ],
         }
     }
@@ -350,6 +352,15 @@ impl ModelConfig {
             ModelConfig::Mlp(c) => c.heads,
             ModelConfig::Gp(c) => c.heads,
             ModelConfig::Linear(_) => VrHeads::Joint,
+        }
+    }
+
+    /// The weight of the family's log prior in the objective relative to the paper's
+    /// (`model.prior_weight` of a GP; 1 for a family without a prior).
+    pub fn prior_weight(&self) -> f64 {
+        match self {
+            ModelConfig::Gp(c) => c.prior_weight,
+            ModelConfig::Mlp(_) | ModelConfig::Linear(_) => 1.0,
         }
     }
 

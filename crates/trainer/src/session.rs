@@ -490,6 +490,7 @@ fn gp_config(gp: &GpConfig, d_input: usize) -> GpVrConfig {
         .with_lambda_prior(gp.lambda_prior)
         .with_whiten(gp.whiten)
         .with_factorisation(gp.gp_factorisation)
+        .with_linear_mean(gp.gp_mean == crate::gp_config::GpMean::Linear)
 }
 
 /// A fresh optimiser of `[train]`, with `train.weight_decay` as it stands (a session's

@@ -38,6 +38,13 @@
 //! log |A|: early stopping on the validation NLL picks the epoch before. Proper priors on beta and
 //! lambda bound the objective.
 //!
+//! **A linear mean** (`linear_mean = true`, a departure from the paper, whose GP has the zero
+//! mean): f(s) = x_s w + b + K(s, S_u) K_uu^-1 f_u, the kernel expansion on top of a learned linear
+//! function of the features (Rasmussen & Williams 2006, section 2.7, with w and b as flat-prior
+//! parameters outside the log prior). Away from the supporting inputs the zero-mean GP reverts
+//! to 0; with the mean it reverts to the linear trend, which is what objectworld's rewards follow
+//! between the objects.
+//!
 //! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
 //! trained), together with a 0/1 `active` mask: a model always has `inducing` rows, whatever the
 //! data offered, and inactive rows drop out exactly (identity row in K_uu, zero column in
@@ -172,6 +179,28 @@ pub struct GpVrConfig {
     /// [`Factorisation`]).
     #[config(default = "Factorisation::Ops")]
     pub factorisation: Factorisation,
+    /// A learned linear mean m(x) = w . x + b under the kernel expansion (see the module
+    /// documentation); false, the paper's GP, has the zero mean.
+    #[config(default = false)]
+    pub linear_mean: bool,
+}
+
+/// The linear mean of [`GpVrConfig::linear_mean`]: m(x) = x w + b, flat-prior parameters outside
+/// the GP's log prior, learned from zero.
+#[derive(Module, Debug)]
+pub struct LinearMean {
+    /// `[d, 1]`.
+    weight: Param<Tensor<2>>,
+    /// `[1]`.
+    bias: Param<Tensor<1>>,
+}
+
+impl LinearMean {
+    /// `features` `[n, d]` -> m(x) `[n]`.
+    fn forward(&self, features: Tensor<2>) -> Tensor<1> {
+        let n = features.dims()[0];
+        (features.matmul(self.weight.val()).reshape([n]) + self.bias.val()).reshape([n])
+    }
 }
 
 /// The sparse GP VR function; see the module documentation.
@@ -188,6 +217,8 @@ pub struct GpVr {
     inducing: Param<Tensor<2>>,
     /// 1 for a supporting row in use, 0 for padding, frozen: `[m]`.
     active: Param<Tensor<1>>,
+    /// The linear mean's weights `[d, 1]` and bias `[1]`, with `linear_mean`.
+    mean: Option<LinearMean>,
     #[module(skip)]
     jitter: f64,
     #[module(skip)]
@@ -241,6 +272,10 @@ impl GpVrConfig {
             ))
             .set_require_grad(false),
             active: Param::from_tensor(vector(active)).set_require_grad(false),
+            mean: self.linear_mean.then(|| LinearMean {
+                weight: Param::from_tensor(Tensor::zeros([d, 1], device)),
+                bias: Param::from_tensor(Tensor::zeros([1], device)),
+            }),
             jitter: self.jitter,
             beta_prior: self.beta_prior,
             lambda_prior: self.lambda_prior,
@@ -261,7 +296,7 @@ impl GpVr {
         let m = self.size();
         let out = features.dtype();
         let p = self.params();
-        let cross = p.unit_cross_kernel(features.cast(p.dtype));
+        let cross = p.unit_cross_kernel(features.clone().cast(p.dtype));
         let alpha = if self.whiten {
             let lower = p.factor(self.jitter, Vec::new()).lower;
             let v = p.values().reshape([m, 1]);
@@ -272,7 +307,11 @@ impl GpVr {
             let z = factor.extra.expect("the f_u row").transpose();
             solve_lower_transposed_by(&factor.lower, z, self.factorisation)
         };
-        cross.matmul(alpha).reshape([n]).cast(out)
+        let f = cross.matmul(alpha).reshape([n]).cast(out);
+        match &self.mean {
+            Some(mean) => f + mean.forward(features),
+            None => f,
+        }
     }
 
     /// The GP prior term plus the kernel-parameter priors (see the module documentation): `[1]`.
@@ -300,6 +339,13 @@ impl GpVr {
             prior = prior + l;
         }
         prior.cast(out)
+    }
+
+    /// The linear mean's weights and bias, with `linear_mean`.
+    pub fn linear_mean(&self) -> Option<(Vec<f64>, f64)> {
+        self.mean
+            .as_ref()
+            .map(|m| (read(m.weight.val()), read(m.bias.val())[0]))
     }
 
     /// Number m of supporting rows (active or not).

@@ -206,7 +206,7 @@ pub struct Baseline<'a> {
     /// The feature table `[states, d]` on the training (autodiff) device and on the inference one.
     table_ad: Tensor<2>,
     learning_rate: f64,
-    /// 1 / training pairs: the per-pair share of the family's log-prior.
+    /// `model.prior_weight` / training pairs: the per-pair share of the family's log-prior.
     prior_scale: f64,
     /// The last rewards and their values: `nll` and `extract` of one epoch plan once.
     cache: Option<(Vec<f64>, Vec<f64>)>,
@@ -261,7 +261,7 @@ impl<'a> Baseline<'a> {
         Ok(Self {
             table_ad: session.table(&session.ad),
             learning_rate: config.train.learning_rate,
-            prior_scale: 1.0 / session.train_pairs.len() as f64,
+            prior_scale: session.config.model.prior_weight() / session.train_pairs.len() as f64,
             objective,
             session,
             cache: None,
