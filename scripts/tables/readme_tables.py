@@ -11,6 +11,7 @@
         scripts/results/accuracy/5x5-r7/results.csv scripts/results/accuracy/r11/results.csv
     python3 scripts/tables/readme_tables.py accuracy-few scripts/results/accuracy/r20-few/results.csv \
         scripts/results/accuracy/r22-default/results.csv
+    python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv
 
     python3 scripts/tables/readme_tables.py paired fairl maxent scripts/results/defaults/r11/results.csv
 
@@ -69,6 +70,14 @@ METHODS = {
         ("maxent-few-r20", "MaxEnt, every-size weight decay (tuned on few)"),
         ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
         ("deep-maxent-few-r20", "Deep MaxEnt, one layer of 4 (tuned on few)"),
+    ],
+    # Round 26 (FAIRL-GP): the GP rows beside the shipped configs, all rerun at one commit.
+    "accuracy-gp": [
+        ("fairl-default-r22", "FAIRL (default)"),
+        ("fairl-gp-split-r26", "FAIRL-GP, split heads (round 26)"),
+        ("fairl-gp", "FAIRL-GP, the paper's joint GP"),
+        ("maxent-shipped-r17", "MaxEnt (shipped)"),
+        ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
     ],
 }
 WORLDS = [
@@ -134,7 +143,7 @@ def main(kind, paths):
             counts = sorted({int(r[key]) for r in rows})
             print(f"5×5 {metric}:\n")
             lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
-            if kind == "accuracy-few":
+            if kind in ("accuracy-few", "accuracy-gp"):
                 lines.append(("2-8", lambda m: values(m, lambda r: int(r[key]) <= 8)))
             lines.append(("16-64", lambda m: values(m, lambda r: int(r[key]) >= 16)))
             table("trajectories", lines, methods)
@@ -173,7 +182,7 @@ def paired(a, b, paths):
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned", "accuracy-few")
+    kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned", "accuracy-few", "accuracy-gp")
     if len(args) >= 4 and args[0] == "paired":
         paired(args[1], args[2], args[3:])
     elif len(args) >= 2 and args[0] in kinds:
