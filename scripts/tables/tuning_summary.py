@@ -25,7 +25,7 @@ FAMILIES = [("split", "FAIRL, split heads"), ("joint", "FAIRL, one network (the 
             ("gp-joint", "FAIRL-GP, one GP for f (the paper)"),
             ("deep-maxent", "Deep MaxEnt"), ("maxent", "MaxEnt")]
 # Short spellings of a family in round-labelled names.
-ALIASES = {"deep": "deep-maxent", "gp26": "gp-split"}
+ALIASES = {"deep": "deep-maxent", "gp26": "gp-split", "gp27": "gp-split"}
 DEFAULT_SOURCE = "configs/sweeps/tuning.toml: five world families x seeds 1000-1009"
 
 
