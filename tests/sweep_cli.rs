@@ -349,18 +349,18 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 3960, 66),
+        ("accuracy", 4080, 68),
         ("scalability", 50, 10),
         ("extension", 96, 24),
-        ("defaults", 700, 7),
+        ("defaults", 900, 9),
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
-        ("tuning", 11550, 4),
+        ("tuning", 12300, 4),
         ("tuning-scale", 2760, 2),
         ("tuning-5x5", 5760, 3),
         ("tuning-few", 7920, 3),
         ("tuning-few-check", 80, 1),
-        ("second-family", 140, 7),
+        ("second-family", 180, 9),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));
         let out = tmp.path().join(name);
