@@ -5,41 +5,12 @@
 mod common;
 
 use burn::module::Module;
-use burn::tensor::{Device, FloatDType, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use common::*;
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::vr::cholesky::{cholesky_augmented, solve_lower_transposed};
 use fairl_model::vr::{GpVrConfig, KernelPrior, VrFunction, VrFunctionConfig};
 use fairl_model::{graph, params};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-fn f64_device() -> Device {
-    let mut base = Device::flex();
-    // An f64 device makes the comparisons and finite differences exact enough for tight tolerances.
-    // The setting is global and fails once the device is in use, so check that it holds.
-    let _ = base.configure(FloatDType::F64);
-    let probe = Tensor::<1>::zeros([1], &base);
-    assert_eq!(
-        probe.dtype(),
-        burn::tensor::DType::F64,
-        "flex was initialised in f32 first"
-    );
-    base
-}
-
-fn matrix(values: &[f64], rows: usize, cols: usize, dev: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values.to_vec(), [rows, cols]), dev)
-}
-
-fn read<const D: usize>(t: Tensor<D>) -> Vec<f64> {
-    t.into_data().iter::<f64>().collect()
-}
-
-fn uniform(n: usize, seed: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
-}
 
 /// A random symmetric positive-definite `[m, m]` matrix M M' / m + I / 2, row-major.
 fn spd(m: usize, seed: u64) -> Vec<f64> {
@@ -380,19 +351,8 @@ fn fd_check(whiten: bool, base: &Device, ad: &Device) {
                 let model = params::assign(model.valid(), th);
                 objective(&model, &t, &b, backup, motion).into_scalar::<f64>()
             };
-            let eps = 1e-6;
-            for i in 0..trainable {
-                let mut plus = theta.clone();
-                plus[i] += eps;
-                let mut minus = theta.clone();
-                minus[i] -= eps;
-                let numeric = (eval(&plus) - eval(&minus)) / (2.0 * eps);
-                assert!(
-                    (numeric - analytic[i]).abs() <= 1e-6 + 1e-5 * numeric.abs(),
-                    "whiten {whiten}, {backup} {motion}: d/dtheta[{i}] analytic {} vs numeric {numeric}",
-                    analytic[i]
-                );
-            }
+            let what = format!("whiten {whiten}, {backup} {motion}");
+            assert_finite_differences(&theta, 0..trainable, &analytic, eval, &what);
         }
     }
 }

@@ -5,35 +5,11 @@
 mod common;
 
 use burn::module::Module;
-use burn::tensor::{Device, FloatDType, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use common::*;
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::vr::{GpVrConfig, VrFunction, VrFunctionConfig};
 use fairl_model::{graph, params};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-fn f64_device() -> Device {
-    let mut base = Device::flex();
-    // The setting is global and fails once the device is in use, so check that it holds.
-    let _ = base.configure(FloatDType::F64);
-    let probe = Tensor::<1>::zeros([1], &base);
-    assert_eq!(probe.dtype(), burn::tensor::DType::F64);
-    base
-}
-
-fn uniform(n: usize, seed: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
-}
-
-fn matrix(values: &[f64], rows: usize, cols: usize, dev: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values.to_vec(), [rows, cols]), dev)
-}
-
-fn read<const D: usize>(t: Tensor<D>) -> Vec<f64> {
-    t.into_data().iter::<f64>().collect()
-}
 
 /// A GP of `m` rows (`active` in use) on `d` features with the given mean, its kernel parameters
 /// and values random and, with the linear mean, w and b random too. The flattened parameters are
@@ -130,17 +106,5 @@ fn objective_gradients_with_the_linear_mean_match_finite_differences() {
         let model = params::assign(model.valid(), th);
         objective(&model, &t, &b).into_scalar::<f64>()
     };
-    let eps = 1e-6;
-    for i in trainable {
-        let mut plus = theta.clone();
-        plus[i] += eps;
-        let mut minus = theta.clone();
-        minus[i] -= eps;
-        let numeric = (eval(&plus) - eval(&minus)) / (2.0 * eps);
-        assert!(
-            (numeric - analytic[i]).abs() <= 1e-6 + 1e-5 * numeric.abs(),
-            "d/dtheta[{i}] analytic {} vs numeric {numeric}",
-            analytic[i]
-        );
-    }
+    assert_finite_differences(&theta, trainable, &analytic, eval, "linear mean");
 }

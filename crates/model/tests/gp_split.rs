@@ -5,37 +5,12 @@
 mod common;
 
 use burn::module::Module;
-use burn::tensor::{Device, FloatDType, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use common::*;
 use fairl_mdp::{Backup, MotionModel};
 use fairl_model::batch::{BatchBuilder, PairBatch};
 use fairl_model::vr::{GpVrConfig, KernelPrior, SplitVrConfig, VrFunction, VrFunctionConfig};
 use fairl_model::{graph, params};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
-fn f64_device() -> Device {
-    let mut base = Device::flex();
-    // f64 makes the finite differences exact enough for tight tolerances; the setting is global
-    // and fails once the device is in use, so check that it holds.
-    let _ = base.configure(FloatDType::F64);
-    let probe = Tensor::<1>::zeros([1], &base);
-    assert_eq!(probe.dtype(), burn::tensor::DType::F64, "flex is not f64");
-    base
-}
-
-fn uniform(n: usize, seed: u64) -> Vec<f64> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
-}
-
-fn matrix(values: &[f64], rows: usize, cols: usize, dev: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values.to_vec(), [rows, cols]), dev)
-}
-
-fn read<const D: usize>(t: Tensor<D>) -> Vec<f64> {
-    t.into_data().iter::<f64>().collect()
-}
 
 /// Split heads on `d` columns whose GP reward head reads the first `k` (`m` supporting rows,
 /// `active` of them in use), with a value head of one layer of 4, discount 0.9; every trainable
@@ -167,19 +142,8 @@ fn gradients_through_the_cholesky_path_match_finite_differences() {
         let model = params::assign(model.valid(), th);
         objective(&model, &t, &b).into_scalar::<f64>()
     };
-    let eps = 1e-6;
-    for i in (0..theta.len()).filter(|i| !frozen.contains(i)) {
-        let mut plus = theta.clone();
-        plus[i] += eps;
-        let mut minus = theta.clone();
-        minus[i] -= eps;
-        let numeric = (eval(&plus) - eval(&minus)) / (2.0 * eps);
-        assert!(
-            (numeric - analytic[i]).abs() <= 1e-6 + 1e-5 * numeric.abs(),
-            "d/dtheta[{i}]: analytic {} vs numeric {numeric}",
-            analytic[i]
-        );
-    }
+    let trainable = (0..theta.len()).filter(|i| !frozen.contains(i));
+    assert_finite_differences(&theta, trainable, &analytic, eval, "split GP");
 }
 
 #[test]

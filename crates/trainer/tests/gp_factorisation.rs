@@ -9,41 +9,7 @@ use fairl_trainer::config::ModelConfig;
 use fairl_trainer::output::read_state_column;
 use fairl_trainer::ExperimentConfig;
 
-use common::{config_error, read, train, write_config};
-
-/// 64 states, a GP reward head on 12 random supporting states beside a value head of [8].
-const GP_SPLIT: &str = r#"
-[data.generate]
-env = "objectworld"
-grid = 8
-objects = 10
-trajectories = 24
-length = 10
-seed = 3
-
-[model]
-kind = "gp"
-heads = "split"
-hidden = [8]
-value_coordinates = true
-coordinate_span = 7.0
-normalize_features = "except-indicators"
-inducing = 12
-
-[irl]
-backup = "logsumexp"
-consistency = 0.3
-consistency_states = 20
-
-[train]
-batch_size = 64
-epochs = 20
-learning_rate = 0.05
-seed = 5
-
-[train.early_stopping]
-patience = 0
-"#;
+use common::{config_error, read, train, write_config, GP_SPLIT};
 
 /// The Pearson correlation and the largest absolute difference of two rewards.
 fn compare(a: &[f64], b: &[f64]) -> (f64, f64) {
@@ -79,7 +45,9 @@ fn fused_and_ops_train_the_same_reward() {
     for (name, overrides) in [("split", &[][..]), ("joint", &joint[..]), ("raw", &raw[..])] {
         let run = |how: &str| {
             let dir = tmp.path().join(format!("{name}-{how}"));
+            // GP_SPLIT's 6 epochs are its resume tests'; the comparison needs more.
             let mut over = overrides.to_vec();
+            over.push("train.epochs=20");
             let set = format!("model.gp_factorisation={how}");
             over.push(&set);
             let summary = train(&config, &dir, &over);

@@ -9,42 +9,7 @@ use fairl_trainer::config::ModelConfig;
 use fairl_trainer::gp_config::GpMean;
 use fairl_trainer::ExperimentConfig;
 
-use common::{config_error, read, train, write_config};
-
-/// 64 states, a GP reward head on 12 random supporting states beside a value head of [8].
-const GP_SPLIT: &str = r#"
-[data.generate]
-env = "objectworld"
-grid = 8
-objects = 10
-trajectories = 24
-length = 10
-seed = 3
-
-[model]
-kind = "gp"
-heads = "split"
-hidden = [8]
-value_coordinates = true
-coordinate_span = 7.0
-normalize_features = "except-indicators"
-inducing = 12
-gp_factorisation = "fused"
-
-[irl]
-backup = "logsumexp"
-consistency = 0.3
-consistency_states = 20
-
-[train]
-batch_size = 64
-epochs = 15
-learning_rate = 0.05
-seed = 5
-
-[train.early_stopping]
-patience = 0
-"#;
+use common::{config_error, read, train, write_config, GP_SPLIT};
 
 #[test]
 fn the_prior_weight_scales_the_log_prior_and_the_linear_mean_changes_the_fit() {
@@ -52,7 +17,11 @@ fn the_prior_weight_scales_the_log_prior_and_the_linear_mean_changes_the_fit() {
     let config = write_config(tmp.path(), GP_SPLIT);
     let run = |name: &str, over: &[&str]| {
         let dir = tmp.path().join(name);
-        let summary = train(&config, &dir, over);
+        let over: Vec<&str> = ["model.gp_factorisation=fused", "train.epochs=15"]
+            .into_iter()
+            .chain(over.iter().copied())
+            .collect();
+        let summary = train(&config, &dir, &over);
         (
             summary,
             read(&dir.join("reward.csv")),

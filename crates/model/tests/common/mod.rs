@@ -1,7 +1,7 @@
 //! Small random MDPs, features and demonstrations for the model tests.
 #![allow(dead_code)]
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, FloatDType, Tensor, TensorData};
 use fairl_mdp::{Features, Step, Transitions};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -131,4 +131,59 @@ pub fn available_pairs(t: &Transitions, n: usize, seed: u64) -> Vec<Step> {
         }
     }
     pairs
+}
+
+/// A flex device computing in f64, so that comparisons and finite differences hold to tight
+/// tolerances. The float type is a global setting that fails once the device is in use (by
+/// another test of the same binary in f32): the probe checks that it holds.
+pub fn f64_device() -> Device {
+    let mut base = Device::flex();
+    let _ = base.configure(FloatDType::F64);
+    let probe = Tensor::<1>::zeros([1], &base);
+    assert_eq!(
+        probe.dtype(),
+        burn::tensor::DType::F64,
+        "flex was initialised in f32 first"
+    );
+    base
+}
+
+/// `n` values uniform in [-1, 1), seeded.
+pub fn uniform(n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
+}
+
+/// A row-major `[rows, cols]` tensor of `values`.
+pub fn matrix(values: &[f64], rows: usize, cols: usize, dev: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(values.to_vec(), [rows, cols]), dev)
+}
+
+/// A tensor's values as f64.
+pub fn read<const D: usize>(t: Tensor<D>) -> Vec<f64> {
+    t.into_data().iter::<f64>().collect()
+}
+
+/// Asserts that `analytic[i]` matches the central difference of `eval` at `theta` (step 1e-6,
+/// within 1e-6 + 1e-5 |numeric|) for every `i` of `indices`; `what` names the case.
+pub fn assert_finite_differences(
+    theta: &[f64],
+    indices: impl IntoIterator<Item = usize>,
+    analytic: &[f64],
+    eval: impl Fn(&[f64]) -> f64,
+    what: &str,
+) {
+    let eps = 1e-6;
+    for i in indices {
+        let mut plus = theta.to_vec();
+        plus[i] += eps;
+        let mut minus = theta.to_vec();
+        minus[i] -= eps;
+        let numeric = (eval(&plus) - eval(&minus)) / (2.0 * eps);
+        assert!(
+            (numeric - analytic[i]).abs() <= 1e-6 + 1e-5 * numeric.abs(),
+            "{what}: d/dtheta[{i}] analytic {} vs numeric {numeric}",
+            analytic[i]
+        );
+    }
 }

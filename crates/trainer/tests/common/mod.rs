@@ -45,6 +45,43 @@ seed = 5
 patience = 0
 "#;
 
+/// 64 states, a GP reward head on 12 random supporting states, a value head of [8] on the
+/// features and the cell, the consistency penalty over 20 states per step.
+pub const GP_SPLIT: &str = r#"
+[data.generate]
+env = "objectworld"
+grid = 8
+objects = 10
+trajectories = 24
+length = 10
+seed = 3
+
+[model]
+kind = "gp"
+heads = "split"
+hidden = [8]
+value_coordinates = true
+coordinate_span = 7.0
+normalize_features = "except-indicators"
+inducing = 12
+
+[irl]
+backup = "logsumexp"
+consistency = 0.3
+consistency_states = 20
+
+[train]
+batch_size = 64
+epochs = 6
+learning_rate = 0.05
+keep_checkpoints = 100
+checkpoint_every = 1
+seed = 5
+
+[train.early_stopping]
+patience = 0
+"#;
+
 /// 36 states, an MLP of one layer of 8, three epochs: a config to vary by overrides.
 pub const SMALL_MLP: &str = r#"
 [data.generate]
