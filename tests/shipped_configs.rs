@@ -1,11 +1,12 @@
 //! Every config the project ships (configs/*.toml) reads and validates, so a renamed or removed
 //! key cannot leave one broken (configs/cop.toml with the clinical pipeline's reader, the others
-//! as experiments); and configs/objectworld-gp-split.toml is tuning round 26's pick.
+//! as experiments); and configs/objectworld-gp-split.toml is tuning round 27's pick.
 
 use std::path::Path;
 
 use fairl_trainer::config::ModelConfig;
 use fairl_trainer::gp_config::GpMean;
+use fairl_trainer::inducing::InducingMethod;
 use fairl_trainer::model_keys::VrHeads;
 use fairl_trainer::ExperimentConfig;
 
@@ -36,7 +37,7 @@ fn every_shipped_config_loads() {
 }
 
 #[test]
-fn the_gp_split_config_is_round_26s_pick() {
+fn the_gp_split_config_is_round_27s_pick() {
     let config = ExperimentConfig::load(&configs().join("objectworld-gp-split.toml"), &[]).unwrap();
     match &config.model {
         ModelConfig::Gp(gp) => {
@@ -44,6 +45,7 @@ fn the_gp_split_config_is_round_26s_pick() {
             assert_eq!(gp.gp_mean, GpMean::Linear);
             assert_eq!(gp.prior_weight, 3.0);
             assert_eq!(gp.inducing, 32);
+            assert_eq!(gp.inducing_method, InducingMethod::Demonstrated);
         }
         other => panic!("a GP: {other:?}"),
     }
