@@ -11,7 +11,8 @@
         scripts/results/accuracy/5x5-r7/results.csv scripts/results/accuracy/r11/results.csv
     python3 scripts/tables/readme_tables.py accuracy-few scripts/results/accuracy/r20-few/results.csv \
         scripts/results/accuracy/r22-default/results.csv
-    python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv
+    python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv \
+        scripts/results/accuracy/r27-gp/results.csv
 
     python3 scripts/tables/readme_tables.py paired fairl maxent scripts/results/defaults/r11/results.csv
 
@@ -71,9 +72,10 @@ METHODS = {
         ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
         ("deep-maxent-few-r20", "Deep MaxEnt, one layer of 4 (tuned on few)"),
     ],
-    # Round 26 (FAIRL-GP): the GP rows beside the shipped configs, all rerun at one commit.
+    # Rounds 26-27 (FAIRL-GP): the GP rows beside the shipped configs, rerun at one commit.
     "accuracy-gp": [
         ("fairl-default-r22", "FAIRL (default)"),
+        ("fairl-gp-split-r27", "FAIRL-GP, split heads (shipped, round 27)"),
         ("fairl-gp-split-r26", "FAIRL-GP, split heads (round 26)"),
         ("fairl-gp", "FAIRL-GP, the paper's joint GP"),
         ("maxent-shipped-r17", "MaxEnt (shipped)"),

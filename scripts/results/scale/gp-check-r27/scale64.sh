@@ -1,8 +1,8 @@
 #!/bin/bash
 # 64 x 64 check of configs/objectworld-gp-split.toml against configs/objectworld.toml on tuning seeds.
 set -e
-cd /work/main
-F=/tmp/gpd/fairl-acc
+cd "$(dirname "$0")/../../../.."
+F=${FAIRL:-target/release/fairl}
 OW="--set data.generate.grid=64 --set data.generate.objects=480 --set data.generate.features=continuous --set data.generate.trajectories=200 --set data.generate.length=40 --set train.ground_truth_every=0"
 TR="--set data.generate.env=terrain --set data.generate.objects= --set data.generate.colours= --set data.generate.features= --set data.generate.grid=64 --set data.generate.smoothness=4.0 --set data.generate.trajectories=200 --set data.generate.length=40 --set train.ground_truth_every=0"
 for seed in 1000 1001; do

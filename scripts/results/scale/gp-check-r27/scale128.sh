@@ -1,6 +1,6 @@
 #!/bin/bash
-cd /work/main
-F=/tmp/gpd/fairl-acc
+cd "$(dirname "$0")/../../../.."
+F=${FAIRL:-target/release/fairl}
 OW="--set data.generate.grid=128 --set data.generate.objects=1920 --set data.generate.features=continuous --set data.generate.trajectories=400 --set data.generate.length=50 --set train.ground_truth_every=0"
 TR="--set data.generate.env=terrain --set data.generate.objects= --set data.generate.colours= --set data.generate.features= --set data.generate.grid=128 --set data.generate.smoothness=4.0 --set data.generate.trajectories=400 --set data.generate.length=50 --set train.ground_truth_every=0"
 for seed in 1000; do
