@@ -1,10 +1,12 @@
 //! Every config the project ships (configs/*.toml) reads and validates, so a renamed or removed
 //! key cannot leave one broken (configs/cop.toml with the clinical pipeline's reader, the others
-//! as experiments); and configs/objectworld-gp-split.toml is tuning round 27's pick.
+//! as experiments); configs/objectworld-gp-split.toml is tuning round 27's pick, and the sweeps'
+//! rows that stand for it (tuning, defaults, second family) train its settings.
 
 use std::path::Path;
 
-use fairl_trainer::config::ModelConfig;
+use fairl_experiments::sweep::{expected_config, Sweep};
+use fairl_trainer::config::{BatchSize, ConsistencyAt, ModelConfig};
 use fairl_trainer::gp_config::GpMean;
 use fairl_trainer::inducing::InducingMethod;
 use fairl_trainer::model_keys::VrHeads;
@@ -50,6 +52,15 @@ fn the_gp_split_config_is_round_27s_pick() {
         other => panic!("a GP: {other:?}"),
     }
     assert_eq!(config.irl.consistency, 0.1);
+    assert_eq!(config.irl.consistency_at, ConsistencyAt::Batch);
+    let t = &config.train;
+    assert_eq!(
+        (t.learning_rate, t.batch_size),
+        (0.02, BatchSize::Pairs(3200))
+    );
+    assert_eq!((t.weight_decay, t.weight_decay_pairs), (0.01, 1600));
+    assert_eq!((t.ensemble, t.early_stopping.folds), (5, 5));
+    assert_eq!(t.early_stopping.min_fold_pairs, 20);
     // The paper's GP keeps the paper's objective.
     let paper = ExperimentConfig::load(&configs().join("objectworld-gp.toml"), &[]).unwrap();
     match &paper.model {
@@ -58,5 +69,57 @@ fn the_gp_split_config_is_round_27s_pick() {
             assert_eq!((gp.gp_mean, gp.prior_weight), (GpMean::Zero, 1.0));
         }
         other => panic!("a GP: {other:?}"),
+    }
+}
+
+/// A sweep row's config for one cell: the cell of `method` (and of `world`, when given) with the
+/// lowest index, its seed and ground-truth cadence (which a sweep sets per cell) set to
+/// `shipped`'s.
+fn row(
+    sweep: &str,
+    method: &str,
+    world: Option<&str>,
+    shipped: &ExperimentConfig,
+) -> ExperimentConfig {
+    let path = configs().join("sweeps").join(sweep);
+    let sweep = Sweep::load_unchecked(&path, false).unwrap();
+    let cell = sweep
+        .cells
+        .iter()
+        .find(|c| {
+            c.labels.iter().any(|l| l == method)
+                && world.is_none_or(|w| c.labels.iter().any(|l| l == w))
+        })
+        .unwrap_or_else(|| panic!("{method} in {}", path.display()));
+    let mut config = expected_config(&sweep, cell).unwrap();
+    config.train.seed = shipped.train.seed;
+    config.train.ground_truth_every = shipped.train.ground_truth_every;
+    config
+}
+
+#[test]
+fn the_sweeps_gp_split_rows_are_the_shipped_config() {
+    let shipped =
+        ExperimentConfig::load(&configs().join("objectworld-gp-split.toml"), &[]).unwrap();
+    for (sweep, method, world) in [
+        (
+            "tuning.toml",
+            "gp27-lin-c0.1-pw3-demo",
+            Some("10-continuous"),
+        ),
+        ("defaults.toml", "fairl-gp-split", Some("10-continuous")),
+        ("second-family.toml", "fairl-gp-split", None),
+    ] {
+        let mut cell = row(sweep, method, world, &shipped);
+        if sweep == "tuning.toml" {
+            // tuning.toml pins train.single_model_from_pairs = 0, the shipped config has 5000:
+            // the same on every tuning world, none of which has 5,000 pairs (1,536 at most).
+            assert_eq!(cell.train.single_model_from_pairs, 0);
+            cell.train.single_model_from_pairs = shipped.train.single_model_from_pairs;
+        }
+        assert_eq!(cell.model, shipped.model, "{sweep} {method}: [model]");
+        assert_eq!(cell.irl, shipped.irl, "{sweep} {method}: [irl]");
+        assert_eq!(cell.train, shipped.train, "{sweep} {method}: [train]");
+        assert_eq!(cell.method, shipped.method, "{sweep} {method}: [method]");
     }
 }

@@ -20,6 +20,7 @@ use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 use crate::fallback::Fallback;
 use crate::folds::{self, Folds};
+use crate::gp_config::GpMean;
 
 /// A run's config and its dataset made ready for training: scaled features, the train/validation
 /// split, operators, devices. Every layer below the run (the methods, the training loop, the
@@ -490,7 +491,7 @@ fn gp_config(gp: &GpConfig, d_input: usize) -> GpVrConfig {
         .with_lambda_prior(gp.lambda_prior)
         .with_whiten(gp.whiten)
         .with_factorisation(gp.gp_factorisation)
-        .with_linear_mean(gp.gp_mean == crate::gp_config::GpMean::Linear)
+        .with_linear_mean(gp.gp_mean == GpMean::Linear)
 }
 
 /// A fresh optimiser of `[train]`, with `train.weight_decay` as it stands (a session's

@@ -37,9 +37,13 @@ fn the_prior_weight_scales_the_log_prior_and_the_linear_mean_changes_the_fit() {
     assert_eq!(paper.train_nll, explicit.train_nll);
     assert!(!paper_config.contains("prior_weight"), "{paper_config}");
     assert!(!paper_config.contains("gp_mean"), "{paper_config}");
-    // Without the log prior the run trains another objective.
+    // Without the log prior the run trains another objective, and so does a weight of 3 (so the
+    // weight scales the prior rather than switching it on or off).
     let (_, no_prior_reward, no_prior_config, _) = run("no-prior", &["model.prior_weight=0"]);
     assert_ne!(no_prior_reward, paper_reward);
+    let (_, triple_reward, _, _) = run("triple", &["model.prior_weight=3"]);
+    assert_ne!(triple_reward, paper_reward);
+    assert_ne!(triple_reward, no_prior_reward);
     assert!(
         no_prior_config.contains("prior_weight = 0"),
         "{no_prior_config}"

@@ -34,14 +34,14 @@
 //! which gains up to (m - 1) log(1 / jitter) / 2 (about 435 nats at m = 64). With many
 //! demonstrations the likelihood reaches a good local optimum first; with few (128 pairs on a
 //! 10 x 10 objectworld) the prior wins and f drifts to a constant. The training loss, which
-//! includes `-log_prior / N`, then keeps falling below zero while the validation NLL rises to
+//! includes `-w log_prior / N` (w the trainer's `model.prior_weight`, 1 the paper's), then keeps falling below zero while the validation NLL rises to
 //! log |A|: early stopping on the validation NLL picks the epoch before. Proper priors on beta and
 //! lambda bound the objective.
 //!
 //! **A linear mean** (`linear_mean = true`, a departure from the paper, whose GP has the zero
 //! mean): f(s) = x_s w + b + K(s, S_u) K_uu^-1 f_u, the kernel expansion on top of a learned linear
-//! function of the features (Rasmussen & Williams 2006, section 2.7, with w and b as flat-prior
-//! parameters outside the log prior). Away from the supporting inputs the zero-mean GP reverts
+//! function of the features (Rasmussen & Williams 2006, section 2.7, with w and b outside the log
+//! prior: no prior of their own, only the optimiser's weight decay). Away from the supporting inputs the zero-mean GP reverts
 //! to 0; with the mean it reverts to the linear trend, which is what objectworld's rewards follow
 //! between the objects.
 //!
@@ -136,7 +136,8 @@ impl KernelPrior {
 
 /// Configuration of [`GpVr`]. `inducing_features` holds the supporting inputs row-major,
 /// `[k, d_input]` with k <= `inducing`; the remaining rows are inactive. Left empty, the model has
-/// the right shapes for loading a checkpoint (which restores the inputs) but computes f = 0.
+/// the right shapes for loading a checkpoint (which restores the inputs) but computes f = 0 (with
+/// `linear_mean`, f = x w + b).
 #[derive(Config, Debug)]
 pub struct GpVrConfig {
     /// Number d of input features.
@@ -185,8 +186,8 @@ pub struct GpVrConfig {
     pub linear_mean: bool,
 }
 
-/// The linear mean of [`GpVrConfig::linear_mean`]: m(x) = x w + b, flat-prior parameters outside
-/// the GP's log prior, learned from zero.
+/// The linear mean of [`GpVrConfig::linear_mean`]: m(x) = x w + b, learned from zero, outside the
+/// GP's log prior (only the optimiser's weight decay acts on w and b).
 #[derive(Module, Debug)]
 pub struct LinearMean {
     /// `[d, 1]`.
@@ -199,7 +200,7 @@ impl LinearMean {
     /// `features` `[n, d]` -> m(x) `[n]`.
     fn forward(&self, features: Tensor<2>) -> Tensor<1> {
         let n = features.dims()[0];
-        (features.matmul(self.weight.val()).reshape([n]) + self.bias.val()).reshape([n])
+        features.matmul(self.weight.val()).reshape([n]) + self.bias.val()
     }
 }
 
@@ -383,8 +384,8 @@ impl GpVr {
         read(self.log_lambda.val().exp())
     }
 
-    /// The VR values f_u at the active supporting inputs: `[active]` (sqrt(beta) L v when
-    /// whitened).
+    /// The kernel expansion's values f_u at the active supporting inputs: `[active]` (sqrt(beta) L
+    /// v when whitened). With `linear_mean`, f there is f_u plus the mean x_u w + b.
     pub fn f_u(&self) -> Vec<f64> {
         let (m, k) = (self.size(), self.active_count());
         let p = self.params();
