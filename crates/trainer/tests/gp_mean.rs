@@ -62,6 +62,19 @@ fn the_prior_weight_scales_the_log_prior_and_the_linear_mean_changes_the_fit() {
         "{pearson} against {:?}",
         linear.pearson
     );
+    // A config.toml edited after training (the mean removed) no longer describes model.bpk: the
+    // error says so instead of loading another model.
+    let edited = linear_config.replace("gp_mean = \"linear\"\n", "");
+    assert_ne!(edited, linear_config);
+    std::fs::write(dir.join("config.toml"), edited).unwrap();
+    let e = fairl_trainer::evaluate::evaluate(&dir, None)
+        .err()
+        .expect("a model file that does not fit the config")
+        .to_string();
+    assert!(
+        e.contains("model.bpk") && e.contains("config.toml") && e.contains("model.gp_mean"),
+        "{e}"
+    );
 }
 
 #[test]
