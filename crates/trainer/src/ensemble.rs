@@ -179,7 +179,7 @@ pub(crate) fn train_members(
             .vr_config
             .init(&session.device)
             .try_load_file(&path)
-            .map_err(|e| crate::evaluate::model_mismatch(&path, e))?;
+            .map_err(|e| TrainError::model_mismatch(&path, e))?;
         members.models.push(model);
         members.train_seconds += summary.train_seconds;
         members.epochs += summary.epochs;

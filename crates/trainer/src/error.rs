@@ -94,6 +94,18 @@ impl From<fairl_mdp::InvalidSetting> for TrainError {
 }
 
 impl TrainError {
+    /// [`TrainError::Checkpoint`] for a trained model file at `path` that does not load into the
+    /// model the run's `config.toml` describes (`e`, the loader's error), with what usually
+    /// causes it: a `[model]` key of config.toml edited after training.
+    pub fn model_mismatch(path: &Path, e: impl std::fmt::Display) -> Self {
+        Self::Checkpoint(format!(
+            "{}: {e} (the file does not fit the model the run's config.toml describes: was a \
+             [model] key of config.toml, e.g. model.gp_mean or model.hidden, changed after \
+             training? Restore it, or train again)",
+            path.display()
+        ))
+    }
+
     /// [`TrainError::Io`] for the operation on `path` that failed with `source`.
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
         Self::Io {

@@ -68,7 +68,7 @@ pub fn open_finished(run_dir: &Path, data_dir: Option<&Path>) -> Result<Finished
     let model = session
         .init_reported(&session.device)
         .try_load_file(&model_path)
-        .map_err(|e| model_mismatch(&model_path, e))?;
+        .map_err(|e| TrainError::model_mismatch(&model_path, e))?;
     Ok(FinishedRun {
         run: opened,
         session,
@@ -264,15 +264,4 @@ fn with_cells(
         out.extend_from_slice(&data::cell_coordinates(s, width));
     }
     Ok((out, dim + 2))
-}
-
-/// A trained model file that does not load into the model the run's `config.toml` describes,
-/// with what usually causes it: a `[model]` key of config.toml edited after training.
-pub(crate) fn model_mismatch(path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Checkpoint(format!(
-        "{}: {e} (the file does not fit the model the run's config.toml describes: \
-         was a [model] key of config.toml, e.g. model.gp_mean or model.hidden, changed after \
-         training? Restore it, or train again)",
-        path.display()
-    ))
 }

@@ -67,10 +67,10 @@ fn the_prior_weight_scales_the_log_prior_and_the_linear_mean_changes_the_fit() {
     let edited = linear_config.replace("gp_mean = \"linear\"\n", "");
     assert_ne!(edited, linear_config);
     std::fs::write(dir.join("config.toml"), edited).unwrap();
-    let e = fairl_trainer::evaluate::evaluate(&dir, None)
-        .err()
-        .expect("a model file that does not fit the config")
-        .to_string();
+    let e = match fairl_trainer::evaluate::evaluate(&dir, None) {
+        Ok(_) => panic!("a model file that does not fit the config was loaded"),
+        Err(e) => e.to_string(),
+    };
     assert!(
         e.contains("model.bpk") && e.contains("config.toml") && e.contains("model.gp_mean"),
         "{e}"
