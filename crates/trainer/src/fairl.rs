@@ -104,7 +104,7 @@ impl<'a> Fairl<'a> {
             batch_size: train.batch_size,
             learning_rate: train.learning_rate,
             seed: train.seed,
-            prior_scale: config.model.prior_weight() / session.train_pairs.len() as f64,
+            prior_scale: session.prior_scale(),
             full_batch: None,
             consistency,
             planned: session.plans_selection().then(|| {

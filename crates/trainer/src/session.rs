@@ -264,6 +264,12 @@ impl Session {
         )
     }
 
+    /// The per-pair share of the VR family's log prior in the mean loss: `model.prior_weight`
+    /// over the training pairs (the prior counted once against their summed NLL at weight 1).
+    pub fn prior_scale(&self) -> f64 {
+        self.config.model.prior_weight() / self.train_pairs.len() as f64
+    }
+
     /// The weight of the split heads' consistency penalty for this session's training set:
     /// `irl.consistency`, scaled below `irl.consistency_pairs` pairs
     /// ([`crate::weight_decay::below`]).

@@ -34,16 +34,17 @@
 //! which gains up to (m - 1) log(1 / jitter) / 2 (about 435 nats at m = 64). With many
 //! demonstrations the likelihood reaches a good local optimum first; with few (128 pairs on a
 //! 10 x 10 objectworld) the prior wins and f drifts to a constant. The training loss, which
-//! includes `-w log_prior / N` (w the trainer's `model.prior_weight`, 1 the paper's), then keeps falling below zero while the validation NLL rises to
-//! log |A|: early stopping on the validation NLL picks the epoch before. Proper priors on beta and
+//! includes `-w log_prior / N` (w the trainer's `model.prior_weight`, 1 the paper's), then keeps
+//! falling below zero while the validation NLL rises to log |A|: early stopping on the validation
+//! NLL picks the epoch before. Proper priors on beta and
 //! lambda bound the objective.
 //!
 //! **A linear mean** (`linear_mean = true`, a departure from the paper, whose GP has the zero
 //! mean): f(s) = x_s w + b + K(s, S_u) K_uu^-1 f_u, the kernel expansion on top of a learned linear
 //! function of the features (Rasmussen & Williams 2006, section 2.7, with w and b outside the log
-//! prior: no prior of their own, only the optimiser's weight decay). Away from the supporting inputs the zero-mean GP reverts
-//! to 0; with the mean it reverts to the linear trend, which is what objectworld's rewards follow
-//! between the objects.
+//! prior: no prior of their own, only the optimiser's weight decay). Away from the supporting
+//! inputs the zero-mean GP reverts to 0; with the mean it reverts to the linear trend, which is
+//! what objectworld's rewards follow between the objects.
 //!
 //! The supporting inputs are stored as frozen parameters (saved in the checkpoint, never
 //! trained), together with a 0/1 `active` mask: a model always has `inducing` rows, whatever the

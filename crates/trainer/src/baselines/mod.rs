@@ -261,7 +261,7 @@ impl<'a> Baseline<'a> {
         Ok(Self {
             table_ad: session.table(&session.ad),
             learning_rate: config.train.learning_rate,
-            prior_scale: session.config.model.prior_weight() / session.train_pairs.len() as f64,
+            prior_scale: session.prior_scale(),
             objective,
             session,
             cache: None,
