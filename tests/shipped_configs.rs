@@ -1,6 +1,6 @@
 //! Every config the project ships (configs/*.toml) reads and validates, so a renamed or removed
 //! key cannot leave one broken (configs/cop.toml with the clinical pipeline's reader, the others
-//! as experiments); configs/objectworld-gp-split.toml is tuning round 27's pick, and the sweeps'
+//! as experiments); configs/objectworld-gp-split.toml is the pick of tuning rounds 26-27 by held-out NLL, and the sweeps'
 //! rows that stand for it (tuning, defaults, second family) train its settings.
 
 use std::path::Path;
@@ -39,7 +39,7 @@ fn every_shipped_config_loads() {
 }
 
 #[test]
-fn the_gp_split_config_is_round_27s_pick() {
+fn the_gp_split_config_is_held_out_nll_pick() {
     let config = ExperimentConfig::load(&configs().join("objectworld-gp-split.toml"), &[]).unwrap();
     match &config.model {
         ModelConfig::Gp(gp) => {
@@ -47,7 +47,8 @@ fn the_gp_split_config_is_round_27s_pick() {
             assert_eq!(gp.gp_mean, GpMean::Linear);
             assert_eq!(gp.prior_weight, 3.0);
             assert_eq!(gp.inducing, 32);
-            assert_eq!(gp.inducing_method, InducingMethod::Demonstrated);
+            assert_eq!(gp.inducing_method, InducingMethod::Random);
+            assert_eq!(gp.value_hidden(), vec![64, 64]);
         }
         other => panic!("a GP: {other:?}"),
     }
@@ -104,7 +105,7 @@ fn the_sweeps_gp_split_rows_are_the_shipped_config() {
     for (sweep, method, world) in [
         (
             "tuning.toml",
-            "gp27-lin-c0.1-pw3-demo",
+            "gp27-lin-c0.1-pw3-v64",
             Some("10-continuous"),
         ),
         ("defaults.toml", "fairl-gp-split", Some("10-continuous")),

@@ -349,7 +349,7 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 4200, 70),
+        ("accuracy", 4320, 72),
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 900, 9),
