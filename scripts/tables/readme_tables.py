@@ -12,7 +12,7 @@
     python3 scripts/tables/readme_tables.py accuracy-few scripts/results/accuracy/r20-few/results.csv \
         scripts/results/accuracy/r22-default/results.csv
     python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv \
-        scripts/results/accuracy/r27-gp/results.csv
+        scripts/results/accuracy/r27-gp/results.csv scripts/results/accuracy/nll-gp/results.csv
 
     python3 scripts/tables/readme_tables.py paired fairl maxent scripts/results/defaults/r11/results.csv
 
@@ -75,8 +75,8 @@ METHODS = {
     # Rounds 26-27 (FAIRL-GP): the GP rows beside the shipped configs, rerun at one commit.
     "accuracy-gp": [
         ("fairl-default-r22", "FAIRL (default)"),
-        ("fairl-gp-split-r27", "FAIRL-GP, split heads (shipped, round 27)"),
-        ("fairl-gp-split-r26", "FAIRL-GP, split heads (round 26)"),
+        ("fairl-gp-split-nll", "FAIRL-GP, split heads (shipped: held-out NLL pick)"),
+        ("fairl-gp-split-r27", "FAIRL-GP, split heads (round 27's pearson pick)"),
         ("fairl-gp", "FAIRL-GP, the paper's joint GP"),
         ("maxent-shipped-r17", "MaxEnt (shipped)"),
         ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
