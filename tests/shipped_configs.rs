@@ -124,3 +124,21 @@ fn the_sweeps_gp_split_rows_are_the_shipped_config() {
         assert_eq!(cell.method, shipped.method, "{sweep} {method}: [method]");
     }
 }
+
+#[test]
+fn the_sweeps_few_demonstration_rows_are_the_shipped_config() {
+    let shipped = ExperimentConfig::load(&configs().join("objectworld-few.toml"), &[]).unwrap();
+    assert_eq!(shipped.irl.consistency_choices, [0.3, 1.0, 3.0, 10.0]);
+    assert_eq!(shipped.train.early_stopping.folds, 0);
+    for (sweep, method, world) in [
+        ("accuracy.toml", "fairl-few-r28", None),
+        ("defaults.toml", "fairl-few", Some("10-continuous")),
+        ("second-family.toml", "fairl-few", None),
+    ] {
+        let cell = row(sweep, method, world, &shipped);
+        assert_eq!(cell.model, shipped.model, "{sweep} {method}: [model]");
+        assert_eq!(cell.irl, shipped.irl, "{sweep} {method}: [irl]");
+        assert_eq!(cell.train, shipped.train, "{sweep} {method}: [train]");
+        assert_eq!(cell.method, shipped.method, "{sweep} {method}: [method]");
+    }
+}

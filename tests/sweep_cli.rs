@@ -349,10 +349,10 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 4320, 72),
+        ("accuracy", 4440, 74),
         ("scalability", 50, 10),
         ("extension", 96, 24),
-        ("defaults", 900, 9),
+        ("defaults", 1000, 10),
         ("fallbacks", 300, 3),
         ("scale", 320, 4),
         ("tuning", 12300, 4),
@@ -360,7 +360,7 @@ fn the_repository_sweeps_expand() {
         ("tuning-5x5", 5760, 3),
         ("tuning-few", 7920, 3),
         ("tuning-few-check", 80, 1),
-        ("second-family", 180, 9),
+        ("second-family", 200, 10),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));
         let out = tmp.path().join(name);

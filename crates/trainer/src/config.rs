@@ -185,6 +185,13 @@ pub struct IrlConfig {
     /// `summary.json` states the weight applied (`consistency`).
     #[serde(default)]
     pub consistency_pairs: usize,
+    /// Candidates for `consistency`, chosen per dataset by the held-out NLL of the policy
+    /// planned from each candidate's reward over k folds ([`crate::consistency_choice`]); empty
+    /// (the default): `consistency` as given. Where the choice cannot run (an MDP of more than
+    /// `train.early_stopping.planned_max_states` states, trips with destinations) the run keeps
+    /// `consistency`, a fallback named in `summary.json`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub consistency_choices: Vec<f64>,
     /// Weight of a zero-mean Gaussian prior on the reward head of split heads:
     /// `reward_l2 * mean_s r(s)^2` over the same states as the consistency penalty.
     pub reward_l2: f64,
@@ -224,6 +231,7 @@ impl Default for IrlConfig {
             gamma: None,
             consistency: 0.0,
             consistency_pairs: 0,
+            consistency_choices: Vec::new(),
             reward_l2: 0.0,
             consistency_states: 1024,
             consistency_at: ConsistencyAt::Drawn,

@@ -392,6 +392,24 @@ impl MethodBuilder for Fairl<'_> {
         if irl.consistency_states == 0 {
             return Err("irl.consistency_states must be at least 1".into());
         }
+        if !irl.consistency_choices.is_empty() {
+            if model.heads() != VrHeads::Split {
+                return Err(invalid!(
+                    "irl.consistency_choices needs model.heads = \"split\" (it chooses the weight \
+                     of the penalty that ties a value head to the backup of Q)"
+                ));
+            }
+            if let Some(c) = irl
+                .consistency_choices
+                .iter()
+                .find(|c| !(c.is_finite() && **c > 0.0))
+            {
+                return Err(invalid!(
+                    "irl.consistency_choices = {:?}: every candidate must be > 0 (got {c})",
+                    irl.consistency_choices
+                ));
+            }
+        }
         Ok(())
     }
 }

@@ -9,6 +9,7 @@
 //! | the same, over time blocks | 2 or more pairs | no cross-validation: `train.epochs` epochs |
 //! | `train.early_stopping.folds` | each fold holds out at least `train.early_stopping.min_fold_pairs` pairs | no cross-validation: `train.epochs` epochs |
 //! | `train.early_stopping.folds` and `train.ensemble` | fewer pairs than `train.single_model_from_pairs` (or fewer than 10 trajectories) | one model, its epoch count on 20 % of the trajectories held out |
+//! | `irl.consistency_choices` | an MDP of at most `train.early_stopping.planned_max_states` states, no destinations, two folds | no choice: `irl.consistency` |
 //!
 //! An existing run (resume, evaluate, export) repeats its own choice: the value head's inputs are
 //! read from the run's saved feature scaling, the folds from its data, which have not changed.

@@ -21,6 +21,7 @@ pub mod batch_size;
 pub mod checkpoint;
 pub mod config;
 mod config_reading;
+pub mod consistency_choice;
 pub mod cross_validation;
 pub mod data;
 pub mod early_stopping;

@@ -186,9 +186,13 @@ pub struct Summary {
     pub weight_decay: Option<f64>,
     /// The split heads' consistency weight the reported model trained with, when
     /// `irl.consistency_pairs` sets a rule by the training set's size; absent otherwise, when it
-    /// is `irl.consistency`.
+    /// is `irl.consistency` (with `irl.consistency_choices`, the chosen one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub consistency: Option<f64>,
+    /// The choice of `irl.consistency_choices` (each candidate's planned held-out NLL, the
+    /// chosen weight, which `consistency` states); absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consistency_choice: Option<crate::consistency_choice::ConsistencyChoice>,
     /// The held-out objective of early stopping and the folds, when it is the planned policy's
     /// likelihood (`train.early_stopping.objective`); absent for f's likelihood.
     #[serde(default, skip_serializing_if = "Option::is_none")]

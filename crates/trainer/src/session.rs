@@ -16,6 +16,7 @@ use fairl_model::VrFunctionConfig;
 use crate::config::{
     ExperimentConfig, GpConfig, MethodName, ModelConfig, OptimizerKind, TrainConfig, VrHeads,
 };
+use crate::consistency_choice::ConsistencyChoice;
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 use crate::fallback::Fallback;
@@ -69,6 +70,9 @@ pub struct Session {
     /// that a resumed run repeats whole, so its held-out scores may carry state from epoch to
     /// epoch (the planned objective's warm-started solve, [`crate::planned`]).
     pub fold_phase: bool,
+    /// The choice of `irl.consistency_choices` that set this session's `irl.consistency`
+    /// ([`Session::with_consistency`]); `None` without one.
+    pub consistency_choice: Option<ConsistencyChoice>,
 }
 
 impl Session {
@@ -180,7 +184,7 @@ impl Session {
         } else {
             vr_config
         };
-        Ok(Self {
+        let mut session = Self {
             config: config.clone(),
             fallbacks,
             folds,
@@ -198,7 +202,12 @@ impl Session {
             dataset: Arc::new(dataset),
             pool,
             fold_phase: false,
-        })
+            consistency_choice: None,
+        };
+        session
+            .fallbacks
+            .extend(crate::consistency_choice::fallback(&session));
+        Ok(session)
     }
 
     /// The same session over another split of its dataset's trajectories (a cross-validation
@@ -233,7 +242,17 @@ impl Session {
             ad: self.ad.clone(),
             pool: Arc::clone(&self.pool),
             fold_phase: self.fold_phase,
+            consistency_choice: self.consistency_choice.clone(),
         })
+    }
+
+    /// The same session training with the consistency weight that `choice` chose (and naming
+    /// the choice in its outputs).
+    pub fn with_consistency(&self, choice: ConsistencyChoice) -> Result<Session, TrainError> {
+        let mut session = self.with_split(self.train_demos.clone(), self.valid_demos.clone())?;
+        session.config.irl.consistency = choice.chosen;
+        session.consistency_choice = Some(choice);
+        Ok(session)
     }
 
     /// The session of ensemble member `i` (`train.ensemble`): the same data, split and VR

@@ -36,6 +36,14 @@ pub fn train_session(
         for fallback in &session.fallbacks {
             observer.note(&format!("fallback: {fallback}"));
         }
+        // `irl.consistency_choices`: the rest of the run trains with the chosen weight.
+        let chosen = crate::consistency_choice::choose(session, run_dir, observer)?
+            .map(|choice| {
+                observer.note(&format!("irl.consistency = {} chosen", choice.chosen));
+                session.with_consistency(choice)
+            })
+            .transpose()?;
+        let session = chosen.as_ref().unwrap_or(session);
         let cv = match session.folds {
             None => None,
             Some(folds) => Some(cross_validation::epochs(session, folds, run_dir, observer)?),
@@ -289,7 +297,9 @@ fn finish(
         f_shift: (!session.dataset.mdp.terminal().is_empty()).then_some(ex.f_shift as f64),
         fallbacks: session.fallbacks.clone(),
         weight_decay: (config.train.weight_decay_pairs > 0).then(|| session.weight_decay()),
-        consistency: (config.irl.consistency_pairs > 0).then(|| session.consistency()),
+        consistency: (config.irl.consistency_pairs > 0 || session.consistency_choice.is_some())
+            .then(|| session.consistency()),
+        consistency_choice: session.consistency_choice.clone(),
         selection_objective: session
             .plans_selection()
             .then_some(crate::config::SelectionObjective::PlannedLikelihood),

@@ -510,6 +510,11 @@ impl MethodBuilder for Baseline<'_> {
                 ));
             }
         }
+        if !config.irl.consistency_choices.is_empty() {
+            return Err(invalid!(
+                "irl.consistency_choices chooses the weight of FAIRL's consistency penalty; method.name = \"{name}\" has none: remove irl.consistency_choices"
+            ));
+        }
         validate_config(config)
     }
 }
