@@ -80,6 +80,12 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     if let Some(n) = s.ensemble {
         line.push_str(&format!(", mean of {n} models"));
     }
+    if let Some(choice) = &s.consistency_choice {
+        line.push_str(&format!(
+            ", irl.consistency {} chosen of {:?}",
+            choice.chosen, choice.candidates
+        ));
+    }
     if let Some(p) = s.pearson {
         line.push_str(&format!("  pearson {p:.4}"));
     }
@@ -111,10 +117,16 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     for fallback in &s.fallbacks {
         println!("  fallback: {fallback}");
     }
-    let folds = if s.cross_validation.is_some() {
-        ", cross-validation.csv (the folds' held-out NLL per epoch)"
-    } else {
-        ""
+    let folds = match (s.cross_validation.is_some(), s.consistency_choice.is_some()) {
+        (true, true) => {
+            ", cross-validation.csv (the folds' held-out NLL per epoch), consistency-choice.csv \
+             (each candidate's planned held-out NLL per fold)"
+        }
+        (true, false) => ", cross-validation.csv (the folds' held-out NLL per epoch)",
+        (false, true) => {
+            ", consistency-choice.csv (each candidate's planned held-out NLL per fold)"
+        }
+        (false, false) => "",
     };
     let members = if s.ensemble.is_some() {
         ", members/ (the ensemble's members after the first)"

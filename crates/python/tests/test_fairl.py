@@ -315,3 +315,22 @@ def test_value_coordinates_append_the_cell_for_the_value_head_alone(tmp_path):
     # The reward head reads the features alone.
     np.testing.assert_allclose(run.reward, numpy_f(tensors, meta, x, "reward.", inputs=d),
                                atol=1e-5, rtol=1e-5)
+
+
+def test_a_consistency_choice_from_python_is_the_command_lines(tmp_path):
+    # irl.consistency_choices as a Python list: the same choice and reward as the command line's.
+    ds = small_world()
+    ds.save(tmp_path / "ow")
+    choice = {**SHORT, "irl.consistency_choices": [0.3, 3.0]}
+    run = fairl.train(data=tmp_path / "ow", config=CONFIG, set=choice, out=tmp_path / "py")
+    picked = run.summary["consistency_choice"]
+    assert picked["candidates"] == [0.3, 3.0] and picked["chosen"] in (0.3, 3.0)
+    assert run.summary["consistency"] == picked["chosen"]
+    cli = subprocess.run(
+        [FAIRL, "train", "--config", CONFIG, "--data", tmp_path / "ow", "--out", tmp_path / "cli", "-q"]
+        + [a for k, v in SHORT.items() for a in ("--set", f"{k}={v}")]
+        + ["--set", "irl.consistency_choices=[0.3, 3.0]"],
+        capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    assert json.loads((tmp_path / "cli/summary.json").read_text())["consistency_choice"] == picked
+    assert (tmp_path / "cli/reward.csv").read_text() == (tmp_path / "py/reward.csv").read_text()

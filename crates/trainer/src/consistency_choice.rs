@@ -25,13 +25,16 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use burn::module::Module;
+use burn::optim::ModuleOptimizer;
+use fairl_model::VrFunction;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::config::SelectionObjective;
+use crate::consistency_plan::{fallback, folds_of};
+pub use crate::consistency_plan::{ConsistencyChoice, DEFAULT_FOLDS};
 use crate::error::TrainError;
-use crate::fallback::Fallback;
-use crate::folds::{self, FoldUnit, Folds};
+use crate::folds::{FoldUnit, Folds};
+use crate::method::Method;
 use crate::observer::Observer;
 use crate::output::write_atomic;
 use crate::registry;
@@ -40,80 +43,20 @@ use crate::session::Session;
 /// The file of a run directory with the choice's scores.
 pub const FILE: &str = "consistency-choice.csv";
 
-/// The choice's folds where `train.early_stopping.folds` asks for no cross-validation.
-pub const DEFAULT_FOLDS: usize = 5;
-
-/// The outcome of the choice, part of `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ConsistencyChoice {
-    /// The candidates, `irl.consistency_choices` in their order.
-    pub candidates: Vec<f64>,
-    /// The mean over the folds of each candidate's planned held-out NLL.
-    pub scores: Vec<f64>,
-    /// The weight the run trained with: the candidate of the lowest score.
-    pub chosen: f64,
-    /// The folds each candidate trained (whole trajectories or time blocks held out).
-    pub folds: usize,
-    /// What each fold held out.
-    pub unit: FoldUnit,
-}
-
-/// Where the choice cannot run, the fallback that says why; `None` where it can (or where
-/// `irl.consistency_choices` is empty).
-pub(crate) fn fallback(session: &Session) -> Option<Fallback> {
-    let config = &session.config;
-    if config.irl.consistency_choices.is_empty() {
-        return None;
-    }
-    let max = config.train.early_stopping.planned_max_states;
-    let because = if session.dataset.demos.has_goals() {
-        Some("trips with destinations have no single MDP to plan on".to_string())
-    } else if max > 0 && session.states() > max {
-        Some(format!(
-            "the MDP has {} states, more than train.early_stopping.planned_max_states = {max}, \
-             and each candidate plans on it once per fold",
-            session.states()
-        ))
-    } else if fold_plan(session).is_none() {
-        Some("the demonstrations cannot be dealt into two folds".to_string())
-    } else {
-        None
-    };
-    because.map(|because| Fallback {
-        key: "irl.consistency_choices".into(),
-        instead: format!(
-            "no choice: irl.consistency = {} at every size",
-            config.irl.consistency
-        ),
-        because,
-    })
-}
-
-/// The folds of the choice: `train.early_stopping.folds` of them ([`DEFAULT_FOLDS`] when it asks
-/// for none), over whole trajectories or time blocks of the pairs as the epoch count's, however
-/// few pairs each holds out; `None` when not even two can be made.
-fn fold_plan(session: &Session) -> Option<Folds> {
-    let mut train = session.config.train.clone();
-    train.early_stopping.min_fold_pairs = 0;
-    if train.early_stopping.folds < 2 {
-        train.early_stopping.folds = DEFAULT_FOLDS;
-    }
-    folds::plan(&train, &session.dataset.demos).ok()?.0
-}
-
 /// Chooses the consistency weight of `session` among `irl.consistency_choices`, or reads the
 /// choice back from `run_dir`; `None` when there are no candidates or the choice cannot run
-/// ([`fallback`], which the session names).
+/// (the fallback that the session names).
 pub fn choose(
     session: &Session,
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Option<ConsistencyChoice>, TrainError> {
     let candidates = session.config.irl.consistency_choices.clone();
-    if candidates.is_empty() || fallback(session).is_some() {
+    let (config, demos) = (&session.config, &session.dataset.demos);
+    if candidates.is_empty() || fallback(config, session.states(), demos).is_some() {
         return Ok(None);
     }
-    let folds = fold_plan(session).expect("fallback() checked the folds");
+    let folds = folds_of(&config.train, demos).expect("fallback() checked the folds");
     let path = run_dir.join(FILE);
     let table = if path.exists() {
         read(&path, &candidates, folds.count)?
@@ -126,22 +69,17 @@ pub fn choose(
         ));
         let mut table = Vec::with_capacity(candidates.len());
         for &c in &candidates {
-            table.push(fold_scores(session, folds, c)?);
-            if observer.interrupted() {
-                return Err(TrainError::Interrupted {
-                    dir: run_dir.to_path_buf(),
-                    at: "the choice of irl.consistency (resume repeats it)".into(),
-                });
-            }
+            table.push(fold_scores(session, folds, c, run_dir, observer)?);
         }
         write_atomic(&path, render(&candidates, &table).as_bytes())?;
         table
     };
     let scores: Vec<f64> = table.iter().map(|row| mean(row)).collect();
-    // The first of the lowest; a NaN score (a fold without held-out pairs) never wins.
+    // The first of the lowest. A NaN mean (no fold with held-out pairs: the same for every
+    // candidate, as the folds are) never wins; if every mean is NaN, the first candidate stays.
     let mut best = 0;
     for (i, &s) in scores.iter().enumerate() {
-        if s < scores[best] || scores[best].is_nan() {
+        if s < scores[best] || (scores[best].is_nan() && !s.is_nan()) {
             best = i;
         }
     }
@@ -155,36 +93,105 @@ pub fn choose(
 }
 
 /// The planned held-out NLL of each fold's model after `train.epochs` epochs with consistency
-/// weight `c`; the folds train side by side, each with the bits it has alone.
-fn fold_scores(session: &Session, folds: Folds, c: f64) -> Result<Vec<f64>, TrainError> {
+/// weight `c`. The folds train in lockstep, side by side, each with the bits it has alone; an
+/// interruption ends the phase between epochs without a trace (a resumed run repeats it).
+fn fold_scores(
+    session: &Session,
+    folds: Folds,
+    c: f64,
+    run_dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<Vec<f64>, TrainError> {
     let t = &session.config.train;
     let demos = &session.dataset.demos;
-    (0..folds.count)
-        .into_par_iter()
+    let sessions = (0..folds.count)
         .map(|fold| {
             let (train, held_out) = match folds.unit {
                 FoldUnit::Trajectories => demos.fold(fold, folds.count, t.seed),
                 FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, folds.count),
             };
             let mut s = session.with_split(train, held_out)?;
-            s.fold_phase = true;
             s.config.irl.consistency = c;
+            // Scored by the planned policy whatever the MDP's size: `fallback` has bounded it.
             let e = &mut s.config.train.early_stopping;
             e.objective = SelectionObjective::PlannedLikelihood;
             e.planned_max_states = 0;
-            let mut method = registry::build(&s)?;
-            let mut optim = s.optimizer();
-            let mut model = s.init_model(&s.ad, t.seed);
-            for epoch in 1..=t.epochs {
-                model = method.train_epoch(model, &mut optim, epoch)?.0;
-            }
-            Ok(method.selection_nll(&model.valid()))
+            // A phase without checkpoints, repeated whole on resume (as the epoch count's folds).
+            s.fold_phase = true;
+            Ok(s)
         })
-        .collect()
+        .collect::<Result<Vec<_>, TrainError>>()?;
+    let mut fits = sessions
+        .iter()
+        .map(|s| {
+            Ok(Fit {
+                method: registry::build(s)?,
+                optim: s.optimizer(),
+                model: Some(s.init_model(&s.ad, t.seed)),
+            })
+        })
+        .collect::<Result<Vec<_>, TrainError>>()?;
+    for epoch in 1..=t.epochs {
+        // Errors are taken in fold order, so which one a run reports does not depend on which
+        // thread finishes first.
+        let outcomes: Vec<Result<(), TrainError>> = fits
+            .par_iter_mut()
+            .map(|fit| fit.train_epoch(epoch))
+            .collect();
+        outcomes.into_iter().collect::<Result<(), _>>()?;
+        if observer.interrupted() {
+            return Err(TrainError::Interrupted {
+                dir: run_dir.to_path_buf(),
+                at: format!(
+                    "epoch {epoch} of the choice of irl.consistency, candidate {c} (resume \
+                     repeats the choice)"
+                ),
+            });
+        }
+    }
+    Ok(fits.iter_mut().map(Fit::score).collect())
 }
 
+/// One fold's model under one candidate weight.
+struct Fit<'s> {
+    method: Box<dyn Method + 's>,
+    optim: ModuleOptimizer,
+    /// `None` once the fold diverged: the candidate scores +infinity there and loses.
+    model: Option<VrFunction>,
+}
+
+impl Fit<'_> {
+    fn train_epoch(&mut self, epoch: usize) -> Result<(), TrainError> {
+        let Some(model) = self.model.take() else {
+            return Ok(());
+        };
+        match self.method.train_epoch(model, &mut self.optim, epoch) {
+            Ok((model, _)) => self.model = Some(model),
+            // A weight under which the fold diverges is a bad candidate, not a failed run.
+            Err(TrainError::Diverged { .. }) => {}
+            Err(e) => return Err(e),
+        }
+        Ok(())
+    }
+
+    /// The planned held-out NLL (NaN without held-out pairs, +infinity after a divergence or
+    /// a solve that did not converge).
+    fn score(&mut self) -> f64 {
+        match &self.model {
+            Some(model) => self.method.selection_nll(&model.valid()),
+            None => f64::INFINITY,
+        }
+    }
+}
+
+/// The mean of a candidate's fold scores over the folds that have one (not NaN); NaN when none
+/// does.
 fn mean(row: &[f64]) -> f64 {
-    row.iter().sum::<f64>() / row.len() as f64
+    let scored: Vec<f64> = row.iter().copied().filter(|v| !v.is_nan()).collect();
+    if scored.is_empty() {
+        return f64::NAN;
+    }
+    scored.iter().sum::<f64>() / scored.len() as f64
 }
 
 /// `consistency,fold_1,...,fold_k,mean`, one row per candidate; f64 written in full (Rust's

@@ -13,7 +13,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{BatchSize, ConsistencyAt, ExperimentConfig, VrHeads};
+use crate::config::{BatchSize, ConsistencyAt, ExperimentConfig, MotionName, VrHeads};
 use crate::error::TrainError;
 use crate::method::{Method, MethodBuilder};
 use crate::planned::PlannedLikelihood;
@@ -397,6 +397,17 @@ impl MethodBuilder for Fairl<'_> {
                 return Err(invalid!(
                     "irl.consistency_choices needs model.heads = \"split\" (it chooses the weight \
                      of the penalty that ties a value head to the backup of Q)"
+                ));
+            }
+            if !matches!(
+                irl.motion,
+                MotionName::BoltzmannQ | MotionName::NoisyBoltzmannQ
+            ) {
+                return Err(invalid!(
+                    "irl.consistency_choices scores each candidate by the planned policy's \
+                     held-out NLL, which needs irl.motion = \"boltzmann-q\" or \
+                     \"noisy-boltzmann-q\" (got \"{}\")",
+                    irl.motion.as_str()
                 ));
             }
             if let Some(c) = irl

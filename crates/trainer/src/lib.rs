@@ -22,6 +22,7 @@ pub mod checkpoint;
 pub mod config;
 mod config_reading;
 pub mod consistency_choice;
+mod consistency_plan;
 pub mod cross_validation;
 pub mod data;
 pub mod early_stopping;

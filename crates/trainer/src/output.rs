@@ -192,7 +192,7 @@ pub struct Summary {
     /// The choice of `irl.consistency_choices` (each candidate's planned held-out NLL, the
     /// chosen weight, which `consistency` states); absent without one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub consistency_choice: Option<crate::consistency_choice::ConsistencyChoice>,
+    pub consistency_choice: Option<crate::consistency_plan::ConsistencyChoice>,
     /// The held-out objective of early stopping and the folds, when it is the planned policy's
     /// likelihood (`train.early_stopping.objective`); absent for f's likelihood.
     #[serde(default, skip_serializing_if = "Option::is_none")]

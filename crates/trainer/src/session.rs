@@ -16,7 +16,7 @@ use fairl_model::VrFunctionConfig;
 use crate::config::{
     ExperimentConfig, GpConfig, MethodName, ModelConfig, OptimizerKind, TrainConfig, VrHeads,
 };
-use crate::consistency_choice::ConsistencyChoice;
+use crate::consistency_plan::ConsistencyChoice;
 use crate::data::{self, FeatureScaling};
 use crate::error::TrainError;
 use crate::fallback::Fallback;
@@ -204,9 +204,12 @@ impl Session {
             fold_phase: false,
             consistency_choice: None,
         };
-        session
-            .fallbacks
-            .extend(crate::consistency_choice::fallback(&session));
+        let fallback = crate::consistency_plan::fallback(
+            &session.config,
+            session.states(),
+            &session.dataset.demos,
+        );
+        session.fallbacks.extend(fallback);
         Ok(session)
     }
 

@@ -189,6 +189,11 @@ fn bad_choices_are_refused_naming_the_key() {
         e.contains("irl.consistency_choices") && e.contains("split"),
         "{e}"
     );
+    let e = config_error(BASE, &[CHOICES, "irl.motion=maxent-reward"]);
+    assert!(
+        e.contains("irl.consistency_choices") && e.contains("boltzmann-q"),
+        "{e}"
+    );
     let maxent = format!(
         "[method]\nname = \"maxent\"\n{}",
         BASE.replace(

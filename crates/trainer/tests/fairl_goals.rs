@@ -405,3 +405,24 @@ fn value_features_are_read_by_the_value_head_alone() {
         .unwrap();
     assert!(e.contains("destinations"), "{e}");
 }
+
+#[test]
+fn trips_with_destinations_keep_irl_consistency_when_choices_are_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    written(tmp.path(), &road_grid(10, 2));
+    let text = CONFIG.replace(
+        "consistency = 1.0\n",
+        "consistency = 1.0\nconsistency_choices = [0.3, 3.0]\n",
+    );
+    let session = session_of(tmp.path(), &text).unwrap();
+    let fallback = session
+        .fallbacks
+        .iter()
+        .find(|f| f.key == "irl.consistency_choices")
+        .expect("the choice's fallback is named");
+    assert!(fallback.because.contains("destinations"), "{fallback:?}");
+    assert!(
+        fallback.instead.contains("irl.consistency = 1"),
+        "{fallback:?}"
+    );
+}
