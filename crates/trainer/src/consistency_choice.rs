@@ -68,8 +68,15 @@ pub fn choose(
             folds.unit.name()
         ));
         let mut table = Vec::with_capacity(candidates.len());
-        for &c in &candidates {
-            table.push(fold_scores(session, folds, c, run_dir, observer)?);
+        for (i, &c) in candidates.iter().enumerate() {
+            let row = fold_scores(session, folds, c, run_dir, observer)?;
+            observer.note(&format!(
+                "irl.consistency = {c} (candidate {} of {}): planned held-out NLL {:.4}",
+                i + 1,
+                candidates.len(),
+                mean(&row)
+            ));
+            table.push(row);
         }
         write_atomic(&path, render(&candidates, &table).as_bytes())?;
         table
