@@ -515,10 +515,14 @@ impl ExperimentConfig {
                     self.irl.motion.as_str()
                 ));
             }
-        } else if t.early_stopping.planned_temperature != PlannedTemperature::Fixed {
+        } else if t.early_stopping.planned_temperature != PlannedTemperature::Fixed
+            && self.irl.consistency_choices.is_empty()
+        {
+            // irl.consistency_choices scores its candidates by the planned policy too.
             return Err(invalid!(
                 "train.early_stopping.planned_temperature = \"fitted\" applies to objective = \
-                 \"planned-likelihood\" only; set that objective or leave the temperature out"
+                 \"planned-likelihood\" or irl.consistency_choices only; set one of them or \
+                 leave the temperature out"
             ));
         }
         if !(t.early_stopping.min_delta >= 0.0 && t.early_stopping.min_delta.is_finite()) {

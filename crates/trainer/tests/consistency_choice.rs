@@ -145,6 +145,30 @@ fn a_resumed_run_reads_its_choice_back_and_a_damaged_one_is_named() {
 }
 
 #[test]
+fn the_planned_temperature_applies_to_the_choice() {
+    // "fitted" scores each candidate's planned policy at the temperature that fits its training
+    // pairs best: accepted with the choice alone (no planned objective), and it scores otherwise.
+    let tmp = tempfile::tempdir().unwrap();
+    let config = write_config(tmp.path(), BASE);
+    let fixed = train(&config, &tmp.path().join("fixed"), &[CHOICES]);
+    let fitted = train(
+        &config,
+        &tmp.path().join("fitted"),
+        &[CHOICES, "train.early_stopping.planned_temperature=fitted"],
+    );
+    let (a, b) = (
+        fixed.consistency_choice.unwrap(),
+        fitted.consistency_choice.unwrap(),
+    );
+    assert_eq!(a.candidates, b.candidates);
+    assert!(a
+        .scores
+        .iter()
+        .zip(&b.scores)
+        .any(|(x, y)| (x - y).abs() > 1e-9));
+}
+
+#[test]
 fn an_mdp_too_large_to_plan_keeps_irl_consistency_and_says_so() {
     let tmp = tempfile::tempdir().unwrap();
     let config = write_config(tmp.path(), BASE);
