@@ -98,6 +98,14 @@ fn row(
     config
 }
 
+/// `cell` trains as `shipped` does: the same [model], [irl], [train] and [method].
+fn assert_same_training(cell: &ExperimentConfig, shipped: &ExperimentConfig, what: &str) {
+    assert_eq!(cell.model, shipped.model, "{what}: [model]");
+    assert_eq!(cell.irl, shipped.irl, "{what}: [irl]");
+    assert_eq!(cell.train, shipped.train, "{what}: [train]");
+    assert_eq!(cell.method, shipped.method, "{what}: [method]");
+}
+
 #[test]
 fn the_sweeps_gp_split_rows_are_the_shipped_config() {
     let shipped =
@@ -118,10 +126,7 @@ fn the_sweeps_gp_split_rows_are_the_shipped_config() {
             assert_eq!(cell.train.single_model_from_pairs, 0);
             cell.train.single_model_from_pairs = shipped.train.single_model_from_pairs;
         }
-        assert_eq!(cell.model, shipped.model, "{sweep} {method}: [model]");
-        assert_eq!(cell.irl, shipped.irl, "{sweep} {method}: [irl]");
-        assert_eq!(cell.train, shipped.train, "{sweep} {method}: [train]");
-        assert_eq!(cell.method, shipped.method, "{sweep} {method}: [method]");
+        assert_same_training(&cell, &shipped, &format!("{sweep} {method}"));
     }
 }
 
@@ -136,9 +141,6 @@ fn the_sweeps_few_demonstration_rows_are_the_shipped_config() {
         ("second-family.toml", "fairl-few", None),
     ] {
         let cell = row(sweep, method, world, &shipped);
-        assert_eq!(cell.model, shipped.model, "{sweep} {method}: [model]");
-        assert_eq!(cell.irl, shipped.irl, "{sweep} {method}: [irl]");
-        assert_eq!(cell.train, shipped.train, "{sweep} {method}: [train]");
-        assert_eq!(cell.method, shipped.method, "{sweep} {method}: [method]");
+        assert_same_training(&cell, &shipped, &format!("{sweep} {method}"));
     }
 }

@@ -30,10 +30,10 @@ use fairl_model::VrFunction;
 use rayon::prelude::*;
 
 use crate::config::SelectionObjective;
-use crate::consistency_plan::{fallback, folds_of};
+use crate::consistency_plan::plan;
 pub use crate::consistency_plan::{ConsistencyChoice, DEFAULT_FOLDS};
 use crate::error::TrainError;
-use crate::folds::{FoldUnit, Folds};
+use crate::folds::Folds;
 use crate::method::Method;
 use crate::observer::Observer;
 use crate::output::write_atomic;
@@ -51,12 +51,10 @@ pub fn choose(
     run_dir: &Path,
     observer: &mut dyn Observer,
 ) -> Result<Option<ConsistencyChoice>, TrainError> {
-    let candidates = session.config.irl.consistency_choices.clone();
-    let (config, demos) = (&session.config, &session.dataset.demos);
-    if candidates.is_empty() || fallback(config, session.states(), demos).is_some() {
+    let Ok(Some(folds)) = plan(&session.config, session.states(), &session.dataset.demos) else {
         return Ok(None);
-    }
-    let folds = folds_of(&config.train, demos).expect("fallback() checked the folds");
+    };
+    let candidates = session.config.irl.consistency_choices.clone();
     let path = run_dir.join(FILE);
     let table = if path.exists() {
         read(&path, &candidates, folds.count)?
@@ -113,13 +111,10 @@ fn fold_scores(
     let demos = &session.dataset.demos;
     let sessions = (0..folds.count)
         .map(|fold| {
-            let (train, held_out) = match folds.unit {
-                FoldUnit::Trajectories => demos.fold(fold, folds.count, t.seed),
-                FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, folds.count),
-            };
+            let (train, held_out) = folds.split(demos, fold, t.seed);
             let mut s = session.with_split(train, held_out)?;
             s.config.irl.consistency = c;
-            // Scored by the planned policy whatever the MDP's size: `fallback` has bounded it.
+            // Scored by the planned policy whatever the MDP's size: `plan` has bounded it.
             let e = &mut s.config.train.early_stopping;
             e.objective = SelectionObjective::PlannedLikelihood;
             e.planned_max_states = 0;

@@ -27,30 +27,30 @@ pub struct ConsistencyChoice {
     pub unit: FoldUnit,
 }
 
-/// Where the choice cannot run, the fallback that says why; `None` where it can (or where
-/// `irl.consistency_choices` is empty).
-pub(crate) fn fallback(
+/// The folds the choice runs on (`Ok(None)`: `irl.consistency_choices` is empty), or where it
+/// cannot run, the fallback that says why.
+pub(crate) fn plan(
     config: &ExperimentConfig,
     states: usize,
     demos: &Demonstrations,
-) -> Option<Fallback> {
+) -> Result<Option<Folds>, Fallback> {
     if config.irl.consistency_choices.is_empty() {
-        return None;
+        return Ok(None);
     }
     let max = config.train.early_stopping.planned_max_states;
     let because = if demos.has_goals() {
-        Some("trips with destinations have no single MDP to plan on".to_string())
+        "trips with destinations have no single MDP to plan on".to_string()
     } else if max > 0 && states > max {
-        Some(format!(
+        format!(
             "the MDP has {states} states, more than train.early_stopping.planned_max_states = \
              {max}, and each candidate plans on it once per fold"
-        ))
-    } else if folds_of(&config.train, demos).is_none() {
-        Some("the demonstrations cannot be dealt into two folds".to_string())
+        )
+    } else if let Some(folds) = folds_of(&config.train, demos) {
+        return Ok(Some(folds));
     } else {
-        None
+        "the demonstrations cannot be dealt into two folds".to_string()
     };
-    because.map(|because| Fallback {
+    Err(Fallback {
         key: "irl.consistency_choices".into(),
         instead: format!("no choice: irl.consistency = {}", config.irl.consistency),
         because,
@@ -60,7 +60,7 @@ pub(crate) fn fallback(
 /// The folds of the choice: `train.early_stopping.folds` of them ([`DEFAULT_FOLDS`] when it asks
 /// for none), over whole trajectories or time blocks of the pairs as the epoch count's, however
 /// few pairs each holds out; `None` when not even two can be made.
-pub(crate) fn folds_of(train: &TrainConfig, demos: &Demonstrations) -> Option<Folds> {
+fn folds_of(train: &TrainConfig, demos: &Demonstrations) -> Option<Folds> {
     let mut train = train.clone();
     train.early_stopping.min_fold_pairs = 0;
     if train.early_stopping.folds < 2 {

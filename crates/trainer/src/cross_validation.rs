@@ -104,13 +104,11 @@ fn train_folds(
 ) -> Result<Curves, TrainError> {
     let t = &session.config.train;
     let demos = &session.dataset.demos;
-    let Folds { count: folds, unit } = folds;
+    let plan = folds;
+    let folds = plan.count;
     let sessions = (0..folds)
         .map(|fold| {
-            let (train, held_out) = match unit {
-                FoldUnit::Trajectories => demos.fold(fold, folds, t.seed),
-                FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, folds),
-            };
+            let (train, held_out) = plan.split(demos, fold, t.seed);
             let mut fold = session.with_split(train, held_out)?;
             fold.fold_phase = true;
             Ok::<_, TrainError>(fold)

@@ -17,6 +17,22 @@ pub struct Folds {
     pub unit: FoldUnit,
 }
 
+impl Folds {
+    /// Fold `fold`'s split of `demos`: (the training demonstrations, the held-out ones), whole
+    /// trajectories dealt by `seed` or contiguous time blocks of the pairs.
+    pub fn split(
+        &self,
+        demos: &Demonstrations,
+        fold: usize,
+        seed: u64,
+    ) -> (Demonstrations, Demonstrations) {
+        match self.unit {
+            FoldUnit::Trajectories => demos.fold(fold, self.count, seed),
+            FoldUnit::TimeBlocks => demos.fold_time_blocks(fold, self.count),
+        }
+    }
+}
+
 /// What a fold holds out ([`crate::config::FoldBy`] resolved for a dataset).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

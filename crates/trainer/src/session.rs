@@ -204,12 +204,12 @@ impl Session {
             fold_phase: false,
             consistency_choice: None,
         };
-        let fallback = crate::consistency_plan::fallback(
+        let choice = crate::consistency_plan::plan(
             &session.config,
             session.states(),
             &session.dataset.demos,
         );
-        session.fallbacks.extend(fallback);
+        session.fallbacks.extend(choice.err());
         Ok(session)
     }
 
