@@ -11,6 +11,7 @@ use std::collections::HashMap;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::{Step, Transitions};
 
+use crate::chains::{ChainData, ChainRows, SingleExits};
 use crate::goals::{GoalRows, GoalRowsData};
 use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::padded_successors;
@@ -50,6 +51,9 @@ pub struct PairBatchData {
     /// The goals of the rows and successors when the pairs have destinations
     /// ([`crate::goals`]); `None` without.
     pub goals: Option<GoalRowsData>,
+    /// The chains of the successor slots when the builder has the MDP's single exits
+    /// ([`crate::chains`]; goal batches only): each slot's successor is then its chain's end.
+    pub chains: Option<ChainData>,
 }
 
 impl PairBatchData {
@@ -65,6 +69,7 @@ impl PairBatchData {
 pub struct BatchBuilder {
     successor_slot: Vec<u32>,
     state_row: Vec<u32>,
+    single_exits: Option<SingleExits>,
 }
 
 impl BatchBuilder {
@@ -73,14 +78,23 @@ impl BatchBuilder {
         Self {
             successor_slot: vec![u32::MAX; states],
             state_row: vec![u32::MAX; states],
+            single_exits: None,
         }
+    }
+
+    /// A builder whose goal batches unroll the chains of `exits` ([`crate::chains`]): each
+    /// successor slot holds its chain's end and [`PairBatchData::chains`] the chain. Batches of
+    /// pairs without destinations are built as before.
+    pub fn with_single_exits(mut self, exits: SingleExits) -> Self {
+        self.single_exits = Some(exits);
+        self
     }
 
     /// Describes the batch `pairs` under `transitions`. Pairs with destinations ([`Step::goal`],
     /// all or none of them) give rows of distinct (state, goal) ([`crate::goals`]).
     pub fn build(&mut self, transitions: &Transitions, pairs: &[Step]) -> PairBatchData {
         if pairs.first().is_some_and(|p| p.goal.is_some()) {
-            return build_goal_batch(transitions, pairs);
+            return build_goal_batch(transitions, pairs, self.single_exits.as_ref());
         }
         let n_actions = transitions.actions();
         let mut states = Vec::new();
@@ -128,6 +142,7 @@ impl BatchBuilder {
             k,
             unavailable,
             goals: None,
+            chains: None,
         }
     }
 }
@@ -164,6 +179,9 @@ pub struct PairBatch {
     /// The goals of the rows and successors of a batch of pairs with destinations
     /// ([`crate::goals`]); `None` without.
     pub goals: Option<GoalRows>,
+    /// The chains of the successor slots with exact single exits ([`crate::chains`]); `None`
+    /// without.
+    pub chains: Option<ChainRows>,
 }
 
 /// How many successors, states and pairs each member of a stacked batch has, in member order:
@@ -176,6 +194,8 @@ pub struct MemberBlocks {
     pub states: Vec<usize>,
     /// Pairs of each member.
     pub pairs: Vec<usize>,
+    /// Distinct chain states of each member ([`crate::chains`]; empty without chains).
+    pub chain_states: Vec<usize>,
 }
 
 /// Which axis of a stacked batch a per-member mean runs over.
@@ -211,6 +231,7 @@ impl PairBatch {
                 .map(|flags| ActionMask::new(flags, a, device)),
             members: None,
             goals: data.goals.as_ref().map(|g| GoalRows::new(g, device)),
+            chains: data.chains.as_ref().map(|c| ChainRows::new(c, device)),
         }
     }
 
@@ -222,6 +243,15 @@ impl PairBatch {
             None => x,
             Some(g) => Tensor::cat(vec![x, table.clone().select(0, g.successors.clone())], 1),
         }
+    }
+
+    /// The model inputs of the chain states ([`crate::chains`]): their rows of `table`, each
+    /// beside itself in place of a goal's (the reward head reads only the state's columns) ->
+    /// `[c, 2 d]`; `None` without chains.
+    pub fn chain_inputs(&self, table: &Tensor<2>) -> Option<Tensor<2>> {
+        let chains = self.chains.as_ref()?;
+        let x = table.clone().select(0, chains.states.clone());
+        Some(Tensor::cat(vec![x.clone(), x], 1))
     }
 
     /// The model inputs of the batch's distinct states (rows), as
@@ -264,18 +294,24 @@ impl PairBatch {
                 successors: Vec::new(),
                 continuing: Vec::new(),
             }),
+            chains: None,
         };
-        if parts
-            .iter()
-            .any(|p| p.goals.is_some() != first.goals.is_some())
-        {
+        if parts.iter().any(|p| {
+            p.goals.is_some() != first.goals.is_some()
+                || p.chains.is_some() != first.chains.is_some()
+        }) {
             return None;
+        }
+        let chain_parts: Vec<&ChainData> = parts.iter().filter_map(|p| p.chains.as_ref()).collect();
+        if !chain_parts.is_empty() {
+            data.chains = Some(ChainData::stacked(&chain_parts));
         }
         let masked = parts.iter().any(|p| p.unavailable.is_some());
         let mut blocks = MemberBlocks {
             successors: Vec::new(),
             states: Vec::new(),
             pairs: Vec::new(),
+            chain_states: Vec::new(),
         };
         for p in parts {
             let (succ_at, row_at) = (data.successors.len() as i32, data.states.len() as i32);
@@ -306,6 +342,9 @@ impl PairBatch {
             blocks.successors.push(p.successors.len());
             blocks.states.push(p.rows());
             blocks.pairs.push(p.batch);
+            if let Some(chains) = &p.chains {
+                blocks.chain_states.push(chains.states.len());
+            }
         }
         let mut batch = Self::new(&data, device);
         batch.members = Some(blocks);
@@ -315,6 +354,11 @@ impl PairBatch {
     /// The members' blocks of distinct successors (`None` for one model's batch).
     pub fn member_successors(&self) -> Option<&[usize]> {
         self.members.as_ref().map(|m| &m.successors[..])
+    }
+
+    /// The members' blocks of distinct chain states (`None` for one model's batch).
+    pub fn member_chain_states(&self) -> Option<&[usize]> {
+        self.members.as_ref().map(|m| &m.chain_states[..])
     }
 
     /// The members' blocks of distinct states (`None` for one model's batch).
@@ -357,8 +401,13 @@ impl PairBatch {
 
 /// The batch of `pairs`, every one of which has a goal: rows are the distinct (state, goal) in
 /// first-seen order, successor slots the distinct (successor, goal), padded as
-/// [`BatchBuilder::build`] pads ([`crate::goals`]).
-fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData {
+/// [`BatchBuilder::build`] pads ([`crate::goals`]). With `exits`, each slot's successor becomes
+/// its chain's end ([`crate::chains`]).
+fn build_goal_batch(
+    transitions: &Transitions,
+    pairs: &[Step],
+    exits: Option<&SingleExits>,
+) -> PairBatchData {
     let n_actions = transitions.actions();
     let mut row_of: HashMap<(u32, u32), i32> = HashMap::with_capacity(pairs.len());
     let (mut states, mut row_goals) = (Vec::new(), Vec::new());
@@ -392,6 +441,23 @@ fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData 
         slots.extend(row_slots);
         probs.extend(row_probs);
     }
+    let chains = exits.map(|exits| {
+        let keys: Vec<(u32, u32)> = successors
+            .iter()
+            .zip(&succ_goals)
+            .map(|(&s, &g)| (s as u32, g as u32))
+            .collect();
+        let (ends, chains) = ChainData::of_slots(exits, &keys);
+        for (u, &end) in ends.iter().enumerate() {
+            successors[u] = end as i32;
+            continuing[u] = if end as i32 == succ_goals[u] {
+                0.0
+            } else {
+                1.0
+            };
+        }
+        chains
+    });
     let actions = pairs.iter().map(|p| p.action as i32).collect();
     let unavailable = unavailable_flags(transitions, states.iter().map(|&s| s as usize));
     PairBatchData {
@@ -405,6 +471,7 @@ fn build_goal_batch(transitions: &Transitions, pairs: &[Step]) -> PairBatchData 
         n_actions,
         k,
         unavailable,
+        chains,
         goals: Some(GoalRowsData {
             states: row_goals,
             successors: succ_goals,

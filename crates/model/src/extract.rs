@@ -5,6 +5,7 @@ use fairl_mdp::{Backup, Features, Transitions};
 use rayon::prelude::*;
 
 use crate::backup::masked_backup;
+use crate::chains::{exact_chain_values, SingleExits};
 use crate::gather::gather;
 use crate::mask::{unavailable_flags, ActionMask};
 use crate::successors::{expected_successor_values, padded_successors};
@@ -124,15 +125,18 @@ pub fn extract(
     extract_from(f_all, r_head, transitions, gamma, op, device, chunk)
 }
 
-#[allow(clippy::too_many_arguments)] // extract's seven, and the goal.
+#[allow(clippy::too_many_arguments)] // extract's seven, the goal and the single exits.
 /// [`extract`] toward destination `goal` ([`crate::goals`]): `features` `[states, 2 d]` holds
 /// each state's row beside the goal's, and the goal is absorbing, so f(goal | goal) is the reward
-/// head's r(goal) (V = 0 there). The model must have split heads (`None` otherwise).
+/// head's r(goal) (V = 0 there). With `exits`, f at each single exit unrolls its chain
+/// ([`crate::chains::exact_chain_values`]), as the training batches of the same exits do. The
+/// model must have split heads (`None` otherwise).
 pub fn extract_toward(
     model: &VrFunction,
     features: &Features,
     transitions: &Transitions,
     goal: u32,
+    exits: Option<&SingleExits>,
     gamma: f64,
     op: Backup,
     device: &Device,
@@ -142,6 +146,9 @@ pub fn extract_toward(
     let mut f: Vec<f32> = to_vec(vr_values(model, features, device, chunk));
     let r_goal: Vec<f32> = to_vec(r_head.clone().narrow(0, goal as usize, 1));
     f[goal as usize] = r_goal[0];
+    if let Some(exits) = exits {
+        f = exact_chain_values(exits, &f, &to_vec(r_head.clone()), goal, gamma);
+    }
     let n = f.len();
     let f_all = Tensor::<1>::from_data(TensorData::new(f, [n]), device);
     Some(extract_from(

@@ -34,7 +34,23 @@ pub fn successor_values(
             let gamma = model.value_weight().expect(missing);
             let r = model.reward_rows(x.clone(), blocks).expect(missing);
             let v = model.value_rows(x, blocks).expect(missing);
-            r + (v * goals.continuing.clone()).mul_scalar(gamma)
+            let f_end = r + (v * goals.continuing.clone()).mul_scalar(gamma);
+            match (&batch.chains, batch.chain_inputs(features)) {
+                // Exact single exits (crate::chains): each slot holds its chain's end c_m, and
+                // f(s' | g) = sum_k gamma^k r(c_k) + gamma^m f(c_m | g).
+                (Some(chains), Some(xc)) => {
+                    let rc = model
+                        .reward_rows(xc, batch.member_chain_states())
+                        .expect(missing);
+                    let per_entry =
+                        gather(rc, chains.entries.clone()).reshape([chains.slots, chains.width]);
+                    let sums = (per_entry * chains.entry_weights(gamma))
+                        .sum_dim(1)
+                        .reshape([chains.slots]);
+                    f_end * chains.end_weights(gamma) + sums
+                }
+                _ => f_end,
+            }
         }
     };
     gather(f_distinct, batch.slots.clone()).reshape([batch.rows, batch.n_actions, batch.k])

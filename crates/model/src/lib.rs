@@ -35,6 +35,7 @@
 pub mod activation;
 pub mod backup;
 pub mod batch;
+pub mod chains;
 pub mod extract;
 pub mod gather;
 pub mod goals;

@@ -201,6 +201,12 @@ pub struct IrlConfig {
     pub consistency_states: usize,
     /// Where the penalties run in an MDP of more than `consistency_states` states.
     pub consistency_at: ConsistencyAt,
+    /// Split heads with destinations: a state with one available action and one certain
+    /// successor (a road segment without a junction) takes its value from that successor
+    /// exactly, V(s) = f(s'), instead of from the value head, so f on a successor unrolls the
+    /// chain after it ([`fairl_model::chains`]). A departure from the paper, off by default.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub exact_single_exits: bool,
 }
 
 /// `irl.consistency_at`: the states of the split heads' penalties in an MDP of more than
@@ -235,6 +241,7 @@ impl Default for IrlConfig {
             reward_l2: 0.0,
             consistency_states: 1024,
             consistency_at: ConsistencyAt::Drawn,
+            exact_single_exits: false,
         }
     }
 }

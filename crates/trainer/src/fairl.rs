@@ -99,8 +99,8 @@ impl<'a> Fairl<'a> {
         Self {
             table_ad: session.table(&session.ad),
             table: session.table(&session.device),
-            builder: BatchBuilder::new(session.states()),
-            prefetch_builder: BatchBuilder::new(session.states()),
+            builder: session.batch_builder(),
+            prefetch_builder: session.batch_builder(),
             batch_size: train.batch_size,
             learning_rate: train.learning_rate,
             seed: train.seed,
@@ -389,6 +389,12 @@ impl MethodBuilder for Fairl<'_> {
                 ));
             }
         }
+        if irl.exact_single_exits && model.heads() != VrHeads::Split {
+            return Err(invalid!(
+                "irl.exact_single_exits needs model.heads = \"split\" (it unrolls the reward \
+                 head along chains of single exits in place of the value head)"
+            ));
+        }
         if irl.consistency_states == 0 {
             return Err("irl.consistency_states must be at least 1".into());
         }
@@ -570,6 +576,7 @@ impl Fairl<'_> {
             &table,
             &s.dataset.mdp.transitions,
             goal,
+            s.single_exits.as_ref(),
             s.gamma,
             s.backup,
             &s.device,

@@ -10,6 +10,8 @@ use fairl_mdp::invalid;
 use std::sync::Arc;
 
 use fairl_mdp::{Backup, Dataset, Demonstrations, MotionModel, Step};
+use fairl_model::batch::BatchBuilder;
+use fairl_model::chains::SingleExits;
 use fairl_model::vr::{GpVrConfig, LinearVrConfig, MlpVrConfig, SplitVrConfig};
 use fairl_model::VrFunctionConfig;
 
@@ -73,6 +75,9 @@ pub struct Session {
     /// The choice of `irl.consistency_choices` that set this session's `irl.consistency`
     /// ([`Session::with_consistency`]); `None` without one.
     pub consistency_choice: Option<ConsistencyChoice>,
+    /// The MDP's single exits with `irl.exact_single_exits` ([`fairl_model::chains`]); `None`
+    /// without.
+    pub single_exits: Option<SingleExits>,
 }
 
 impl Session {
@@ -94,6 +99,17 @@ impl Session {
         if goals && config.method.name == MethodName::Fairl {
             crate::goals::check_config(config)?;
         }
+        if config.irl.exact_single_exits && !goals {
+            return Err(TrainError::Invalid(
+                "irl.exact_single_exits unrolls chains toward each trip's destination: it needs \
+                 trips with destinations (demos.csv's goal column); remove it"
+                    .into(),
+            ));
+        }
+        let single_exits = config.irl.exact_single_exits.then(|| {
+            let terminal = dataset.mdp.terminal_mask();
+            SingleExits::new(&dataset.mdp.transitions, terminal.as_deref())
+        });
         let scaling_given = scaling.is_some();
         let mut config = config.clone();
         let mut fallbacks = Vec::new();
@@ -203,6 +219,7 @@ impl Session {
             pool,
             fold_phase: false,
             consistency_choice: None,
+            single_exits,
         };
         let choice = crate::consistency_plan::plan(
             &session.config,
@@ -246,6 +263,7 @@ impl Session {
             pool: Arc::clone(&self.pool),
             fold_phase: self.fold_phase,
             consistency_choice: self.consistency_choice.clone(),
+            single_exits: self.single_exits.clone(),
         })
     }
 
@@ -321,6 +339,16 @@ impl Session {
     /// States of the dataset's MDP.
     pub fn states(&self) -> usize {
         self.dataset.mdp.states()
+    }
+
+    /// A minibatch builder for the dataset's MDP, with its single exits under
+    /// `irl.exact_single_exits`.
+    pub fn batch_builder(&self) -> BatchBuilder {
+        let builder = BatchBuilder::new(self.states());
+        match &self.single_exits {
+            Some(exits) => builder.with_single_exits(exits.clone()),
+            None => builder,
+        }
     }
 
     /// Runs `op` as a task of the session's thread pool; training, evaluation and benchmarks run

@@ -515,6 +515,11 @@ impl MethodBuilder for Baseline<'_> {
                 "irl.consistency_choices chooses the weight of FAIRL's consistency penalty; method.name = \"{name}\" has none: remove irl.consistency_choices"
             ));
         }
+        if config.irl.exact_single_exits {
+            return Err(invalid!(
+                "irl.exact_single_exits reads FAIRL's value head only where a choice is made; method.name = \"{name}\" plans exactly: remove irl.exact_single_exits"
+            ));
+        }
         validate_config(config)
     }
 }
