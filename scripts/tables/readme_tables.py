@@ -13,6 +13,8 @@
         scripts/results/accuracy/r22-default/results.csv
     python3 scripts/tables/readme_tables.py accuracy-choice scripts/results/accuracy/r26-gp/results.csv \
         scripts/results/accuracy/r28-few/results.csv
+    python3 scripts/tables/readme_tables.py accuracy-r30 scripts/results/accuracy/r26-gp/results.csv \
+        scripts/results/accuracy/r28-few/results.csv scripts/results/accuracy/r30-default/results.csv
     python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv \
         scripts/results/accuracy/r27-gp/results.csv scripts/results/accuracy/nll-gp/results.csv
 
@@ -91,6 +93,15 @@ METHODS = {
         ("maxent-shipped-r17", "MaxEnt (shipped)"),
         ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
     ],
+    # Round 30 (the consistency penalty as a prior over 160 pairs): the new default beside the
+    # round-22 default, the option of round 28 and the shipped baselines.
+    "accuracy-r30": [
+        ("fairl-default-r30", "FAIRL (default since round 30)"),
+        ("fairl-default-r22", "FAIRL (default of rounds 22-29)"),
+        ("fairl-few-r28", "FAIRL, consistency chosen by the data (configs/objectworld-few.toml)"),
+        ("maxent-shipped-r17", "MaxEnt (shipped)"),
+        ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
+    ],
 }
 WORLDS = [
     ("10-continuous", "10×10 continuous"),
@@ -155,7 +166,7 @@ def main(kind, paths):
             counts = sorted({int(r[key]) for r in rows})
             print(f"5×5 {metric}:\n")
             lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
-            if kind in ("accuracy-few", "accuracy-gp", "accuracy-choice"):
+            if kind in ("accuracy-few", "accuracy-gp", "accuracy-choice", "accuracy-r30"):
                 lines.append(("2-8", lambda m: values(m, lambda r: int(r[key]) <= 8)))
             lines.append(("16-64", lambda m: values(m, lambda r: int(r[key]) >= 16)))
             table("trajectories", lines, methods)
@@ -195,7 +206,7 @@ def paired(a, b, paths):
 if __name__ == "__main__":
     args = sys.argv[1:]
     kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned", "accuracy-few", "accuracy-gp",
-             "accuracy-choice")
+             "accuracy-choice", "accuracy-r30")
     if len(args) >= 4 and args[0] == "paired":
         paired(args[1], args[2], args[3:])
     elif len(args) >= 2 and args[0] in kinds:
