@@ -144,3 +144,26 @@ fn the_sweeps_few_demonstration_rows_are_the_shipped_config() {
         assert_same_training(&cell, &shipped, &format!("{sweep} {method}"));
     }
 }
+
+/// Each baseline's pick of tuning rounds 18-23 and 29 (scripts/results/tuning/5x5/round29/choice.md)
+/// has a row of accuracy.toml that trains what its tuning row trained.
+#[test]
+fn the_accuracy_rows_of_round_29_are_its_tuning_picks() {
+    for (base, reported, tuned) in [
+        (
+            "maxent.toml",
+            "maxent-few-r29",
+            "maxent-wd0.05-prior-p400-cv5-minfold40",
+        ),
+        (
+            "deep-maxent.toml",
+            "deep-maxent-few-r29",
+            "deep-maxent-4x1-e20",
+        ),
+    ] {
+        let base = ExperimentConfig::load(&configs().join(base), &[]).unwrap();
+        let tuning = row("tuning-few-baselines.toml", tuned, None, &base);
+        let accuracy = row("accuracy.toml", reported, None, &base);
+        assert_same_training(&accuracy, &tuning, &format!("accuracy.toml {reported}"));
+    }
+}

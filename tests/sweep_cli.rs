@@ -349,7 +349,7 @@ fn the_repository_sweeps_expand() {
     let tmp = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for (name, cells, quick_cells) in [
-        ("accuracy", 4440, 74),
+        ("accuracy", 4800, 80),
         ("scalability", 50, 10),
         ("extension", 96, 24),
         ("defaults", 1000, 10),
@@ -359,7 +359,9 @@ fn the_repository_sweeps_expand() {
         ("tuning-scale", 2760, 2),
         ("tuning-5x5", 5760, 3),
         ("tuning-few", 7920, 3),
-        ("tuning-few-check", 80, 1),
+        ("tuning-few-check", 100, 1),
+        ("tuning-few-r30", 720, 3),
+        ("tuning-few-baselines", 6720, 4),
         ("second-family", 200, 10),
     ] {
         let file = root.join(format!("configs/sweeps/{name}.toml"));

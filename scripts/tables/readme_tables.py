@@ -17,6 +17,9 @@
         scripts/results/accuracy/r28-few/results.csv scripts/results/accuracy/r30-default/results.csv
     python3 scripts/tables/readme_tables.py accuracy-gp scripts/results/accuracy/r26-gp/results.csv \
         scripts/results/accuracy/r27-gp/results.csv scripts/results/accuracy/nll-gp/results.csv
+    python3 scripts/tables/readme_tables.py accuracy-baselines scripts/results/accuracy/r20-few/results.csv \
+        scripts/results/accuracy/r26-gp/results.csv scripts/results/accuracy/r28-few/results.csv \
+        scripts/results/accuracy/r30-default/results.csv scripts/results/accuracy/r29-baselines/results.csv
 
     python3 scripts/tables/readme_tables.py paired fairl maxent scripts/results/defaults/r11/results.csv
 
@@ -102,6 +105,18 @@ METHODS = {
         ("maxent-shipped-r17", "MaxEnt (shipped)"),
         ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
     ],
+    # Round 29 (the baselines' budget made equal): each baseline's pick of rounds 18-23 and of
+    # rounds 18-23 and 29 beside its shipped config and FAIRL's two rows of few demonstrations.
+    "accuracy-baselines": [
+        ("fairl-default-r30", "FAIRL (default since round 30)"),
+        ("fairl-few-r28", "FAIRL, configs/objectworld-few.toml"),
+        ("maxent-shipped-r17", "MaxEnt (shipped)"),
+        ("maxent-few-r20", "MaxEnt, tuned on few (rounds 18-23)"),
+        ("maxent-few-r29", "MaxEnt, tuned on few (rounds 18-23 and 29)"),
+        ("deep-maxent-shipped-r17", "Deep MaxEnt (shipped)"),
+        ("deep-maxent-few-r20", "Deep MaxEnt, tuned on few (rounds 18-23)"),
+        ("deep-maxent-few-r29", "Deep MaxEnt, tuned on few (rounds 18-23 and 29)"),
+    ],
 }
 WORLDS = [
     ("10-continuous", "10×10 continuous"),
@@ -166,7 +181,8 @@ def main(kind, paths):
             counts = sorted({int(r[key]) for r in rows})
             print(f"5×5 {metric}:\n")
             lines = [(str(n), lambda m, n=n: values(m, lambda r: int(r[key]) == n)) for n in counts]
-            if kind in ("accuracy-few", "accuracy-gp", "accuracy-choice", "accuracy-r30"):
+            if kind in ("accuracy-few", "accuracy-gp", "accuracy-choice", "accuracy-r30",
+                        "accuracy-baselines"):
                 lines.append(("2-8", lambda m: values(m, lambda r: int(r[key]) <= 8)))
             lines.append(("16-64", lambda m: values(m, lambda r: int(r[key]) >= 16)))
             table("trajectories", lines, methods)
@@ -206,7 +222,7 @@ def paired(a, b, paths):
 if __name__ == "__main__":
     args = sys.argv[1:]
     kinds = ("defaults", "second-family", "accuracy", "accuracy-tuned", "accuracy-few", "accuracy-gp",
-             "accuracy-choice", "accuracy-r30")
+             "accuracy-choice", "accuracy-r30", "accuracy-baselines")
     if len(args) >= 4 and args[0] == "paired":
         paired(args[1], args[2], args[3:])
     elif len(args) >= 2 and args[0] in kinds:
