@@ -27,6 +27,7 @@
 
 use burn::config::Config;
 use burn::module::Module;
+use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
 use super::gp::{GpVr, GpVrConfig};
@@ -82,8 +83,11 @@ pub fn goal_difference_inputs(x: Tensor<2>, m: usize) -> Tensor<2> {
     let state = x.clone().narrow(1, d - m, m);
     let goal = x.clone().narrow(1, 2 * d - m, m);
     let ahead = goal.sub(state);
-    let behind = ahead.clone().neg().clamp_min(0.0);
-    Tensor::cat(vec![x, ahead.clamp_min(0.0), behind], 1)
+    // relu rather than clamp_min(0): the same values (up to the sign of a zero), but burn's
+    // autodiff backend runs clamp_min as a comparison and a mask fill even on these inputs, which
+    // no gradient reaches: it was a seventh of a road step. relu is one elementwise pass.
+    let behind = relu(ahead.clone().neg());
+    Tensor::cat(vec![x, relu(ahead), behind], 1)
 }
 
 /// The value head's inputs: the features, with goal differences when `m` is given.
