@@ -325,7 +325,10 @@ def test_a_consistency_choice_from_python_is_the_command_lines(tmp_path):
     run = fairl.train(data=tmp_path / "ow", config=CONFIG, set=choice, out=tmp_path / "py")
     picked = run.summary["consistency_choice"]
     assert picked["candidates"] == [0.3, 3.0] and picked["chosen"] in (0.3, 3.0)
-    assert run.summary["consistency"] == picked["chosen"]
+    # The default's irl.consistency_pairs = 160 scales the chosen weight below 160 pairs, as it
+    # scales irl.consistency; summary.json states the weight applied.
+    scale = max(1.0, 160 / run.summary["train_pairs"])
+    assert abs(run.summary["consistency"] - picked["chosen"] * scale) < 1e-12
     cli = subprocess.run(
         [FAIRL, "train", "--config", CONFIG, "--data", tmp_path / "ow", "--out", tmp_path / "cli", "-q"]
         + [a for k, v in SHORT.items() for a in ("--set", f"{k}={v}")]
