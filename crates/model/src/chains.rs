@@ -23,6 +23,8 @@
 //! toward a goal does the same on the host ([`exact_chain_values`]), so that training, the
 //! held-out NLL, q.csv and the route metrics read one f.
 
+use std::collections::HashMap;
+
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use fairl_mdp::Transitions;
 
@@ -156,7 +158,9 @@ impl ChainData {
     /// The chains of successor slots `(successor, goal)`, in order: rewrites each successor to
     /// its chain's end (returned beside the data) and records the chain.
     pub fn of_slots(exits: &SingleExits, slots: &[(u32, u32)]) -> (Vec<u32>, Self) {
-        let mut place = vec![u32::MAX; exits.states()];
+        // A map rather than a table of every state: a batch's chains touch few states, and a
+        // table would cost O(states) per batch on a million-segment network.
+        let mut place: HashMap<u32, u32> = HashMap::new();
         let mut states = Vec::new();
         let mut chains: Vec<Vec<(i32, f32)>> = Vec::with_capacity(slots.len());
         let mut ends = Vec::with_capacity(slots.len());
@@ -164,12 +168,11 @@ impl ChainData {
         for &(successor, goal) in slots {
             let mut chain = Vec::new();
             let (end, depth) = exits.walk(successor, Some(goal), |c, k| {
-                let at = &mut place[c as usize];
-                if *at == u32::MAX {
-                    *at = states.len() as u32;
+                let at = *place.entry(c).or_insert_with(|| {
                     states.push(c as i32);
-                }
-                chain.push((*at as i32, k as f32));
+                    states.len() as u32 - 1
+                });
+                chain.push((at as i32, k as f32));
             });
             ends.push(end);
             end_depths.push(depth as f32);
@@ -281,12 +284,22 @@ impl ChainRows {
 
     /// gamma^m of each slot's end: `[u]`.
     pub fn end_weights(&self, gamma: f64) -> Tensor<1> {
-        self.end_depths.clone().mul_scalar(gamma.ln()).exp()
+        powers(self.end_depths.clone(), gamma)
     }
 
     /// gamma^k at each chain entry, 0 in padding: `[u, width]`.
     pub fn entry_weights(&self, gamma: f64) -> Tensor<2> {
-        self.depths.clone().mul_scalar(gamma.ln()).exp() * self.present.clone()
+        powers(self.depths.clone(), gamma) * self.present.clone()
+    }
+}
+
+/// gamma^k of each (whole-number) k: exp(k ln gamma), and at gamma = 0 (whose logarithm would
+/// make 0 x -inf = NaN at k = 0) 1 at k = 0 and 0 elsewhere.
+fn powers<const D: usize>(depths: Tensor<D>, gamma: f64) -> Tensor<D> {
+    if gamma > 0.0 {
+        depths.mul_scalar(gamma.ln()).exp()
+    } else {
+        depths.equal_elem(0.0).float()
     }
 }
 

@@ -68,13 +68,13 @@ fn goal_table(features: &Features, goal: u32) -> Features {
     Features::new(names, data).unwrap()
 }
 
-fn model(device: &Device) -> VrFunction {
+fn model(device: &Device, gamma: f64) -> VrFunction {
     device.seed(5);
     let split = SplitVrConfig::new(6)
         .with_hidden(vec![8])
         .with_reward_hidden(Some(vec![4]))
         .with_reward_inputs(Some(3))
-        .with_gamma(GAMMA);
+        .with_gamma(gamma);
     VrFunctionConfig::Split(split).init(device)
 }
 
@@ -105,9 +105,16 @@ fn single_exits_are_the_states_with_one_certain_successor_and_cycles_end() {
 
 #[test]
 fn the_batch_and_the_extraction_unroll_the_same_chains() {
+    // At a discount of 0 too, where gamma^0 = 1 must not come out of 0 x ln 0.
+    for gamma in [GAMMA, 0.0] {
+        batch_and_extraction_agree(gamma);
+    }
+}
+
+fn batch_and_extraction_agree(gamma: f64) {
     let device = Device::flex();
     let (t, x) = (graph(), features());
-    let model = model(&device);
+    let model = model(&device, gamma);
     let exits = SingleExits::new(&t, None);
     for goal in [2u32, 5, 6] {
         let table = goal_table(&x, goal);
@@ -121,7 +128,7 @@ fn the_batch_and_the_extraction_unroll_the_same_chains() {
             &t,
             goal,
             None,
-            GAMMA,
+            gamma,
             Backup::LogSumExp,
             &device,
             3,
@@ -133,7 +140,7 @@ fn the_batch_and_the_extraction_unroll_the_same_chains() {
             &t,
             goal,
             Some(&exits),
-            GAMMA,
+            gamma,
             Backup::LogSumExp,
             &device,
             3,
@@ -144,7 +151,7 @@ fn the_batch_and_the_extraction_unroll_the_same_chains() {
         want[goal as usize] = r[goal as usize];
         for s in [7u32, 2, 1, 4, 3] {
             if let Some(n) = exits.next(s).filter(|_| s != goal) {
-                want[s as usize] = (r[s as usize] as f64 + GAMMA * want[n as usize] as f64) as f32;
+                want[s as usize] = (r[s as usize] as f64 + gamma * want[n as usize] as f64) as f32;
             }
         }
         for (s, (got, want)) in exact.f.iter().zip(&want).enumerate() {
@@ -153,9 +160,12 @@ fn the_batch_and_the_extraction_unroll_the_same_chains() {
                 "goal {goal} state {s}: {got} vs {want}"
             );
         }
-        // Without single exits the value head is read everywhere: f differs along the chains.
+        // Without single exits the value head is read everywhere: f differs along the chains
+        // (at a discount of 0 f is r either way).
         assert_eq!(plain.f[0], exact.f[0]);
-        assert_ne!(plain.f[1], exact.f[1]);
+        if gamma > 0.0 {
+            assert_ne!(plain.f[1], exact.f[1]);
+        }
         // The training batch of every (state, goal) gives the same Q as the extraction.
         let pairs: Vec<Step> = (0..8u32)
             .filter(|&s| s != goal)

@@ -125,7 +125,7 @@ impl<'a> Fairl<'a> {
 
     /// The number of rows the penalties could run over: the states, or with destinations every
     /// (state, goal).
-    fn penalty_space(&self) -> usize {
+    pub(crate) fn penalty_space(&self) -> usize {
         self.session.states() * self.goals.len().max(1)
     }
 

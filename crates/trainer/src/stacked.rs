@@ -256,7 +256,9 @@ impl<'a> Stack<'a> {
             .collect::<Option<_>>()?;
         let session = self.folds[0].session();
         let batch = PairBatch::stacked(&parts, &session.ad).expect("folds of one MDP");
-        let every = session.states() <= session.config.irl.consistency_states;
+        // Every (state, goal) with destinations, as Fairl::penalty_batch counts them: with fewer
+        // rows than that the draw changes from step to step and must not be kept.
+        let every = self.folds[0].penalty_space() <= session.config.irl.consistency_states;
         if every {
             self.all_states = Some(batch.clone());
         }

@@ -166,3 +166,50 @@ fn one_network_and_a_fallback() {
         false,
     );
 }
+
+/// Trips with destinations on a small synthetic city (24 segments, 4 destinations): with
+/// `irl.consistency_states` above the states but below the (state, goal) pairs, the penalty draws
+/// anew every step, stacked as apart (the stacked path once kept its first draw: it counted
+/// states, not (state, goal) pairs).
+#[test]
+fn destinations_with_drawn_state_goal_pairs() {
+    let dir = tempfile::tempdir().unwrap();
+    let city = fairl_mdp::env::road::city::CityConfig {
+        blocks: 3,
+        trips: 40,
+        heldout: 5,
+        destinations: 4,
+        landmarks: 0,
+        seed: 7,
+        ..Default::default()
+    };
+    city.build()
+        .unwrap()
+        .write(&dir.path().join("data"))
+        .unwrap();
+    let base = BASE
+        .replace(
+            "[data.generate]\nenv = \"objectworld\"\ngrid = 8\nobjects = 10\ntrajectories = 10\nlength = 7\nseed = 4\n",
+            "[data]\ndir = \"data\"\n",
+        )
+        .replace("value_coordinates = true\ncoordinate_span = 15.0\n", "");
+    let config = write_config(dir.path(), &base);
+    let overrides = ["irl.consistency_states=60", "irl.consistency_at=drawn"];
+    let run = |name: &str, axis: &str| {
+        let out = dir.path().join(name);
+        let mut all = overrides.to_vec();
+        all.push(axis);
+        train(&config, &out, &all);
+        out
+    };
+    let (stacked, apart) = (
+        run("stacked", "train.member_axis=true"),
+        run("apart", "train.member_axis=false"),
+    );
+    for file in ["cross-validation.csv", "reward.csv"] {
+        assert!(
+            read(&stacked.join(file)) == read(&apart.join(file)),
+            "{file} differs"
+        );
+    }
+}
