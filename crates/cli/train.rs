@@ -117,17 +117,13 @@ fn print_summary(dir: &std::path::Path, s: &Summary, draw: bool) {
     for fallback in &s.fallbacks {
         println!("  fallback: {fallback}");
     }
-    let folds = match (s.cross_validation.is_some(), s.consistency_choice.is_some()) {
-        (true, true) => {
-            ", cross-validation.csv (the folds' held-out NLL per epoch), consistency-choice.csv \
-             (each candidate's planned held-out NLL per fold)"
-        }
-        (true, false) => ", cross-validation.csv (the folds' held-out NLL per epoch)",
-        (false, true) => {
-            ", consistency-choice.csv (each candidate's planned held-out NLL per fold)"
-        }
-        (false, false) => "",
-    };
+    let mut folds = String::new();
+    if s.cross_validation.is_some() {
+        folds.push_str(", cross-validation.csv (the folds' held-out NLL per epoch)");
+    }
+    if s.consistency_choice.is_some() {
+        folds.push_str(", consistency-choice.csv (each candidate's planned held-out NLL per fold)");
+    }
     let members = if s.ensemble.is_some() {
         ", members/ (the ensemble's members after the first)"
     } else {
